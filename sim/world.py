@@ -1,0 +1,530 @@
+"""The MuJoCo table tennis world: floor, table, net, ball and kinematic rackets.
+
+How the ball is simulated (DESIGN.md section 4):
+
+- MuJoCo integrates the ball as a free body under gravity at a 0.5 ms step
+  with ``implicitfast``.
+- Drag and Magnus lift act on the ball alone, through ``xfrc_applied``,
+  computed each step by the shared model (:mod:`robot_tt.ball`); MuJoCo's
+  global fluid model is off, since it would also drag every arm link.
+- The ball takes no part in MuJoCo's contact solver (its geom has
+  ``contype = conaffinity = 0``): MuJoCo's soft contacts give a restitution
+  that depends on the step and only about a fifth of the Coulomb friction at
+  high restitution, so spin would barely change at a bounce, and a stiff
+  contact lets fast balls pass through a thin racket. Instead, every step the
+  world measures the signed distance from the ball to each surface it can hit
+  (``mj_geomDistance``, MuJoCo's own collision geometry, so meshes of an arm
+  work alike), and on penetration resolves the impact with the shared impact
+  model: the time of contact is found from the depth and the approach speed,
+  the velocity and spin are replaced, and the ball is moved to where it would
+  be after leaving the surface at that time.
+- Rackets of virtual players are mocap bodies whose pose is advanced each step
+  from a commanded twist; rackets and links of a simulated robot (added later
+  through :meth:`TableWorld.from_spec`) take their velocity from MuJoCo.
+
+Every impact becomes a :class:`robot_tt.contact.ContactEvent`, recorded in time
+order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, BallState, aerodynamic_acceleration, impact
+from robot_tt.contact import ContactEvent, Surface, classify_table_contact
+from robot_tt.geometry import ITTF_TABLE, TableGeometry
+from sim import SimError
+
+FloatArray = NDArray[np.float64]
+
+BALL_BODY = "ball"
+TABLE_GEOM = "table_top"
+NET_GEOM = "net"
+FLOOR_GEOM = "floor"
+
+
+@dataclass(frozen=True)
+class RacketGeometry:
+    """A table tennis racket: a round blade (rubbers included) on a handle.
+
+    The racket frame has its origin at the blade's centre and its z axis along
+    the blade normal (the forehand face); the handle points along -x.
+
+    Attributes:
+        blade_radius_m: Radius of the blade (real blades are about 15 cm across).
+        blade_thickness_m: Thickness of blade plus both rubbers.
+        handle_length_m: Length of the handle.
+    """
+
+    blade_radius_m: float = 0.076
+    blade_thickness_m: float = 0.007
+    handle_length_m: float = 0.10
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Configuration of the table world.
+
+    Attributes:
+        timestep_s: Physics step; 0.5 ms keeps the ball's flight within a few
+            millimetres of the model over a second (DESIGN section 4).
+        table: Table, net and floor geometry.
+        ball_model: Flight and impact parameters of the ball (shared model).
+        racket: Geometry of the virtual players' rackets.
+        mocap_rackets: Which kinematic rackets to add, by the surface they are.
+        event_speed_mps: Impacts slower than this along the normal (a ball
+            resting or rolling) are resolved but not reported again.
+    """
+
+    timestep_s: float = 0.0005
+    table: TableGeometry = ITTF_TABLE
+    ball_model: BallModel = DEFAULT_BALL_MODEL
+    racket: RacketGeometry = field(default_factory=RacketGeometry)
+    mocap_rackets: tuple[Surface, ...] = (Surface.OPPONENT_RACKET,)
+    event_speed_mps: float = 0.05
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.timestep_s <= 0.002):
+            raise SimError(f"timestep_s must lie in (0, 0.002] s, got {self.timestep_s}")
+        for s in self.mocap_rackets:
+            if not s.is_racket:
+                raise SimError(f"mocap_rackets takes racket surfaces, not {s.value}")
+
+
+def _racket_body_name(surface: Surface) -> str:
+    return surface.value  # "robot_racket" / "opponent_racket"
+
+
+def build_spec(config: WorldConfig) -> mujoco.MjSpec:
+    """The world as an ``MjSpec``; add a robot, then pass it to :meth:`TableWorld.from_spec`."""
+    table, model = config.table, config.ball_model
+    spec = mujoco.MjSpec()
+    spec.modelname = "robot_tt_table"
+    spec.option.timestep = config.timestep_s
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.gravity = [0.0, 0.0, -model.gravity_mps2]
+    spec.option.density = 0.0
+    spec.option.viscosity = 0.0
+
+    spec.add_texture(
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.32, 0.34, 0.38],
+        rgb2=[0.28, 0.30, 0.34],
+        width=512,
+        height=512,
+    )
+    spec.add_material(name="floor", textures=["", "grid"], texrepeat=[8, 8], reflectance=0.05)
+    spec.add_material(name="table", rgba=[0.05, 0.25, 0.55, 1.0])
+    spec.add_material(name="line", rgba=[0.95, 0.95, 0.95, 1.0])
+    spec.add_material(name="net", rgba=[0.9, 0.9, 0.9, 0.6])
+    spec.add_material(name="metal", rgba=[0.3, 0.3, 0.3, 1.0])
+    spec.add_material(name="ball", rgba=[1.0, 0.55, 0.1, 1.0])
+    spec.add_material(name="rubber_red", rgba=[0.75, 0.05, 0.05, 1.0])
+    spec.add_material(name="wood", rgba=[0.6, 0.45, 0.25, 1.0])
+
+    world = spec.worldbody
+    world.add_light(name="top", pos=[0.0, 0.0, 3.0], dir=[0.0, 0.0, -1.0], diffuse=[0.8, 0.8, 0.8])
+    world.add_geom(
+        name=FLOOR_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[8.0, 6.0, 0.1],
+        pos=[0.0, 0.0, table.floor_z_m],
+        material="floor",
+    )
+    half_t = 0.5 * table.thickness_m
+    world.add_geom(
+        name=TABLE_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[table.half_length_m, table.half_width_m, half_t],
+        pos=[0.0, 0.0, -half_t],
+        material="table",
+    )
+    # Markings (visual only): 20 mm side and end lines, 3 mm centre line.
+    line_h, line_z = 0.0005, 0.0004
+    visual = {"contype": 0, "conaffinity": 0, "group": 1, "material": "line"}
+    for sy in (-1.0, 1.0):
+        world.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[table.half_length_m, 0.01, line_h],
+            pos=[0.0, sy * (table.half_width_m - 0.01), line_z],
+            **visual,
+        )
+    for sx in (-1.0, 1.0):
+        world.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.01, table.half_width_m, line_h],
+            pos=[sx * (table.half_length_m - 0.01), 0.0, line_z],
+            **visual,
+        )
+    world.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[table.half_length_m, 0.0015, line_h],
+        pos=[0.0, 0.0, line_z],
+        **visual,
+    )
+    leg_h = 0.5 * (table.height_m - table.thickness_m)
+    for sx in (-1.0, 1.0):
+        for sy in (-1.0, 1.0):
+            world.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[0.03, 0.03, leg_h],
+                pos=[
+                    sx * (table.half_length_m - 0.2),
+                    sy * (table.half_width_m - 0.15),
+                    table.floor_z_m + leg_h,
+                ],
+                material="metal",
+            )
+    world.add_geom(
+        name=NET_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.5 * table.net_thickness_m, table.net_half_span_m, 0.5 * table.net_height_m],
+        pos=[0.0, 0.0, 0.5 * table.net_height_m],
+        material="net",
+    )
+
+    b = model.ball
+    ball = world.add_body(name=BALL_BODY, pos=[0.0, 0.0, 0.3])
+    ball.add_freejoint(name=BALL_BODY)
+    # A thin shell (I = 2/3 m r^2), centred: set explicitly, as the geom would give a solid sphere.
+    ball.explicitinertial = True
+    ball.mass = b.mass_kg
+    ball.ipos = [0.0, 0.0, 0.0]
+    ball.iquat = [1.0, 0.0, 0.0, 0.0]
+    ball.inertia = [b.inertia_kgm2] * 3
+    ball.add_geom(
+        name=BALL_BODY,
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[b.radius_m, 0.0, 0.0],
+        contype=0,
+        conaffinity=0,
+        material="ball",
+    )
+
+    r = config.racket
+    for surface in config.mocap_rackets:
+        body = world.add_body(name=_racket_body_name(surface), mocap=True, pos=[2.5, 0.0, 0.3])
+        body.add_geom(
+            name=f"{surface.value}_blade",
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[r.blade_radius_m, 0.5 * r.blade_thickness_m, 0.0],
+            contype=0,
+            conaffinity=0,
+            material="rubber_red",
+        )
+        body.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.5 * r.handle_length_m, 0.013, 0.012],
+            pos=[-(r.blade_radius_m + 0.5 * r.handle_length_m), 0.0, 0.0],
+            contype=0,
+            conaffinity=0,
+            material="wood",
+        )
+    world.add_camera(name="side", pos=[0.0, -4.2, 1.3], xyaxes=[1.0, 0.0, 0.0, 0.0, 0.3, 1.0])
+    world.add_camera(
+        name="behind_robot", pos=[-3.8, 0.0, 1.4], xyaxes=[0.0, -1.0, 0.0, 0.35, 0.0, 1.0]
+    )
+    return spec
+
+
+@dataclass
+class _Racket:
+    """Commanded twist of a mocap racket, integrated each step."""
+
+    mocap_id: int
+    velocity_world_mps: FloatArray
+    angular_velocity_world_radps: FloatArray
+
+
+@dataclass(frozen=True)
+class _Collider:
+    geom_id: int
+    surface: Surface | None  # None: the table top, classified by where the ball touches it
+    mocap: int  # index into the world's rackets, or -1 for a body MuJoCo moves
+
+
+class TableWorld:
+    """The table tennis world in MuJoCo, with the ball's impacts resolved by the shared model.
+
+    Create it with ``TableWorld(WorldConfig())``, or build a spec with
+    :func:`build_spec`, add a robot to it and call :meth:`from_spec`.
+    """
+
+    def __init__(self, config: WorldConfig | None = None) -> None:
+        config = config or WorldConfig()
+        self._setup(config, build_spec(config), {})
+
+    @classmethod
+    def from_spec(
+        cls,
+        spec: mujoco.MjSpec,
+        config: WorldConfig,
+        extra_colliders: Mapping[str, Surface] | None = None,
+    ) -> TableWorld:
+        """A world from a spec made by :func:`build_spec` and extended (for example with a robot).
+
+        Args:
+            spec: The extended spec.
+            config: The configuration the spec was built from.
+            extra_colliders: Further geoms the ball can hit, by name, with the
+                surface each one counts as (a robot's racket blade as
+                ``ROBOT_RACKET``, its links as ``ROBOT_BODY``).
+        """
+        world = cls.__new__(cls)
+        world._setup(config, spec, dict(extra_colliders or {}))
+        return world
+
+    def _setup(self, config: WorldConfig, spec: mujoco.MjSpec, extra: dict[str, Surface]) -> None:
+        self.config = config
+        try:
+            self.model = spec.compile()
+        except ValueError as exc:  # MuJoCo reports compile errors as ValueError
+            raise SimError(f"the MuJoCo world does not compile: {exc}") from exc
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._ball_body = m.body(BALL_BODY).id
+        self._ball_geom = m.geom(BALL_BODY).id
+        jnt = m.joint(BALL_BODY)
+        self._qpos = int(jnt.qposadr[0])
+        self._qvel = int(jnt.dofadr[0])
+        self._rackets: dict[Surface, _Racket] = {}
+        racket_list: list[_Racket] = []
+        colliders = [
+            _Collider(m.geom(TABLE_GEOM).id, None, -1),
+            _Collider(m.geom(NET_GEOM).id, Surface.NET, -1),
+            _Collider(m.geom(FLOOR_GEOM).id, Surface.FLOOR, -1),
+        ]
+        for surface in config.mocap_rackets:
+            racket = _Racket(
+                int(m.body(_racket_body_name(surface)).mocapid[0]), np.zeros(3), np.zeros(3)
+            )
+            self._rackets[surface] = racket
+            racket_list.append(racket)
+            colliders.append(
+                _Collider(m.geom(f"{surface.value}_blade").id, surface, len(racket_list) - 1)
+            )
+        for name, surface in extra.items():
+            try:
+                gid = m.geom(name).id
+            except KeyError as exc:
+                raise SimError(
+                    f"no geom named {name!r} in the world to collide the ball with"
+                ) from exc
+            colliders.append(_Collider(gid, surface, -1))
+        self._colliders = tuple(colliders)
+        self._racket_list = tuple(racket_list)
+        self._fromto = np.zeros(6)
+        self._twist = np.zeros(6)
+        self._events: list[ContactEvent] = []
+        self._mass = config.ball_model.ball.mass_kg
+        self._radius = config.ball_model.ball.radius_m
+        self._bad_qacc = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        self.steps_taken = 0
+        mujoco.mj_forward(m, self.data)
+
+    # --- state -------------------------------------------------------------------------------
+
+    @property
+    def time_s(self) -> float:
+        """Simulation time, s."""
+        return float(self.data.time)
+
+    @property
+    def timestep_s(self) -> float:
+        """Physics step, s."""
+        return float(self.model.opt.timestep)
+
+    @property
+    def events(self) -> tuple[ContactEvent, ...]:
+        """Every impact of the ball since the last launch, in time order."""
+        return tuple(self._events)
+
+    def ball_state(self) -> BallState:
+        """The ball's current position, velocity and spin in the world frame."""
+        d = self.data
+        p = d.qpos[self._qpos : self._qpos + 3].copy()
+        v = d.qvel[self._qvel : self._qvel + 3].copy()
+        return BallState(p, v, self._spin_world())
+
+    def _spin_world(self) -> FloatArray:
+        # The free joint's angular velocity is expressed in the body frame.
+        q = self.data.qpos[self._qpos + 3 : self._qpos + 7]
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, q)
+        return rot.reshape(3, 3) @ self.data.qvel[self._qvel + 3 : self._qvel + 6]
+
+    def _set_ball(self, position: ArrayLike, velocity: ArrayLike, spin_world: ArrayLike) -> None:
+        d = self.data
+        d.qpos[self._qpos : self._qpos + 3] = position
+        d.qvel[self._qvel : self._qvel + 3] = velocity
+        q = d.qpos[self._qpos + 3 : self._qpos + 7]
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, q)
+        d.qvel[self._qvel + 3 : self._qvel + 6] = rot.reshape(3, 3).T @ np.asarray(
+            spin_world, float
+        )
+
+    def launch_ball(self, state: BallState) -> None:
+        """Put the ball at ``state`` (one ball) and forget earlier events."""
+        if state.batch_size is not None:
+            raise SimError("launch_ball takes one ball state, not a batch")
+        d = self.data
+        d.qpos[self._qpos + 3 : self._qpos + 7] = [1.0, 0.0, 0.0, 0.0]
+        self._set_ball(state.position_world_m, state.velocity_world_mps, state.spin_world_radps)
+        self._events.clear()
+        mujoco.mj_forward(self.model, d)
+
+    def set_racket(
+        self,
+        surface: Surface,
+        position_world_m: ArrayLike,
+        R_world_racket: ArrayLike,
+        velocity_world_mps: ArrayLike = (0.0, 0.0, 0.0),
+        angular_velocity_world_radps: ArrayLike = (0.0, 0.0, 0.0),
+    ) -> None:
+        """Place a kinematic racket; it then moves with the given twist until set again.
+
+        Args:
+            surface: Which mocap racket (one of ``config.mocap_rackets``).
+            position_world_m: Blade centre.
+            R_world_racket: Rotation of the racket frame (z: blade normal).
+            velocity_world_mps: Linear velocity of the blade centre.
+            angular_velocity_world_radps: Angular velocity of the racket.
+        """
+        try:
+            racket = self._rackets[surface]
+        except KeyError as exc:
+            raise SimError(f"this world has no kinematic {surface.value}") from exc
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, np.asarray(R_world_racket, dtype=float).reshape(9))
+        self.data.mocap_pos[racket.mocap_id] = position_world_m
+        self.data.mocap_quat[racket.mocap_id] = quat
+        racket.velocity_world_mps = np.array(velocity_world_mps, dtype=float)
+        racket.angular_velocity_world_radps = np.array(angular_velocity_world_radps, dtype=float)
+        mujoco.mj_kinematics(self.model, self.data)
+
+    # --- stepping ----------------------------------------------------------------------------
+
+    def step(self, n: int = 1) -> list[ContactEvent]:
+        """Advance ``n`` physics steps; return the impacts that happened during them."""
+        new: list[ContactEvent] = []
+        m, d = self.model, self.data
+        dt = m.opt.timestep
+        for _ in range(n):
+            mujoco.mj_step1(m, d)
+            self._resolve_contacts(new)
+            v = d.qvel[self._qvel : self._qvel + 3]
+            d.xfrc_applied[self._ball_body, :3] = self._mass * aerodynamic_acceleration(
+                v, self._spin_world(), self.config.ball_model
+            )
+            mujoco.mj_step2(m, d)
+            for racket in self._racket_list:
+                self._advance_mocap(racket, dt)
+            if self._bad_qacc.number:
+                raise SimError(
+                    f"MuJoCo became unstable at t = {d.time:.4f} s (bad accelerations); "
+                    "reduce the timestep or check the robot's gains"
+                )
+        self.steps_taken += n
+        self._events.extend(new)
+        return new
+
+    def _advance_mocap(self, racket: _Racket, dt: float) -> None:
+        d = self.data
+        d.mocap_pos[racket.mocap_id] += dt * racket.velocity_world_mps
+        w = racket.angular_velocity_world_radps
+        if w.any():
+            quat = d.mocap_quat[racket.mocap_id]
+            mujoco.mju_quatIntegrate(quat, self._to_body(quat, w), dt)
+
+    @staticmethod
+    def _to_body(quat: FloatArray, w_world: FloatArray) -> FloatArray:
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, quat)
+        return rot.reshape(3, 3).T @ w_world
+
+    def _surface_velocity(self, collider: _Collider, point: FloatArray) -> FloatArray:
+        d = self.data
+        if collider.mocap >= 0:
+            racket = self._racket_list[collider.mocap]
+            lever = point - d.mocap_pos[racket.mocap_id]
+            return racket.velocity_world_mps + np.cross(racket.angular_velocity_world_radps, lever)
+        if self.model.geom_bodyid[collider.geom_id] == 0:
+            return np.zeros(3)
+        mujoco.mj_objectVelocity(
+            self.model, d, mujoco.mjtObj.mjOBJ_GEOM, collider.geom_id, self._twist, 0
+        )
+        lever = point - d.geom_xpos[collider.geom_id]
+        return self._twist[3:] + np.cross(self._twist[:3], lever)
+
+    def _resolve_contacts(self, new: list[ContactEvent]) -> None:
+        m, d = self.model, self.data
+        fromto = self._fromto
+        for collider in self._colliders:
+            dist = mujoco.mj_geomDistance(m, d, self._ball_geom, collider.geom_id, 0.0, fromto)
+            if dist >= 0.0:
+                continue
+            # Normal from the surface to the ball; fromto runs ball -> other geom.
+            normal = fromto[3:] - fromto[:3]
+            length = np.linalg.norm(normal)
+            p = d.qpos[self._qpos : self._qpos + 3].copy()
+            if length < 1e-12:
+                normal = p - d.geom_xpos[collider.geom_id]
+                length = np.linalg.norm(normal)
+            normal = normal / length
+            v = d.qvel[self._qvel : self._qvel + 3].copy()
+            v_surface = self._surface_velocity(collider, p - self._radius * normal)
+            u_n = float((v - v_surface) @ normal)
+            depth = -dist
+            if u_n >= 0.0:  # already leaving: only undo the overlap
+                d.qpos[self._qpos : self._qpos + 3] = p + depth * normal
+                continue
+            dt = m.opt.timestep
+            tau = min(depth / -u_n, dt)
+            p_contact = p - (v - v_surface) * tau
+            surface = collider.surface or classify_table_contact(p_contact)
+            contact = self.config.ball_model.contact_for(surface)
+            w = self._spin_world()
+            v_out, w_out = impact(v, w, normal, contact, self.config.ball_model.ball, v_surface)
+            p_out = p + (v_out - v) * tau
+            overlap = -(dist + float((v_out - v) @ normal) * tau)
+            if overlap > 0.0:
+                p_out = p_out + overlap * normal
+            self._set_ball(p_out, v_out, w_out)
+            if -u_n >= self.config.event_speed_mps:
+                new.append(
+                    ContactEvent(
+                        time_s=float(d.time - tau),
+                        surface=surface,
+                        position_world_m=p_contact,
+                        normal_world=normal.copy(),
+                        velocity_in_world_mps=v,
+                        velocity_out_world_mps=v_out.copy(),
+                    )
+                )
+
+    def run_until(
+        self,
+        max_time_s: float,
+        stop_surfaces: frozenset[Surface] | set[Surface] = frozenset(),
+    ) -> list[ContactEvent]:
+        """Step until ``max_time_s`` of simulated time has passed or the ball hits a stop surface.
+
+        Returns the impacts that happened, the stopping one last.
+        """
+        end = self.time_s + max_time_s
+        out: list[ContactEvent] = []
+        half = 0.5 * self.timestep_s
+        while self.data.time < end - half:
+            new = self.step()
+            out.extend(new)
+            if any(e.surface in stop_surfaces for e in new):
+                break
+        return out
