@@ -1,0 +1,7 @@
+"""``python -m robot_tt``: the same as the ``robot-tt`` command."""
+
+import sys
+
+from robot_tt.cli import main
+
+sys.exit(main())
