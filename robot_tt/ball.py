@@ -77,7 +77,7 @@ class BallModel:
     table restitution 0.90 and friction 0.25 (Nakashima et al. 2010 measured
     about 0.93 and 0.25); racket restitution 0.80 (inverted rubber, DESIGN
     section 4) and friction 0.3; the net absorbs almost all of the ball's
-    speed; the floor is a hard floor.
+    speed; the floor is a hard floor; a robot's links are hard plastic shells.
 
     Attributes:
         ball: Size, mass and inertia of the ball.
@@ -86,6 +86,7 @@ class BallModel:
         drag_coefficient: C_d of the quadratic drag.
         magnus_coefficient: C_M, the lift coefficient per unit spin parameter.
         table, racket, net, floor: Impact parameters of each surface.
+        robot_body: Impact parameters of a robot's links and gantry (hard shells).
     """
 
     ball: BallProperties = ITTF_BALL
@@ -97,6 +98,7 @@ class BallModel:
     racket: SurfaceContact = field(default_factory=lambda: SurfaceContact(0.80, 0.30))
     net: SurfaceContact = field(default_factory=lambda: SurfaceContact(0.10, 0.50))
     floor: SurfaceContact = field(default_factory=lambda: SurfaceContact(0.80, 0.30))
+    robot_body: SurfaceContact = field(default_factory=lambda: SurfaceContact(0.60, 0.30))
 
     @property
     def drag_k_per_m(self) -> float:
@@ -127,7 +129,7 @@ class BallModel:
             return self.net
         if surface is Surface.FLOOR:
             return self.floor
-        return self.racket if surface is Surface.ROBOT_BODY else self.table
+        return self.robot_body
 
     def without_spin_effects(self) -> BallModel:
         """A copy with no Magnus lift: the simpler model a spin-blind tracker predicts with."""
@@ -374,24 +376,28 @@ def rk4_step(
 def _box_distance(
     p: FloatArray, centre: FloatArray, half: FloatArray, radius: float
 ) -> tuple[FloatArray, FloatArray]:
-    """Signed distance from a sphere to an axis-aligned box, and the unit normal to the sphere."""
+    """Signed distance from spheres (centres ``p``, shape (N, 3)) to an axis-aligned box.
+
+    Returns the distances (negative: overlap) and the unit normals from the box
+    to each sphere. A centre inside the box is pushed out along the axis of
+    least depth.
+    """
     rel = p - centre
-    q = np.clip(rel, -half, half)
-    d = rel - q
-    outside = np.linalg.norm(d, axis=-1)
-    # Centre inside the box (deep penetration): push out along the axis of least depth.
-    depth = half - np.abs(rel)
-    axis = np.argmin(depth, axis=-1)
+    gap = rel - np.clip(rel, -half, half)
+    outside = np.linalg.norm(gap, axis=-1)
     inside = outside == 0.0
-    normal = np.divide(d, outside[..., None], out=np.zeros_like(d), where=~inside[..., None])
+    normal = np.divide(gap, outside[:, None], out=np.zeros_like(gap), where=~inside[:, None])
+    distance = outside
     if np.any(inside):
-        idx = np.nonzero(inside)[0]
-        normal[idx] = 0.0
-        normal[idx, axis[idx]] = np.sign(rel[idx, axis[idx]]) + (rel[idx, axis[idx]] == 0.0)
-        outside = np.where(
-            inside, -np.take_along_axis(depth, axis[:, None], axis=-1)[:, 0], outside
-        )
-    return outside - radius, normal
+        depth = half - np.abs(rel[inside])
+        axis = np.argmin(depth, axis=-1)
+        rows = np.arange(axis.size)
+        n_in = np.zeros_like(depth)
+        n_in[rows, axis] = np.where(rel[inside][rows, axis] < 0.0, -1.0, 1.0)
+        normal[inside] = n_in
+        distance = outside.copy()
+        distance[inside] = -depth[rows, axis]
+    return distance - radius, normal
 
 
 @dataclass(frozen=True)
@@ -563,9 +569,12 @@ def _first_event_in_step(
         kind[sub[better]] = k
 
     for k, obs in enumerate(obstacles):
-        hit = _box_distance(p1, obs.centre, obs.half, radius)[0] < 0.0
-        if np.any(hit):
-            sub = np.nonzero(hit)[0]
+        # Contacts entered during the step; a ball that starts the step overlapping
+        # (launched inside, or leaving after an impact) is left to fly out.
+        sub = np.nonzero(_box_distance(p1, obs.centre, obs.half, radius)[0] < 0.0)[0]
+        if sub.size:
+            sub = sub[_box_distance(p0[sub], obs.centre, obs.half, radius)[0] >= 0.0]
+        if sub.size:
             frac = _bisect(
                 lambda s, sub=sub, obs=obs: _box_distance(
                     position(sub, s), obs.centre, obs.half, radius
@@ -602,29 +611,35 @@ def _bisect(
 
 
 def fly_to_time(
-    state: BallState, duration_s: float, model: BallModel = DEFAULT_BALL_MODEL, **kwargs: object
+    state: BallState,
+    duration_s: float,
+    model: BallModel = DEFAULT_BALL_MODEL,
+    *,
+    dt_s: float = 1e-3,
+    table: TableGeometry = ITTF_TABLE,
 ) -> Propagation:
     """Integrate for ``duration_s`` through every impact with the table, net and floor."""
-    return propagate(state, duration_s, model, **kwargs)  # type: ignore[arg-type]
+    return propagate(state, duration_s, model, dt_s=dt_s, table=table)
+
+
+FIRST_CONTACT_SURFACES = frozenset(
+    {Surface.ROBOT_COURT, Surface.OPPONENT_COURT, Surface.TABLE_SIDE, Surface.NET, Surface.FLOOR}
+)
+"""The surfaces a ball in flight can first touch, rackets aside."""
 
 
 def fly_to_first_contact(
     state: BallState,
     model: BallModel = DEFAULT_BALL_MODEL,
     max_time_s: float = 3.0,
-    **kwargs: object,
+    *,
+    dt_s: float = 1e-3,
+    table: TableGeometry = ITTF_TABLE,
 ) -> Propagation:
     """Integrate until the first impact with the table, the net or the floor (state before it)."""
-    stops = frozenset(
-        {
-            Surface.ROBOT_COURT,
-            Surface.OPPONENT_COURT,
-            Surface.TABLE_SIDE,
-            Surface.NET,
-            Surface.FLOOR,
-        }
+    return propagate(
+        state, max_time_s, model, dt_s=dt_s, table=table, stop_surfaces=FIRST_CONTACT_SURFACES
     )
-    return propagate(state, max_time_s, model, stop_surfaces=stops, **kwargs)  # type: ignore[arg-type]
 
 
 def fly_to_plane(
@@ -632,11 +647,19 @@ def fly_to_plane(
     plane: Plane,
     model: BallModel = DEFAULT_BALL_MODEL,
     max_time_s: float = 3.0,
-    **kwargs: object,
+    *,
+    dt_s: float = 1e-3,
+    table: TableGeometry = ITTF_TABLE,
 ) -> Propagation:
-    """Integrate through table bounces until the ball crosses ``plane`` (a hitting plane)."""
+    """Integrate through table bounces until the ball crosses ``plane`` (a hitting plane).
+
+    The flight stops early, before the impact, if the ball meets the net, the
+    floor or the side of the table first (``stopped_at`` says which).
+    """
     stops = frozenset({Surface.NET, Surface.FLOOR, Surface.TABLE_SIDE})
-    return propagate(state, max_time_s, model, plane=plane, stop_surfaces=stops, **kwargs)  # type: ignore[arg-type]
+    return propagate(
+        state, max_time_s, model, dt_s=dt_s, table=table, plane=plane, stop_surfaces=stops
+    )
 
 
 def sample_trajectory(

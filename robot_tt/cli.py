@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 import numpy as np
@@ -33,7 +33,7 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
-def _int_at_least(minimum: int):  # type: ignore[no-untyped-def]
+def _int_at_least(minimum: int) -> Callable[[str], int]:
     def parse(text: str) -> int:
         try:
             value = int(text)
@@ -44,10 +44,6 @@ def _int_at_least(minimum: int):  # type: ignore[no-untyped-def]
         return value
 
     return parse
-
-
-def _seed(text: str) -> int:
-    return _int_at_least(0)(text)  # type: ignore[no-any-return]
 
 
 def _cmd_balls(args: argparse.Namespace) -> int:
@@ -112,7 +108,9 @@ def build_parser() -> argparse.ArgumentParser:
     balls.add_argument(
         "--n", type=_int_at_least(1), default=1000, help="number of balls (default 1000)"
     )
-    balls.add_argument("--seed", type=_seed, default=0, help="seed of the draw (default 0)")
+    balls.add_argument(
+        "--seed", type=_int_at_least(0), default=0, help="seed of the draw (default 0)"
+    )
     balls.add_argument("--json", action="store_true", help="print one JSON object")
     balls.set_defaults(func=_cmd_balls)
     return parser

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_tt.ball import BallState, fly_to_first_contact
+from robot_tt.ball import FIRST_CONTACT_SURFACES, BallState, fly_to_first_contact
 from robot_tt.contact import ContactEvent, Surface
 from robot_tt.geometry import TableGeometry
 from sim.world import TableWorld
@@ -23,10 +23,6 @@ CATEGORIES = ("landed_far_half", "own_half", "net", "long", "wide", "no_contact"
 """Where a ball's first contact is: the half it travels towards, its own half, the
 net, the floor (or the table's end face) beyond the far end line, the floor
 anywhere else (or the table's side), or nothing within the time limit."""
-
-FIRST_CONTACT_SURFACES = frozenset(
-    {Surface.ROBOT_COURT, Surface.OPPONENT_COURT, Surface.TABLE_SIDE, Surface.NET, Surface.FLOOR}
-)
 
 
 def classify_first_contact(

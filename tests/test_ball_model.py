@@ -173,3 +173,10 @@ def test_bad_states_and_parameters_are_rejected() -> None:
         SurfaceContact(1.5, 0.2)
     with pytest.raises(BallModelError, match="dt_s"):
         propagate(BallState([0, 0, 1.0], [1.0, 0, 0]), 1.0, dt_s=0.0)
+
+
+def test_ball_launched_overlapping_the_table_flies_out() -> None:
+    # Starts 1 cm into the table, moving up: no impact until it comes back down.
+    r = propagate(BallState([0.5, 0.0, 0.01], [0.0, 0.0, 1.0]), 0.5, M)
+    assert [e.surface for e in r.events][:1] == [Surface.OPPONENT_COURT]
+    assert r.events[0].time_s > 0.1
