@@ -110,6 +110,9 @@ def build_spec(config: WorldConfig) -> mujoco.MjSpec:
     spec.option.gravity = [0.0, 0.0, -model.gravity_mps2]
     spec.option.density = 0.0
     spec.option.viscosity = 0.0
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 720
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
 
     spec.add_texture(
         name="grid",
