@@ -1,0 +1,33 @@
+"""The numbered examples run as documented, and the world renders off-screen."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_example_1_runs_and_draws_the_table(tmp_path: Path) -> None:
+    from PIL import Image
+
+    png = tmp_path / "world.png"
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "01_ball_physics.py"), "--png", str(png)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count("opponent_court") == 3
+    rgb = np.asarray(Image.open(png).convert("RGB"), dtype=float)
+    assert rgb.shape == (540, 960, 3)
+    # The table top is blue and fills a good part of the side view.
+    blue = (rgb[..., 2] > 100) & (rgb[..., 2] > 1.5 * rgb[..., 0])
+    assert blue.mean() > 0.05
