@@ -146,7 +146,7 @@ def _as_vectors(x: ArrayLike, name: str) -> FloatArray:
     return a
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class BallState:
     """Position, velocity and spin of one ball (arrays of shape (3,)) or of N balls ((N, 3)).
 
@@ -288,15 +288,19 @@ def racket_impact(
 ) -> tuple[FloatArray, FloatArray]:
     """Velocity and spin after the ball meets a racket moving at ``racket_velocity_world_mps``.
 
-    ``racket_normal_world`` is the normal of the blade face the ball meets
-    (either sign: it is turned to face the incoming ball).
+    ``racket_normal_world`` is the normal of the blade face the ball is on,
+    pointing to the ball (for the racket frame's z axis ``n``, pass ``n`` for
+    the forehand face and ``-n`` for the backhand face). A ball that is not
+    approaching that face is returned unchanged, as in :func:`impact`.
     """
-    v = np.asarray(velocity_world_mps, dtype=float)
-    n = np.asarray(racket_normal_world, dtype=float)
-    vr = np.asarray(racket_velocity_world_mps, dtype=float)
-    facing = np.sum((v - vr) * n, axis=-1, keepdims=True) < 0.0
-    n = np.where(facing, n, -n)
-    return impact(v, spin_world_radps, n, model.racket, model.ball, vr)
+    return impact(
+        velocity_world_mps,
+        spin_world_radps,
+        racket_normal_world,
+        model.racket,
+        model.ball,
+        racket_velocity_world_mps,
+    )
 
 
 # --- integration ---------------------------------------------------------------------------
@@ -339,8 +343,9 @@ class Propagation:
             plane, or just before the impact with a stop surface (velocity
             still the incoming one).
         time_s: Elapsed time of each ball, shape () or (N,).
-        stopped_at: Surface each ball stopped at, ``"plane"``, ``"rest"``
-            (settled on a surface) or ``"time"``.
+        stopped_at: Surface each ball stopped at, ``"plane"``, ``"time"``,
+            ``"rolling"`` (no longer bouncing but moving along a surface) or
+            ``"rest"`` (lying still).
         events: The impacts of each ball in order (a tuple per ball for a
             batch, one tuple for a single ball); an impact with a stop surface
             is included.
@@ -350,6 +355,11 @@ class Propagation:
     time_s: FloatArray
     stopped_at: tuple[str, ...] | str
     events: tuple[tuple[ContactEvent, ...], ...] | tuple[ContactEvent, ...]
+
+
+MAX_STEP_TRAVEL_M = 0.02
+"""Longest distance a ball travels in one integration step: less than half of the
+thinnest band it must not skip (the net, 1 cm thick, plus the ball's 4 cm)."""
 
 
 def rk4_step(
@@ -447,8 +457,10 @@ def propagate(
     Flight is integrated with fixed-step RK4; impacts are located to about a
     nanosecond by bisection and resolved with :func:`impact`. Each ball stops at
     ``max_time_s``, when it crosses ``plane``, just before it touches a surface
-    in ``stop_surfaces``, or when it settles on a surface (normal speed after an
-    impact below ``rest_speed_mps``).
+    in ``stop_surfaces``, or when it stops bouncing (normal speed after an impact
+    below ``rest_speed_mps``; it then rolls, slides or lies still, which flight
+    integration does not follow). Steps shrink for fast balls so that none
+    travels more than :data:`MAX_STEP_TRAVEL_M` per step.
 
     Args:
         state: One ball or a batch.
@@ -468,6 +480,8 @@ def propagate(
         raise BallModelError(f"max_time_s must be finite and non-negative, got {max_time_s}")
     if not (np.isfinite(dt_s) and dt_s > 0.0):
         raise BallModelError(f"dt_s must be positive, got {dt_s}")
+    if not (np.isfinite(rest_speed_mps) and rest_speed_mps > 0.0):
+        raise BallModelError(f"rest_speed_mps must be positive, got {rest_speed_mps}")
     single = state.batch_size is None
     p = np.atleast_2d(state.position_world_m).copy()
     v = np.atleast_2d(state.velocity_world_mps).copy()
@@ -490,7 +504,10 @@ def propagate(
             remaining = remaining[~done]
             if idx.size == 0:
                 break
-        h = np.minimum(dt_s, remaining)[:, None]
+        # A ball moves at most MAX_STEP_TRAVEL_M per step, so it cannot skip through the net.
+        speed = np.linalg.norm(v[idx], axis=1)
+        h = np.minimum(np.minimum(dt_s, remaining), MAX_STEP_TRAVEL_M / np.maximum(speed, 1e-9))
+        h = h[:, None]
         p0, v0, w0 = p[idx], v[idx], w[idx]
         p1, v1 = rk4_step(p0, v0, w0, h, model)
 
@@ -522,6 +539,8 @@ def propagate(
                     normal_world=normal.copy(),
                     velocity_in_world_mps=vc.copy(),
                     velocity_out_world_mps=v_out.copy(),
+                    spin_in_world_radps=w0[j].copy(),
+                    spin_out_world_radps=w_out.copy(),
                 )
             )
             if surface in stop_surfaces:
@@ -531,7 +550,9 @@ def propagate(
                 continue
             p[i], v[i], w[i] = pc, v_out, w_out
             if float(v_out @ normal) < rest_speed_mps:
-                reason[i] = "rest"
+                # It no longer bounces: it rolls or slides along the surface, or lies still.
+                moving = np.linalg.norm(v_out - (v_out @ normal) * normal) >= rest_speed_mps
+                reason[i] = "rolling" if moving else "rest"
                 active[i] = False
 
     out = BallState(p[0], v[0], w[0]) if single else BallState(p, v, w)

@@ -37,7 +37,7 @@ class Surface(enum.StrEnum):
         return self in (Surface.ROBOT_RACKET, Surface.OPPONENT_RACKET)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ContactEvent:
     """One impact of the ball, resolved at the instant of contact.
 
@@ -48,6 +48,8 @@ class ContactEvent:
         normal_world: Unit contact normal, pointing from the surface to the ball.
         velocity_in_world_mps: Ball velocity just before the impact.
         velocity_out_world_mps: Ball velocity just after the impact.
+        spin_in_world_radps: Ball angular velocity just before the impact.
+        spin_out_world_radps: Ball angular velocity just after the impact.
     """
 
     time_s: float
@@ -56,15 +58,23 @@ class ContactEvent:
     normal_world: NDArray[np.float64]
     velocity_in_world_mps: NDArray[np.float64]
     velocity_out_world_mps: NDArray[np.float64]
+    spin_in_world_radps: NDArray[np.float64]
+    spin_out_world_radps: NDArray[np.float64]
 
     def to_dict(self) -> dict[str, object]:
         """A JSON-ready dictionary (lists of floats for the vectors)."""
+        vectors = (
+            "position_world_m",
+            "normal_world",
+            "velocity_in_world_mps",
+            "velocity_out_world_mps",
+            "spin_in_world_radps",
+            "spin_out_world_radps",
+        )
         return {
             "time_s": self.time_s,
             "surface": self.surface.value,
-            "position_world_m": [float(c) for c in self.position_world_m],
-            "velocity_in_world_mps": [float(c) for c in self.velocity_in_world_mps],
-            "velocity_out_world_mps": [float(c) for c in self.velocity_out_world_mps],
+            **{k: [float(c) for c in getattr(self, k)] for k in vectors},
         }
 
 

@@ -18,6 +18,10 @@ How the ball is simulated (DESIGN.md section 4):
   model: the time of contact is found from the depth and the approach speed,
   the velocity and spin are replaced, and the ball is moved to where it would
   be after leaving the surface at that time.
+- Contacts are checked at the end of every step, on the poses of the new
+  time, so that no observer sees the ball inside a surface; a racket blade
+  also gets a swept test (did the ball's centre cross the blade's mid-plane
+  since the last step?), so no ball is fast enough to pass through it.
 - Rackets of virtual players are mocap bodies whose pose is advanced each step
   from a commanded twist; rackets and links of a simulated robot (added later
   through :meth:`TableWorld.from_spec`) take their velocity from MuJoCo.
@@ -251,6 +255,16 @@ class _Collider:
     geom_id: int
     surface: Surface | None  # None: the table top, classified by where the ball touches it
     mocap: int  # index into the world's rackets, or -1 for a body MuJoCo moves
+    blade: int  # index into the swept-test slots for a racket blade (a cylinder), else -1
+
+
+@dataclass(frozen=True)
+class _Penetration:
+    collider: _Collider
+    normal: FloatArray
+    depth_m: float
+    surface_velocity_mps: FloatArray
+    approach_speed_mps: float  # minus the relative normal velocity, > 0 when approaching
 
 
 class TableWorld:
@@ -300,10 +314,11 @@ class TableWorld:
         self._rackets: dict[Surface, _Racket] = {}
         racket_list: list[_Racket] = []
         colliders = [
-            _Collider(m.geom(TABLE_GEOM).id, None, -1),
-            _Collider(m.geom(NET_GEOM).id, Surface.NET, -1),
-            _Collider(m.geom(FLOOR_GEOM).id, Surface.FLOOR, -1),
+            _Collider(m.geom(TABLE_GEOM).id, None, -1, -1),
+            _Collider(m.geom(NET_GEOM).id, Surface.NET, -1, -1),
+            _Collider(m.geom(FLOOR_GEOM).id, Surface.FLOOR, -1, -1),
         ]
+        blades = 0
         for surface in config.mocap_rackets:
             racket = _Racket(
                 int(m.body(_racket_body_name(surface)).mocapid[0]), np.zeros(3), np.zeros(3)
@@ -311,8 +326,11 @@ class TableWorld:
             self._rackets[surface] = racket
             racket_list.append(racket)
             colliders.append(
-                _Collider(m.geom(f"{surface.value}_blade").id, surface, len(racket_list) - 1)
+                _Collider(
+                    m.geom(f"{surface.value}_blade").id, surface, len(racket_list) - 1, blades
+                )
             )
+            blades += 1
         for name, surface in extra.items():
             try:
                 gid = m.geom(name).id
@@ -320,8 +338,13 @@ class TableWorld:
                 raise SimError(
                     f"no geom named {name!r} in the world to collide the ball with"
                 ) from exc
-            colliders.append(_Collider(gid, surface, -1))
+            is_blade = surface.is_racket and m.geom_type[gid] == mujoco.mjtGeom.mjGEOM_CYLINDER
+            colliders.append(_Collider(gid, surface, -1, blades if is_blade else -1))
+            blades += int(is_blade)
         self._colliders = tuple(colliders)
+        self._blades = tuple(c for c in colliders if c.blade >= 0)
+        # Ball centre in each blade's frame after the previous step (None: unknown).
+        self._blade_previous: list[FloatArray | None] = [None] * blades
         self._racket_list = tuple(racket_list)
         self._fromto = np.zeros(6)
         self._twist = np.zeros(6)
@@ -383,6 +406,7 @@ class TableWorld:
         self._set_ball(state.position_world_m, state.velocity_world_mps, state.spin_world_radps)
         self._events.clear()
         mujoco.mj_forward(self.model, d)
+        self._blade_previous = [None] * len(self._blade_previous)
 
     def set_racket(
         self,
@@ -412,6 +436,7 @@ class TableWorld:
         racket.velocity_world_mps = np.array(velocity_world_mps, dtype=float)
         racket.angular_velocity_world_radps = np.array(angular_velocity_world_radps, dtype=float)
         mujoco.mj_kinematics(self.model, self.data)
+        self._blade_previous = [None] * len(self._blade_previous)  # a jump is not a sweep
 
     # --- stepping ----------------------------------------------------------------------------
 
@@ -422,7 +447,6 @@ class TableWorld:
         dt = m.opt.timestep
         for _ in range(n):
             mujoco.mj_step1(m, d)
-            self._resolve_contacts(new)
             v = d.qvel[self._qvel : self._qvel + 3]
             d.xfrc_applied[self._ball_body, :3] = self._mass * aerodynamic_acceleration(
                 v, self._spin_world(), self.config.ball_model
@@ -430,6 +454,10 @@ class TableWorld:
             mujoco.mj_step2(m, d)
             for racket in self._racket_list:
                 self._advance_mocap(racket, dt)
+            # Poses at the new time, so that contacts are found and resolved before anyone
+            # (a controller, a renderer) sees the ball inside a surface.
+            mujoco.mj_kinematics(m, d)
+            self._resolve_contacts(new)
             if self._bad_qacc.number:
                 raise SimError(
                     f"MuJoCo became unstable at t = {d.time:.4f} s (bad accelerations); "
@@ -467,51 +495,114 @@ class TableWorld:
         lever = point - d.geom_xpos[collider.geom_id]
         return self._twist[3:] + np.cross(self._twist[:3], lever)
 
-    def _resolve_contacts(self, new: list[ContactEvent]) -> None:
-        m, d = self.model, self.data
-        fromto = self._fromto
-        for collider in self._colliders:
-            dist = mujoco.mj_geomDistance(m, d, self._ball_geom, collider.geom_id, 0.0, fromto)
+    def _ball_in_blade_frame(self, collider: _Collider, p: FloatArray) -> FloatArray:
+        d = self.data
+        rot = d.geom_xmat[collider.geom_id].reshape(3, 3)
+        return rot.T @ (p - d.geom_xpos[collider.geom_id])
+
+    def _penetration(
+        self, collider: _Collider, p: FloatArray, v: FloatArray
+    ) -> _Penetration | None:
+        """How far the ball overlaps a collider now, or None.
+
+        A racket blade gets a swept test as well: if the ball's centre crossed
+        the blade's mid-plane within its rim since the previous step, the ball
+        hit the face it came from, however fast it was, and the overlap is
+        measured from that face.
+        """
+        d = self.data
+        normal = depth = None
+        if collider.blade >= 0:
+            before = self._blade_previous[collider.blade]
+            now = self._ball_in_blade_frame(collider, p)
+            if before is not None and before[2] * now[2] < 0.0:
+                s = before[2] / (before[2] - now[2])
+                crossing = before[:2] + s * (now[:2] - before[:2])
+                radius_m, half_thickness_m = self.model.geom_size[collider.geom_id][:2]
+                if np.hypot(*crossing) <= radius_m:
+                    side = np.sign(before[2])
+                    normal = side * d.geom_xmat[collider.geom_id].reshape(3, 3)[:, 2]
+                    depth = self._radius + half_thickness_m + abs(now[2])
+        if normal is None:
+            dist = mujoco.mj_geomDistance(
+                self.model, d, self._ball_geom, collider.geom_id, 0.0, self._fromto
+            )
             if dist >= 0.0:
-                continue
-            # Normal from the surface to the ball; fromto runs ball -> other geom.
-            normal = fromto[3:] - fromto[:3]
+                return None
+            # fromto runs from the ball's surface to the other geom's: overlapping, that
+            # segment points from the ball into the surface's outside, i.e. along the normal.
+            normal = self._fromto[3:] - self._fromto[:3]
             length = np.linalg.norm(normal)
-            p = d.qpos[self._qpos : self._qpos + 3].copy()
             if length < 1e-12:
                 normal = p - d.geom_xpos[collider.geom_id]
                 length = np.linalg.norm(normal)
             normal = normal / length
-            v = d.qvel[self._qvel : self._qvel + 3].copy()
-            v_surface = self._surface_velocity(collider, p - self._radius * normal)
-            u_n = float((v - v_surface) @ normal)
             depth = -dist
-            if u_n >= 0.0:  # already leaving: only undo the overlap
-                d.qpos[self._qpos : self._qpos + 3] = p + depth * normal
-                continue
-            dt = m.opt.timestep
-            tau = min(depth / -u_n, dt)
-            p_contact = p - (v - v_surface) * tau
-            surface = collider.surface or classify_table_contact(p_contact)
-            contact = self.config.ball_model.contact_for(surface)
+        v_surface = self._surface_velocity(collider, p - self._radius * normal)
+        return _Penetration(
+            collider, normal, float(depth), v_surface, float((v_surface - v) @ normal)
+        )
+
+    def _resolve_contacts(self, new: list[ContactEvent]) -> None:
+        """Resolve the ball's impacts of the last step, earliest first.
+
+        The time of contact is back-dated from the overlap and the approach
+        speed; after each impact the remaining overlaps are measured again
+        from the ball's new position (a ball can meet the net and the table in
+        one step).
+        """
+        d = self.data
+        dt = self.model.opt.timestep
+        ball = self.config.ball_model.ball
+        qp = slice(self._qpos, self._qpos + 3)
+        qv = slice(self._qvel, self._qvel + 3)
+        for _ in range(4):
+            p, v = d.qpos[qp].copy(), d.qvel[qv].copy()
+            hits = [h for c in self._colliders if (h := self._penetration(c, p, v)) is not None]
+            leaving = [h for h in hits if h.approach_speed_mps <= 0.0]
+            for h in leaving:  # only undo the overlap
+                d.qpos[qp] += h.depth_m * h.normal
+            hits = [h for h in hits if h.approach_speed_mps > 0.0]
+            if not hits:
+                break
+            tau_of = {id(h): min(h.depth_m / h.approach_speed_mps, dt) for h in hits}
+            first = max(hits, key=lambda h: tau_of[id(h)])
+            tau = tau_of[id(first)]
+            p = d.qpos[qp].copy()
+            p_contact = p - v * tau
+            surface = first.collider.surface or classify_table_contact(p_contact)
             w = self._spin_world()
-            v_out, w_out = impact(v, w, normal, contact, self.config.ball_model.ball, v_surface)
+            v_out, w_out = impact(
+                v,
+                w,
+                first.normal,
+                self.config.ball_model.contact_for(surface),
+                ball,
+                first.surface_velocity_mps,
+            )
             p_out = p + (v_out - v) * tau
-            overlap = -(dist + float((v_out - v) @ normal) * tau)
+            overlap = first.depth_m - float((v_out - v) @ first.normal) * tau
             if overlap > 0.0:
-                p_out = p_out + overlap * normal
+                p_out = p_out + overlap * first.normal
             self._set_ball(p_out, v_out, w_out)
-            if -u_n >= self.config.event_speed_mps:
+            d.geom_xpos[self._ball_geom] = p_out  # keep the next distance queries current
+            if first.approach_speed_mps >= self.config.event_speed_mps:
                 new.append(
                     ContactEvent(
                         time_s=float(d.time - tau),
                         surface=surface,
                         position_world_m=p_contact,
-                        normal_world=normal.copy(),
+                        normal_world=first.normal.copy(),
                         velocity_in_world_mps=v,
                         velocity_out_world_mps=v_out.copy(),
+                        spin_in_world_radps=w,
+                        spin_out_world_radps=w_out.copy(),
                     )
                 )
+        new.sort(key=lambda e: e.time_s)
+        p = d.qpos[qp]
+        for c in self._blades:
+            self._blade_previous[c.blade] = self._ball_in_blade_frame(c, p)
 
     def run_until(
         self,

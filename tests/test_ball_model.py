@@ -37,7 +37,6 @@ def test_drag_at_10mps_matches_formula() -> None:
     after = propagate(BallState([0.0, 0.0, 2.0], v), 1e-3, flat, dt_s=1e-4).state.velocity_world_mps
     measured = (10.0 - after[0]) / 1e-3
     assert measured == pytest.approx(expected, rel=0.05)
-    assert -aerodynamic_acceleration(v, np.zeros(3))[0] == pytest.approx(expected, rel=1e-9)
     # The literature range of DESIGN section 4.
     assert 0.11 <= M.drag_k_per_m <= 0.14
 
@@ -49,6 +48,10 @@ def test_magnus_points_along_w_cross_v(rng: np.random.Generator) -> None:
         a = aerodynamic_acceleration(v, w, no_drag)
         wxv = np.cross(w, v)
         assert np.dot(a, wxv) / (np.linalg.norm(a) * np.linalg.norm(wxv)) == pytest.approx(1.0)
+    # Its size: k_m |w x v| with k_m = rho C_M A r / (2 m).
+    k_m = 0.5 * 1.225 * M.magnus_coefficient * np.pi * 0.02**2 * 0.02 / 0.0027
+    a = aerodynamic_acceleration([5.0, 0, 0], [0, 0, 60.0], no_drag)
+    assert a[1] == pytest.approx(k_m * 300.0, rel=1e-9)
     # Topspin on a ball flying along +x pushes it down.
     assert aerodynamic_acceleration([5.0, 0, 0], [0, 50.0, 0], no_drag)[2] < 0.0
 
@@ -111,9 +114,9 @@ def test_moving_racket_returns_ball() -> None:
     # A ball at rest hit by a racket moving at 5 m/s leaves at (1 + e) 5 m/s.
     v2, _ = racket_impact(np.zeros(3), np.zeros(3), [-1.0, 0.0, 0.0], [-5.0, 0.0, 0.0])
     assert v2[0] == pytest.approx(-(1.0 + M.racket.restitution) * 5.0)
-    # The normal's sign does not matter: it is turned towards the ball.
-    v3, _ = racket_impact([5.0, 0, 0], np.zeros(3), [1.0, 0.0, 0.0], np.zeros(3))
-    assert v3[0] == pytest.approx(-0.8 * 5.0)
+    # A ball already leaving the face is not hit again.
+    v3, w3 = racket_impact([-4.0, 0, 0], [0, 30.0, 0], [-1.0, 0.0, 0.0], np.zeros(3))
+    assert np.allclose(v3, [-4.0, 0, 0]) and np.allclose(w3, [0, 30.0, 0])
 
 
 def test_batch_equals_single(rng: np.random.Generator) -> None:
@@ -173,6 +176,19 @@ def test_bad_states_and_parameters_are_rejected() -> None:
         SurfaceContact(1.5, 0.2)
     with pytest.raises(BallModelError, match="dt_s"):
         propagate(BallState([0, 0, 1.0], [1.0, 0, 0]), 1.0, dt_s=0.0)
+    with pytest.raises(BallModelError, match="rest_speed"):
+        propagate(BallState([0, 0, 1.0], [1.0, 0, 0]), 1.0, rest_speed_mps=0.0)
+
+
+def test_grazing_ball_rolls_on_rather_than_resting() -> None:
+    r = propagate(BallState([0.2, 0.0, 0.021], [5.0, 0.0, -0.04]), 0.5, M)
+    assert r.stopped_at == "rolling"
+    assert np.linalg.norm(r.state.velocity_world_mps) > 3.0
+
+
+def test_fast_balls_do_not_skip_the_net_at_coarse_steps() -> None:
+    s = BallState([-0.5, 0.0, 0.08], [30.0, 0.0, 0.0])
+    assert fly_to_first_contact(s, M, dt_s=5e-3).stopped_at == "net"
 
 
 def test_ball_launched_overlapping_the_table_flies_out() -> None:

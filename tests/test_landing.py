@@ -15,7 +15,7 @@ from sim.world import TableWorld, WorldConfig
 
 def event(surface: Surface, x: float, y: float = 0.0, z: float = 0.02) -> ContactEvent:
     v = np.zeros(3)
-    return ContactEvent(0.0, surface, np.array([x, y, z]), np.array([0, 0, 1.0]), v, v)
+    return ContactEvent(0.0, surface, np.array([x, y, z]), np.array([0, 0, 1.0]), v, v, v, v)
 
 
 def test_classification() -> None:

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import itertools
 
+import mujoco
 import numpy as np
 import pytest
 
-from robot_tt.ball import DEFAULT_BALL_MODEL, BallState, propagate, sample_trajectory
+from robot_tt.ball import DEFAULT_BALL_MODEL, BallState, impact, propagate, sample_trajectory
 from robot_tt.ball_data import load_real_ball_states
 from robot_tt.contact import Surface
 from sim import SimError
@@ -18,8 +19,9 @@ M = DEFAULT_BALL_MODEL
 R_FACING_MINUS_X = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def world() -> TableWorld:
+    """A fresh world per test, so no racket or ball state leaks between tests."""
     return TableWorld()
 
 
@@ -66,12 +68,15 @@ def test_drop_on_still_racket_restitution(world: TableWorld, drop_height_m: floa
     assert world.events[0].surface is Surface.OPPONENT_RACKET
 
 
-@pytest.mark.parametrize("speed_mps", [15.0, 25.0])
+@pytest.mark.parametrize(
+    ("speed_mps", "timestep_s"), [(15.0, 5e-4), (25.0, 5e-4), (50.0, 5e-4), (30.0, 1e-3)]
+)
 @pytest.mark.parametrize("racket_speed_mps", [0.0, 10.0])
 @pytest.mark.parametrize("offset_y_m", [0.0, 0.05, -0.06])
 def test_fast_balls_never_pass_through_the_racket(
-    world: TableWorld, speed_mps: float, racket_speed_mps: float, offset_y_m: float
+    speed_mps: float, timestep_s: float, racket_speed_mps: float, offset_y_m: float
 ) -> None:
+    world = TableWorld(WorldConfig(timestep_s=timestep_s))
     racket_x = 1.0
     world.set_racket(
         Surface.OPPONENT_RACKET,
@@ -80,7 +85,7 @@ def test_fast_balls_never_pass_through_the_racket(
         velocity_world_mps=[-racket_speed_mps, 0.0, 0.0],
     )
     world.launch_ball(BallState([0.4, 0.0, 0.3], [speed_mps, 0.0, 0.0]))
-    for _ in range(200):  # 0.1 s: long past the impact
+    for _ in range(round(0.1 / timestep_s)):  # long past the impact
         world.step()
         blade_x = world.data.mocap_pos[0][0]
         assert world.data.qpos[0] < blade_x, "the ball got behind the blade"
@@ -196,3 +201,44 @@ def test_world_errors_are_sim_errors() -> None:
         WorldConfig(timestep_s=0.01)
     with pytest.raises(SimError, match="one ball"):
         w.launch_ball(BallState(np.zeros((2, 3)), np.zeros((2, 3))))
+
+
+def test_spin_is_tracked_in_the_world_frame(world: TableWorld) -> None:
+    # Sidespin and topspin on a bounce: the spin axis turns, which a body/world frame
+    # mix-up would get wrong.
+    s = BallState([-1.0, 0.1, 0.25], [3.0, 1.0, -1.0], [20.0, 80.0, -60.0])
+    world.launch_ball(s)
+    world.run_until(0.3, {Surface.ROBOT_COURT})
+    world.step(40)
+    bounce = world.events[0]
+    _expected_v, expected_w = impact(
+        bounce.velocity_in_world_mps, s.spin_world_radps, [0, 0, 1.0], M.table, M.ball
+    )
+    assert np.allclose(bounce.spin_out_world_radps, expected_w)
+
+    def axis(w: np.ndarray) -> np.ndarray:
+        return w / np.linalg.norm(w)
+
+    assert np.degrees(np.arccos(axis(expected_w) @ axis(s.spin_world_radps))) > 5.0  # it turned
+    assert np.allclose(world.ball_state().spin_world_radps, expected_w, atol=1e-9)
+    twist = np.zeros(6)
+    mujoco.mj_forward(world.model, world.data)
+    mujoco.mj_objectVelocity(
+        world.model, world.data, mujoco.mjtObj.mjOBJ_BODY, world.model.body("ball").id, twist, 0
+    )
+    assert np.allclose(twist[:3], expected_w, atol=1e-9)
+
+
+def test_two_impacts_in_one_step_are_resolved_in_time_order(world: TableWorld) -> None:
+    # A ball dropping onto the table at the foot of the net touches both within a step.
+    s = BallState([-0.0256, 0.0, 0.03], [1.2, 0.0, -1.0])
+    world.launch_ball(s)
+    start = world.time_s
+    world.run_until(0.05)
+    times = [e.time_s for e in world.events]
+    assert times == sorted(times)
+    model = propagate(s, 0.05, M, dt_s=1e-4)
+    assert [e.surface for e in world.events[:2]] == [e.surface for e in model.events[:2]]
+    assert np.allclose(
+        [t - start for t in times[:2]], [e.time_s for e in model.events[:2]], atol=1e-3
+    )
