@@ -5,8 +5,10 @@ How the ball is simulated (DESIGN.md section 4):
 - MuJoCo integrates the ball as a free body under gravity at a 0.5 ms step
   with ``implicitfast``.
 - Drag and Magnus lift act on the ball alone, through ``xfrc_applied``,
-  computed each step by the shared model (:mod:`robot_tt.ball`); MuJoCo's
-  global fluid model is off, since it would also drag every arm link.
+  computed each step by the shared model (:mod:`robot_tt.ball`) at the step's
+  midpoint velocity; MuJoCo's global fluid model is off, since it would also
+  drag every arm link. The semi-implicit Euler overshoot of the ball's
+  position (dt^2 a / 2 per step) is taken back after each step.
 - The ball takes no part in MuJoCo's contact solver (its geom has
   ``contype = conaffinity = 0``): MuJoCo's soft contacts give a restitution
   that depends on the step and only about a fifth of the Coulomb friction at
@@ -15,9 +17,10 @@ How the ball is simulated (DESIGN.md section 4):
   world measures the signed distance from the ball to each surface it can hit
   (``mj_geomDistance``, MuJoCo's own collision geometry, so meshes of an arm
   work alike), and on penetration resolves the impact with the shared impact
-  model: the time of contact is found from the depth and the approach speed,
-  the velocity and spin are replaced, and the ball is moved to where it would
-  be after leaving the surface at that time.
+  model: the time of first touch is found from the depth and the approach
+  speed and refined by measuring the distance there, the normal is taken at
+  the touching position, the velocity and spin are replaced, and the ball is
+  moved to where it would be after leaving the surface at that time.
 - Contacts are checked at the end of every step, on the poses of the new
   time, so that no observer sees the ball inside a surface; a racket blade
   also gets a swept test (did the ball's centre cross the blade's mid-plane
@@ -39,7 +42,14 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, BallState, aerodynamic_acceleration, impact
+from robot_tt.ball import (
+    DEFAULT_BALL_MODEL,
+    BallModel,
+    BallState,
+    aerodynamic_acceleration,
+    flight_acceleration,
+    impact,
+)
 from robot_tt.contact import ContactEvent, Surface, classify_table_contact
 from robot_tt.geometry import ITTF_TABLE, TableGeometry
 from sim import SimError
@@ -352,6 +362,7 @@ class TableWorld:
         self._mass = config.ball_model.ball.mass_kg
         self._radius = config.ball_model.ball.radius_m
         self._bad_qacc = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        self._half_dt2 = 0.5 * m.opt.timestep**2
         self.steps_taken = 0
         mujoco.mj_forward(m, self.data)
 
@@ -447,11 +458,14 @@ class TableWorld:
         dt = m.opt.timestep
         for _ in range(n):
             mujoco.mj_step1(m, d)
-            v = d.qvel[self._qvel : self._qvel + 3]
-            d.xfrc_applied[self._ball_body, :3] = self._mass * aerodynamic_acceleration(
-                v, self._spin_world(), self.config.ball_model
-            )
+            d.xfrc_applied[self._ball_body, :3] = self._aerodynamic_force()
             mujoco.mj_step2(m, d)
+            # Semi-implicit Euler puts a free body dt^2 a / 2 too far along its acceleration
+            # each step (2.5 mm per second of flight under gravity at 0.5 ms); take it back,
+            # which makes the ball's position update exact for a constant acceleration.
+            d.qpos[self._qpos : self._qpos + 3] -= (
+                self._half_dt2 * d.qacc[self._qvel : self._qvel + 3]
+            )
             for racket in self._racket_list:
                 self._advance_mocap(racket, dt)
             # Poses at the new time, so that contacts are found and resolved before anyone
@@ -466,6 +480,19 @@ class TableWorld:
         self.steps_taken += n
         self._events.extend(new)
         return new
+
+    def _aerodynamic_force(self) -> FloatArray:
+        """Drag and Magnus force on the ball for the coming step, N.
+
+        Evaluated at the step's midpoint velocity (estimated with the current
+        acceleration), which keeps MuJoCo's first-order velocity update within
+        a millimetre of the model over a second of flight.
+        """
+        model = self.config.ball_model
+        v = self.data.qvel[self._qvel : self._qvel + 3]
+        w = self._spin_world()
+        v_mid = v + (0.5 * self.model.opt.timestep) * flight_acceleration(v, w, model)
+        return self._mass * aerodynamic_acceleration(v_mid, w, model)
 
     def _advance_mocap(self, racket: _Racket, dt: float) -> None:
         d = self.data
@@ -543,6 +570,45 @@ class TableWorld:
             collider, normal, float(depth), v_surface, float((v_surface - v) @ normal)
         )
 
+    def _refine_contact(
+        self, hit: _Penetration, p: FloatArray, v: FloatArray, tau: float, dt: float
+    ) -> tuple[float, FloatArray]:
+        """Back-date an impact to the moment of first touch and take the normal there.
+
+        The overlap measured at the end of the step gives a first estimate of
+        how long ago the ball touched; the distance at that earlier position
+        (relative to the surface, which may move) corrects it. The normal is
+        taken at the touching position: on an edge of the table it differs
+        much from the normal of the overlapping ball.
+        """
+        if hit.collider.blade >= 0:
+            return tau, hit.normal  # a flat face: the normal is exact already
+        d, gid = self.data, hit.collider.geom_id
+        u = v - hit.surface_velocity_mps
+        saved = d.geom_xpos[self._ball_geom].copy()
+        normal = hit.normal
+        try:
+            for _ in range(3):
+                q = p - u * tau  # where the ball was relative to the surface's current pose
+                d.geom_xpos[self._ball_geom] = q
+                dist = mujoco.mj_geomDistance(
+                    self.model, d, self._ball_geom, gid, self._radius, self._fromto
+                )
+                gap = q - self._fromto[3:]
+                length = np.linalg.norm(gap)
+                if dist <= -self._radius or length < 1e-9:
+                    break
+                normal = gap / length
+                approach = -float(u @ normal)
+                if approach <= 0.0:
+                    break
+                tau = min(max(tau - dist / approach, 0.0), dt)
+                if abs(dist) < 1e-7:
+                    break
+        finally:
+            d.geom_xpos[self._ball_geom] = saved
+        return tau, normal
+
     def _resolve_contacts(self, new: list[ContactEvent]) -> None:
         """Resolve the ball's impacts of the last step, earliest first.
 
@@ -567,8 +633,15 @@ class TableWorld:
                 break
             tau_of = {id(h): min(h.depth_m / h.approach_speed_mps, dt) for h in hits}
             first = max(hits, key=lambda h: tau_of[id(h)])
-            tau = tau_of[id(first)]
             p = d.qpos[qp].copy()
+            tau, normal = self._refine_contact(first, p, v, tau_of[id(first)], dt)
+            first = _Penetration(
+                first.collider,
+                normal,
+                first.depth_m,
+                first.surface_velocity_mps,
+                float((first.surface_velocity_mps - v) @ normal),
+            )
             p_contact = p - v * tau
             surface = first.collider.surface or classify_table_contact(p_contact)
             w = self._spin_world()

@@ -117,7 +117,7 @@ def test_drag_in_mujoco_matches_formula(world: TableWorld) -> None:
     assert deceleration == pytest.approx(expected, rel=0.05)
 
 
-def test_free_flight_matches_the_model_within_5mm(
+def test_free_flight_matches_the_model_within_1mm(
     world: TableWorld, rng: np.random.Generator
 ) -> None:
     times = np.arange(1, 11) * 0.1
@@ -131,11 +131,12 @@ def test_free_flight_matches_the_model_within_5mm(
         assert not world.events
         model_p, _ = sample_trajectory(s, times, M, dt_s=5e-4)
         sim_p = p[np.searchsorted(t, times - 1e-9)]
-        assert np.max(np.linalg.norm(sim_p - model_p, axis=1)) < 0.005
+        # The issue asks for 5 mm; the world holds 1 mm (midpoint drag, exact gravity step).
+        assert np.max(np.linalg.norm(sim_p - model_p, axis=1)) < 0.001
 
 
-def test_table_bounce_matches_the_model_within_2cm(world: TableWorld) -> None:
-    data = load_real_ball_states().sample(20, np.random.default_rng(7))
+def test_table_bounce_matches_the_model_within_5mm(world: TableWorld) -> None:
+    data = load_real_ball_states().sample(60, np.random.default_rng(7))
     checked = 0
     for i in range(len(data)):
         s = data.states[i]
@@ -148,12 +149,13 @@ def test_table_bounce_matches_the_model_within_2cm(world: TableWorld) -> None:
             continue  # something else was hit in the extra 0.2 s
         _t, p = record(world, s, horizon)
         assert [e.surface for e in world.events] == [e.surface for e in model.events]
-        assert np.linalg.norm(p[-1] - model.state.position_world_m) < 0.02
+        # The issue asks for 2 cm; edge hits included, the world holds 5 mm.
+        assert np.linalg.norm(p[-1] - model.state.position_world_m) < 0.005
         assert world.events[0].time_s - (world.time_s - horizon) == pytest.approx(
             model.events[0].time_s, abs=1e-3
         )
         checked += 1
-    assert checked >= 15
+    assert checked >= 45
 
 
 def test_events_come_in_order_with_their_times(world: TableWorld) -> None:
