@@ -1,0 +1,158 @@
+"""Leave-one-subject-out evaluation, as in section 3.2 of Muelling et al. (2014).
+
+For each left-out unit (a non-expert subject, or the expert's cooperative
+games, reported as ``cooperative``), the weights are learned without that
+unit's rallies and without 20 held-out rallies of the expert's competitive
+game. The reported figure is the average reward per state-action pair of the
+held-out expert rallies minus that of the unit's test rallies (its
+competitive game; for ``cooperative``, the expert's cooperative game), with
+the terminal feature excluded and the weights scaled to unit norm, so that
+methods compare. Table 1 gives it per method and unit; Table 2 gives MMS at
+horizons 1 to 3, and the same difference for the states just before the
+terminal (the last stroke for H = 2, the last two for H = 3).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from strategy.demos import Rally
+from strategy.features import NON_TERMINAL
+from strategy.irl import METHODS, IRLError, Method, mmg, mms, relative_entropy, split_expert
+
+COOPERATIVE = "cooperative"
+
+
+@dataclass(frozen=True)
+class LosoResult:
+    """Tables 1 and 2.
+
+    Attributes:
+        table1: ``{method: {unit: difference}}``.
+        table2: ``{"horizon": {H: {unit: diff}}, "before_terminal": {H: {unit: diff}}}``.
+        units: The left-out units in table order.
+        held_out_expert_rallies: How many expert rallies were held out.
+    """
+
+    table1: dict[str, dict[str, float]]
+    table2: dict[str, dict[int, dict[str, float]]]
+    units: tuple[str, ...]
+    held_out_expert_rallies: int
+
+
+def _mean_reward(rallies: Sequence[Rally], w: np.ndarray, last: int | None = None) -> float:
+    rows = [r.features[: r.strokes][-last:] if last else r.features[: r.strokes] for r in rallies]
+    rows = [x for x in rows if x.shape[0]]
+    if not rows:
+        return float("nan")
+    f = np.vstack(rows)[:, NON_TERMINAL]
+    return float((f @ w[NON_TERMINAL]).mean())
+
+
+def _learn(
+    method: Method, expert: Sequence[Rally], non: Sequence[Rally], horizon: int
+) -> np.ndarray:
+    if method == "mmg":
+        w = mmg(expert, non)
+    elif method == "mms":
+        w = mms(expert, non, horizon=horizon)
+    else:
+        w = relative_entropy(expert, non)
+    norm = float(np.linalg.norm(w))
+    return w / norm if norm > 0.0 else w
+
+
+def leave_one_subject_out(
+    rallies: Sequence[Rally],
+    expert: str,
+    rng: np.random.Generator,
+    held_out: int = 20,
+    horizon: int = 3,
+    methods: Sequence[Method] = METHODS,
+) -> LosoResult:
+    """Tables 1 and 2 of the paper for these demonstrations.
+
+    Args:
+        rallies: Every rally of the demonstrations.
+        expert: The expert subject's name.
+        rng: Draws the held-out expert rallies.
+        held_out: How many expert rallies to hold out (the paper: 20).
+        horizon: MMS horizon of Table 1 (the paper: 3).
+        methods: Which methods Table 1 reports.
+    """
+    split = split_expert(rallies, expert)
+    if len(split.expert) <= held_out:
+        raise IRLError(
+            f"the expert has {len(split.expert)} competitive rallies; need more than the "
+            f"{held_out} held out"
+        )
+    pick = set(rng.choice(len(split.expert), size=held_out, replace=False).tolist())
+    test_expert = [r for i, r in enumerate(split.expert) if i in pick]
+    train_expert = [r for i, r in enumerate(split.expert) if i not in pick]
+    subjects = [s for s in dict.fromkeys(r.subject for r in rallies) if s != expert]
+    units = (*subjects, COOPERATIVE)
+
+    def left_out(unit: str, r: Rally) -> bool:
+        return r.subject == expert if unit == COOPERATIVE else r.subject == unit
+
+    def test_rallies(unit: str) -> list[Rally]:
+        if unit == COOPERATIVE:
+            return [r for r in split.nonexpert if r.subject == expert]
+        return [r for r in split.nonexpert if r.subject == unit and r.condition == "competitive"]
+
+    table1: dict[str, dict[str, float]] = {m: {} for m in methods}
+    horizons: dict[int, dict[str, float]] = {h: {} for h in (1, 2, 3)}
+    before: dict[int, dict[str, float]] = {h: {} for h in (2, 3)}
+    for unit in units:
+        train_non = [r for r in split.nonexpert if not left_out(unit, r)]
+        test_unit = test_rallies(unit)
+        if not train_non or not test_unit:
+            continue
+        for method in methods:
+            w = _learn(method, train_expert, train_non, horizon)
+            table1[method][unit] = _mean_reward(test_expert, w) - _mean_reward(test_unit, w)
+        for h in (1, 2, 3):
+            w = _learn("mms", train_expert, train_non, h)
+            horizons[h][unit] = _mean_reward(test_expert, w) - _mean_reward(test_unit, w)
+            if h in before:
+                before[h][unit] = _mean_reward(test_expert, w, last=h - 1) - _mean_reward(
+                    test_unit, w, last=h - 1
+                )
+    return LosoResult(
+        table1=table1,
+        table2={"horizon": horizons, "before_terminal": before},
+        units=tuple(u for u in units if any(u in t for t in table1.values())),
+        held_out_expert_rallies=held_out,
+    )
+
+
+def format_tables(result: LosoResult) -> str:
+    """Tables 1 and 2 as fixed-width text."""
+    units = result.units
+    width = max(12, *(len(u) + 2 for u in units))
+    head = " " * 22 + "".join(f"{u:>{width}}" for u in units)
+    lines = [
+        "Table 1: average reward difference per state-action pair, held-out expert minus "
+        "subject (terminal feature excluded)",
+        head,
+    ]
+    for method, row in result.table1.items():
+        lines.append(
+            f"{method.upper():<22}" + "".join(f"{row.get(u, np.nan):>{width}.2f}" for u in units)
+        )
+    lines += ["", "Table 2: MMS by horizon", head]
+    for h, row in result.table2["horizon"].items():
+        lines.append(
+            f"{'horizon ' + str(h):<22}"
+            + "".join(f"{row.get(u, np.nan):>{width}.2f}" for u in units)
+        )
+    lines.append("directly before terminal")
+    for h, row in result.table2["before_terminal"].items():
+        lines.append(
+            f"{'horizon ' + str(h):<22}"
+            + "".join(f"{row.get(u, np.nan):>{width}.2f}" for u in units)
+        )
+    return "\n".join(lines)

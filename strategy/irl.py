@@ -1,0 +1,256 @@
+"""The three model-free inverse RL methods of Muelling et al. (2014), section 2.2.
+
+All three compare an expert's rallies with non-expert rallies (DESIGN
+section 9); none needs a model of the game:
+
+- :func:`mmg`, maximum margin for game values (Algorithm 2): Abbeel and Ng's
+  projection algorithm over the average feature counts of each non-expert
+  game.
+- :func:`mms`, maximum margin of state values (Algorithm 3): the expert's value
+  over a horizon H in every state it met against a k-nearest-neighbour
+  estimate of the non-experts' value in the same state. The objective
+  ``w^T D - lambda ||w||_2`` with ``||w||_2 <= 1`` (D the summed
+  differences) is maximised by ``w = D / ||D||`` whatever lambda, so that is
+  what it returns.
+- :func:`relative_entropy`, relative-entropy IRL (Algorithm 4, eq. 2) with a
+  uniform reference distribution: importance sampling over the non-expert
+  rallies, weights computed in log space, the L1 term handled by a proximal
+  (soft-threshold) step, w never renormalised during the ascent.
+
+A rally's feature count is the sum of its feature rows: its strokes and its
+terminal state (won +1 or lost -1 in the ``terminal`` feature).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from strategy import StrategyError
+from strategy.demos import Rally
+from strategy.weights import RewardWeights
+
+FloatArray = NDArray[np.float64]
+Method = Literal["mmg", "mms", "re"]
+METHODS: tuple[Method, ...] = ("mmg", "mms", "re")
+
+
+class IRLError(StrategyError):
+    """The demonstrations do not allow learning (no expert, no non-expert data)."""
+
+
+@dataclass(frozen=True)
+class ExpertSplit:
+    """The paper's expert and non-expert sets.
+
+    Attributes:
+        expert: The expert's rallies in the competitive condition.
+        nonexpert: Every other subject's rallies, and the expert's cooperative ones.
+    """
+
+    expert: tuple[Rally, ...]
+    nonexpert: tuple[Rally, ...]
+
+
+def split_expert(rallies: Sequence[Rally], expert: str) -> ExpertSplit:
+    """Expert set: ``expert`` in the competitive condition; non-expert set: everyone else
+    and the expert's cooperative games (its other games are in neither set)."""
+    ex = tuple(r for r in rallies if r.subject == expert and r.condition == "competitive")
+    non = tuple(
+        r
+        for r in rallies
+        if r.subject != expert or (r.subject == expert and r.condition == "cooperative")
+    )
+    if not ex:
+        subjects = sorted({r.subject for r in rallies})
+        raise IRLError(
+            f"no competitive rallies of expert {expert!r} (subjects: {', '.join(subjects)})"
+        )
+    if not non:
+        raise IRLError("no non-expert rallies to compare the expert with")
+    return ExpertSplit(ex, non)
+
+
+def feature_counts(rallies: Sequence[Rally]) -> FloatArray:
+    """Feature count of each rally (its rows summed), shape (R, 20)."""
+    return np.array([r.features.sum(axis=0) for r in rallies])
+
+
+# --- MMG ------------------------------------------------------------------------------------
+
+
+def mmg(
+    expert: Sequence[Rally], nonexpert: Sequence[Rally], tol: float = 1e-10, max_iter: int = 5000
+) -> FloatArray:
+    """Maximum margin for game values (Algorithm 2); returns w (not normalised).
+
+    Each non-expert policy is one game of one player (subject, condition,
+    game); its feature count is the mean over that game's rallies. The
+    projection algorithm converges to ``w = f_E - f_bar``, with ``f_bar`` the
+    point of the policies' convex hull nearest to the expert's count. The
+    projection algorithm converges slowly (sublinearly); 5000 steps of a few
+    microseconds bring the margin within 0.1 % of ``||w||^2``.
+    """
+    f_e = feature_counts(expert).mean(axis=0)
+    games: dict[tuple[str, str, int], list[Rally]] = {}
+    for r in nonexpert:
+        games.setdefault((r.subject, r.condition, r.game), []).append(r)
+    policies = np.array([feature_counts(g).mean(axis=0) for g in games.values()])
+    f_bar = policies[0]  # w^0 = 0 makes every policy the argmin; take the first
+    w = f_e - f_bar
+    for _ in range(max_iter):
+        f = policies[int(np.argmax(policies @ w))]  # argmin_i w^T (f_E - f_i)
+        step = f - f_bar
+        length2 = float(step @ step)
+        if length2 < 1e-18:  # zero-length step: nothing left to project on
+            break
+        lam = float(np.clip(step @ (f_e - f_bar) / length2, 0.0, 1.0))
+        f_bar = f_bar + lam * step
+        w_next = f_e - f_bar
+        done = np.linalg.norm(w_next - w) < tol
+        w = w_next
+        if done or np.linalg.norm(w) < tol:
+            break
+    return w
+
+
+# --- MMS ------------------------------------------------------------------------------------
+
+
+def horizon_values(rallies: Sequence[Rally], horizon: int) -> tuple[FloatArray, FloatArray]:
+    """Per stroke: its state vector and the mean feature row over the horizon.
+
+    For stroke t of a rally with strokes 0..T-1 and terminal row T, the mean
+    runs over rows t .. min(t + H - 1, T) (the paper's V with H_t).
+    """
+    if horizon < 1:
+        raise IRLError(f"horizon must be at least 1, got {horizon}")
+    states, values = [], []
+    for r in rallies:
+        f = r.features
+        c = np.vstack([np.zeros((1, f.shape[1])), np.cumsum(f, axis=0)])
+        t = np.arange(r.strokes)
+        end = np.minimum(t + horizon - 1, r.strokes) + 1  # exclusive
+        values.append((c[end] - c[t]) / (end - t)[:, None])
+        states.append(r.state_vectors)
+    return np.vstack(states), np.vstack(values)
+
+
+def nearest_neighbours(
+    query: FloatArray, pool: FloatArray, k: int, scale: FloatArray, chunk: int = 512
+) -> NDArray[np.int_]:
+    """Indices (Q, k) of the k states of ``pool`` with the largest Gaussian kernel
+    ``exp(-(s - s')^T Sigma^-1 (s - s'))`` to each query, ``Sigma = diag(scale)``."""
+    k = min(k, pool.shape[0])
+    inv = 1.0 / scale
+    p = pool * np.sqrt(inv)
+    p2 = np.sum(p * p, axis=1)
+    out = np.empty((query.shape[0], k), dtype=int)
+    for start in range(0, query.shape[0], chunk):
+        q = query[start : start + chunk] * np.sqrt(inv)
+        d2 = np.sum(q * q, axis=1)[:, None] + p2[None, :] - 2.0 * q @ p.T
+        out[start : start + chunk] = np.argpartition(d2, k - 1, axis=1)[:, :k]
+    return out
+
+
+def mms(
+    expert: Sequence[Rally], nonexpert: Sequence[Rally], horizon: int = 3, k: int = 5
+) -> FloatArray:
+    """Maximum margin of state values (Algorithm 3); returns a unit-norm w.
+
+    The state metric is the paper's Gaussian kernel with the data's standard
+    deviation on the diagonal of Sigma.
+    """
+    s_e, v_e = horizon_values(expert, horizon)
+    s_n, v_n = horizon_values(nonexpert, horizon)
+    scale = np.vstack([s_e, s_n]).std(axis=0)
+    scale = np.where(scale > 1e-12, scale, 1.0)
+    nn = nearest_neighbours(s_e, s_n, k, scale)
+    difference = (v_e - v_n[nn].mean(axis=1)).sum(axis=0)
+    norm = float(np.linalg.norm(difference))
+    return difference / norm if norm > 0.0 else difference
+
+
+# --- RE -------------------------------------------------------------------------------------
+
+
+def relative_entropy(
+    expert: Sequence[Rally],
+    nonexpert: Sequence[Rally],
+    l1: float = 0.01,
+    tol: float = 1e-8,
+    max_iter: int = 20000,
+) -> FloatArray:
+    """Relative-entropy IRL (Algorithm 4) with a uniform reference; returns w.
+
+    Maximises ``w^T f_E - ln sum_tau exp(w^T f_tau) - l1 ||w||_1`` over the
+    non-expert rallies tau (importance sampling with a uniform Q) by
+    accelerated proximal gradient ascent with step 1/L, L bounding the
+    curvature of the log-partition term.
+    """
+    if l1 < 0.0:
+        raise IRLError(f"l1 must be non-negative, got {l1}")
+    f_e = feature_counts(expert).mean(axis=0)
+    f_n = feature_counts(nonexpert)
+    centred = f_n - f_n.mean(axis=0)
+    lipschitz = max(float(np.max(np.sum(centred * centred, axis=1))), 1e-12)
+    step = 1.0 / lipschitz
+
+    def gradient(w: FloatArray) -> FloatArray:
+        logits = f_n @ w
+        logits -= logits.max()
+        p = np.exp(logits)
+        p /= p.sum()
+        return f_e - p @ f_n
+
+    def prox(w: FloatArray) -> FloatArray:
+        return np.sign(w) * np.maximum(np.abs(w) - step * l1, 0.0)
+
+    w = np.zeros(f_e.shape[0])
+    y, t = w.copy(), 1.0
+    for _ in range(max_iter):
+        w_next = prox(y + step * gradient(y))
+        t_next = 0.5 * (1.0 + np.sqrt(1.0 + 4.0 * t * t))
+        y = w_next + ((t - 1.0) / t_next) * (w_next - w)
+        delta = float(np.linalg.norm(w_next - w))
+        w, t = w_next, t_next
+        if delta < tol:
+            break
+    return w
+
+
+def learn(
+    rallies: Sequence[Rally],
+    expert: str,
+    method: Method,
+    horizon: int = 3,
+    k: int = 5,
+    l1: float = 0.01,
+) -> RewardWeights:
+    """Learn reward weights from demonstrations with one of the three methods."""
+    split = split_expert(rallies, expert)
+    if method == "mmg":
+        w = mmg(split.expert, split.nonexpert)
+    elif method == "mms":
+        w = mms(split.expert, split.nonexpert, horizon=horizon, k=k)
+    elif method == "re":
+        w = relative_entropy(split.expert, split.nonexpert, l1=l1)
+    else:
+        raise IRLError(f"unknown method {method!r} (expected one of {', '.join(METHODS)})")
+    params: dict[str, object] = {"horizon": horizon, "k": k} if method == "mms" else {}
+    if method == "re":
+        params = {"l1": l1}
+    return RewardWeights(
+        w,
+        {
+            "method": method,
+            "expert": expert,
+            "expert_rallies": len(split.expert),
+            "nonexpert_rallies": len(split.nonexpert),
+            **params,
+        },
+    )

@@ -1,0 +1,143 @@
+"""Reward weights: the learned ``w`` of the reward ``w^T f(s, a)``, as a JSON file.
+
+File format (UTF-8 JSON, nothing in it is ever executed or unpickled)::
+
+    {
+      "weights": {"cell_short_backhand": 0.12, ..., "terminal": 0.9},
+      "metadata": {"method": "re", "data": "demos/strokes.csv", "date": "2026-12-14", ...}
+    }
+
+``weights`` must name every feature of :data:`strategy.features.FEATURE_NAMES`
+exactly once with a finite number; ``metadata`` is a flat object of strings,
+numbers or booleans (``method``, ``data`` and ``date`` are written by
+``robot-tt learn``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from strategy import StrategyError
+from strategy.features import FEATURE_NAMES, N_FEATURES
+
+
+class WeightsError(StrategyError):
+    """A weight file is missing or malformed."""
+
+
+@dataclass(frozen=True, eq=False)
+class RewardWeights:
+    """One weight per reward feature, plus where they came from.
+
+    Attributes:
+        vector: The weights in the order of ``FEATURE_NAMES``, shape (20,).
+        metadata: Method, data, date and any other plain values.
+    """
+
+    vector: NDArray[np.float64]
+    metadata: MappingProxyType[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+
+    def __post_init__(self) -> None:
+        v = np.array(self.vector, dtype=float).reshape(-1)
+        if v.shape != (N_FEATURES,):
+            raise WeightsError(f"expected {N_FEATURES} weights, got {v.shape[0]}")
+        if not np.all(np.isfinite(v)):
+            raise WeightsError("weights must be finite numbers")
+        v.setflags(write=False)
+        object.__setattr__(self, "vector", v)
+        object.__setattr__(self, "metadata", MappingProxyType(dict(self.metadata)))
+
+    @classmethod
+    def from_mapping(cls, weights: dict[str, float], **metadata: Any) -> RewardWeights:
+        """Weights from a ``{feature name: value}`` mapping naming every feature."""
+        _check_names(set(weights), "weights")
+        return cls(
+            np.array([weights[n] for n in FEATURE_NAMES], dtype=float), MappingProxyType(metadata)
+        )
+
+    def as_dict(self) -> dict[str, float]:
+        """``{feature name: weight}`` in feature order."""
+        return {n: float(w) for n, w in zip(FEATURE_NAMES, self.vector, strict=True)}
+
+    def reward(self, feature_rows: ArrayLike) -> NDArray[np.float64]:
+        """``w^T f`` for feature rows of shape (N, 20)."""
+        return np.asarray(feature_rows, dtype=float) @ self.vector
+
+    def normalised(self) -> RewardWeights:
+        """The same direction with unit L2 norm (rewards then compare across methods)."""
+        norm = float(np.linalg.norm(self.vector))
+        if norm == 0.0:
+            return self
+        return RewardWeights(self.vector / norm, self.metadata)
+
+    def save(self, path: Path | str) -> Path:
+        """Write the weight file; returns its path."""
+        out = Path(path)
+        doc = {"weights": self.as_dict(), "metadata": dict(self.metadata)}
+        try:
+            out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        except OSError as exc:
+            raise WeightsError(f"cannot write {out}: {exc.strerror}") from exc
+        return out
+
+
+def _check_names(names: set[str], where: str) -> None:
+    unknown = sorted(names - set(FEATURE_NAMES))
+    missing = [n for n in FEATURE_NAMES if n not in names]
+    if unknown:
+        raise WeightsError(f"{where}: unknown feature {unknown[0]!r} (known: see FEATURE_NAMES)")
+    if missing:
+        raise WeightsError(f"{where}: missing feature {missing[0]!r}")
+
+
+def _reject_constant(token: str) -> float:
+    raise ValueError(f"{token} is not a finite number")
+
+
+def load_weights(path: Path | str) -> RewardWeights:
+    """Read and validate a weight file; every problem is one line naming the file."""
+    file = Path(path)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise WeightsError(f"{file}: cannot read ({exc.strerror})") from exc
+    except UnicodeDecodeError as exc:
+        raise WeightsError(f"{file}: not UTF-8 text") from exc
+    try:
+        doc = json.loads(text, parse_constant=_reject_constant)
+    except json.JSONDecodeError as exc:
+        raise WeightsError(f"{file}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
+    except ValueError as exc:
+        raise WeightsError(f"{file}: {exc}") from exc
+    if not isinstance(doc, dict) or not isinstance(doc.get("weights"), dict):
+        raise WeightsError(f'{file}: expected an object with a "weights" object')
+    extra = sorted(set(doc) - {"weights", "metadata"})
+    if extra:
+        raise WeightsError(f"{file}: unexpected top-level key {extra[0]!r}")
+    weights = doc["weights"]
+    _check_names(set(weights), str(file))
+    values = []
+    for name in FEATURE_NAMES:
+        value = weights[name]
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise WeightsError(
+                f"{file}: weight of {name!r} must be a number, got {type(value).__name__}"
+            )
+        if not math.isfinite(value):
+            raise WeightsError(f"{file}: weight of {name!r} is not finite")
+        values.append(float(value))
+    metadata = doc.get("metadata", {})
+    if not isinstance(metadata, dict):
+        raise WeightsError(f'{file}: "metadata" must be an object')
+    for key, value in metadata.items():
+        if not isinstance(value, str | int | float | bool) or value is None:
+            raise WeightsError(f"{file}: metadata {key!r} must be a string, number or boolean")
+    return RewardWeights(np.array(values), MappingProxyType(metadata))

@@ -1,0 +1,156 @@
+"""Weight files and demonstration files: round trips and every bad-input case."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from strategy.demos import (
+    COLUMNS,
+    DemonstrationError,
+    load_demonstrations,
+    rallies_of,
+    write_demonstrations,
+)
+from strategy.features import FEATURE_NAMES, TERMINAL
+from strategy.synthetic import paper_like_players, synthesise
+from strategy.weights import RewardWeights, WeightsError, load_weights
+
+
+def good_weights() -> dict[str, float]:
+    return {n: 0.1 * i for i, n in enumerate(FEATURE_NAMES)}
+
+
+def test_weights_round_trip(tmp_path: Path) -> None:
+    w = RewardWeights.from_mapping(good_weights(), method="re", data="x", date="2026-12-14")
+    back = load_weights(w.save(tmp_path / "w.json"))
+    assert np.array_equal(back.vector, w.vector)
+    assert dict(back.metadata) == {"method": "re", "data": "x", "date": "2026-12-14"}
+
+
+@pytest.mark.parametrize(
+    ("mutate", "message"),
+    [
+        (lambda d: d["weights"].update({"spin": 1.0}), "unknown feature 'spin'"),
+        (lambda d: d["weights"].pop("elbow"), "missing feature 'elbow'"),
+        (lambda d: d["weights"].update({"elbow": "1"}), "must be a number, got str"),
+        (lambda d: d["weights"].update({"elbow": True}), "must be a number, got bool"),
+        (lambda d: d["weights"].update({"elbow": None}), "must be a number"),
+        (lambda d: d.update({"weights": [1, 2]}), "expected an object"),
+        (lambda d: d.update({"extra": 1}), "unexpected top-level key"),
+        (lambda d: d.update({"metadata": {"nested": {"a": 1}}}), "metadata 'nested'"),
+    ],
+)
+def test_bad_weight_files(tmp_path: Path, mutate, message: str) -> None:  # type: ignore[no-untyped-def]
+    doc = {"weights": good_weights(), "metadata": {"method": "mmg"}}
+    mutate(doc)
+    f = tmp_path / "w.json"
+    f.write_text(json.dumps(doc))
+    with pytest.raises(WeightsError, match=message) as info:
+        load_weights(f)
+    assert "\n" not in str(info.value) and str(f) in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("{", "not valid JSON"),
+        ('{"weights": {"elbow": NaN}}', "NaN is not a finite number"),
+        ('{"weights": {"elbow": Infinity}}', "Infinity is not a finite number"),
+    ],
+)
+def test_weight_files_that_are_not_json(tmp_path: Path, text: str, message: str) -> None:
+    f = tmp_path / "w.json"
+    f.write_text(text)
+    with pytest.raises(WeightsError, match=message):
+        load_weights(f)
+
+
+def test_weights_never_unpickle(tmp_path: Path) -> None:
+    import pickle
+
+    f = tmp_path / "w.json"
+    f.write_bytes(pickle.dumps({"weights": good_weights()}))
+    with pytest.raises(WeightsError):
+        load_weights(f)
+
+
+@pytest.fixture(scope="module")
+def demos():  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(3)
+    players, expert = paper_like_players(rng)
+    return synthesise([*players[:2], expert], expert, 30, rng)
+
+
+def test_demonstrations_round_trip(tmp_path: Path, demos) -> None:  # type: ignore[no-untyped-def]
+    write_demonstrations(demos, tmp_path)
+    back = load_demonstrations(tmp_path)
+    assert len(back) == len(demos)
+
+    def order(d):  # type: ignore[no-untyped-def]
+        return np.lexsort((d.stroke, d.rally, d.game, d.condition, d.subject))
+
+    a, b = order(back), order(demos)
+    assert np.array_equal(back.subject[a], demos.subject[b])
+    assert np.allclose(back.actions.target_xy_m[a], demos.actions.target_xy_m[b], atol=1e-5)
+    assert np.allclose(back.states.opponent_xy_m[a], demos.states.opponent_xy_m[b], atol=1e-5)
+    serves = back.states.rally_state == 0
+    assert serves.any() and np.all(np.isnan(back.states.in_speed_mps[serves]))
+    rallies = rallies_of(back)
+    assert sum(r.strokes for r in rallies) == len(back)
+    assert all(r.features[-1, TERMINAL] == (1.0 if r.won else -1.0) for r in rallies)
+
+
+def corrupt(tmp_path: Path, demos, column: str, value: str, row: int = 3) -> Path:  # type: ignore[no-untyped-def]
+    write_demonstrations(demos, tmp_path)
+    f = tmp_path / "strokes.csv"
+    lines = f.read_text().splitlines()
+    header = lines[0].split(",")
+    cells = lines[row].split(",")
+    cells[header.index(column)] = value
+    lines[row] = ",".join(cells)
+    f.write_text("\n".join(lines) + "\n")
+    return f
+
+
+@pytest.mark.parametrize(
+    ("column", "value", "message"),
+    [
+        ("condition", "friendly", "unknown condition 'friendly'"),
+        ("out_speed", "fast", "out_speed must be a number, got 'fast'"),
+        ("target_x", "nan", "target_x must be finite"),
+        ("game", "1.5", "game must be an integer"),
+        ("rally_outcome", "D", "rally_outcome must be W or L"),
+        ("rally_state", "serving", "unknown rally_state 'serving'"),
+        ("subject", "", "empty subject"),
+    ],
+)
+def test_malformed_demonstrations_name_file_and_line(  # type: ignore[no-untyped-def]
+    tmp_path: Path, demos, column: str, value: str, message: str
+) -> None:
+    f = corrupt(tmp_path, demos, column, value)
+    with pytest.raises(DemonstrationError, match=message) as info:
+        load_demonstrations(tmp_path)
+    assert str(info.value).startswith(f"{f}:4:") and "\n" not in str(info.value)
+
+
+def test_missing_incoming_ball_only_on_a_serve(tmp_path: Path, demos) -> None:  # type: ignore[no-untyped-def]
+    not_serve = next(i for i in range(len(demos)) if demos.states.rally_state[i] != 0) + 1
+    corrupt(tmp_path, demos, "in_speed", "", row=not_serve)
+    with pytest.raises(DemonstrationError, match="in_speed must be a number"):
+        load_demonstrations(tmp_path)
+
+
+def test_missing_column_empty_set_and_missing_file(tmp_path: Path) -> None:
+    f = tmp_path / "strokes.csv"
+    f.write_text(",".join(c for c in COLUMNS if c != "opp_vy") + "\n")
+    with pytest.raises(DemonstrationError, match="missing column 'opp_vy'"):
+        load_demonstrations(tmp_path)
+    f.write_text(",".join(COLUMNS) + "\n")
+    with pytest.raises(DemonstrationError, match="empty"):
+        load_demonstrations(tmp_path)
+    with pytest.raises(DemonstrationError, match="cannot read"):
+        load_demonstrations(tmp_path / "nowhere")
