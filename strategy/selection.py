@@ -1,0 +1,198 @@
+"""Choosing the return: the highest-reward action the player can actually execute.
+
+Candidates are bounce points on the opponent's court (a grid) times bounce
+speeds; their bounce angles come from the drag-free shot from the hitting
+point (:mod:`strategy.ballistics`), and candidates that cannot reach or do not
+clear the net by a margin are dropped. The rest are scored by the reward
+``w^T f(s, a)`` or, given an :class:`ExecutionNoise`, by the expected reward
+under the player's landing scatter::
+
+    E[r] = P(in) E[w^T f] + (1 - P(in)) (-w_terminal)
+
+where P(in) is the chance that the noisy bounce point lands on the opponent's
+court (a miss loses the rally: the terminal feature's -1) and ``E[w^T f]`` a
+Gauss-Hermite average over the noise. Feasibility (can the robot reach the
+racket state in time?) is expensive, so candidates go to the caller's
+``feasible`` callback best-first and the first feasible one wins: only a few
+are ever checked.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.special import ndtr
+
+from robot_tt.geometry import ITTF_TABLE
+from strategy import StrategyError
+from strategy.ballistics import direct_shots
+from strategy.features import TERMINAL, features
+from strategy.mdp import Actions, States
+from strategy.weights import RewardWeights
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class CandidateGrid:
+    """Where and how fast the candidate returns bounce.
+
+    Attributes:
+        depth_fractions: Bounce x as fractions of the court's length from the net.
+        width_fractions: Bounce y as fractions of the half width (negative: -y).
+        speeds_mps: Ball speeds at the bounce.
+        net_margin_m: Least clearance of the net (ball centre above the net's top).
+    """
+
+    depth_fractions: tuple[float, ...] = (0.2, 0.35, 0.5, 0.65, 0.8, 0.92)
+    width_fractions: tuple[float, ...] = (-0.85, -0.55, -0.25, 0.0, 0.25, 0.55, 0.85)
+    speeds_mps: tuple[float, ...] = (5.0, 7.0, 9.0, 11.0, 13.0)
+    net_margin_m: float = 0.03
+
+
+@dataclass(frozen=True)
+class ExecutionNoise:
+    """A player's (or robot's) landing scatter, Gaussian and independent per axis.
+
+    Attributes:
+        target_sigma_m: Standard deviation of the bounce point along x and y.
+        speed_sigma_mps: Standard deviation of the bounce speed.
+    """
+
+    target_sigma_m: tuple[float, float] = (0.10, 0.10)
+    speed_sigma_mps: float = 0.5
+
+    def __post_init__(self) -> None:
+        if min(self.target_sigma_m) <= 0.0 or self.speed_sigma_mps < 0.0:
+            raise StrategyError("execution noise needs positive target sigmas and speed sigma >= 0")
+
+    def p_in(self, target_xy_m: FloatArray) -> FloatArray:
+        """Chance that a return aimed at each target lands on the opponent's court."""
+        t = ITTF_TABLE
+        sx, sy = self.target_sigma_m
+        x, y = target_xy_m[:, 0], target_xy_m[:, 1]
+        px = ndtr((t.half_length_m - x) / sx) - ndtr((0.0 - x) / sx)
+        py = ndtr((t.half_width_m - y) / sy) - ndtr((-t.half_width_m - y) / sy)
+        return np.asarray(px * py, dtype=float)
+
+
+@dataclass(frozen=True)
+class Selection:
+    """The chosen return.
+
+    Attributes:
+        action: The chosen action (an :class:`Actions` of length 1).
+        reward: Its reward ``w^T f``.
+        expected_reward: Its expected reward under the noise (= reward without noise).
+        p_in: Chance it lands in (1 without noise).
+        rank: Its place in the best-first order (0: the best candidate).
+        checked: How many candidates went to the feasibility callback.
+        candidates: How many candidates were scored.
+    """
+
+    action: Actions
+    reward: float
+    expected_reward: float
+    p_in: float
+    rank: int
+    checked: int
+    candidates: int
+
+
+def candidate_actions(hitting_point_m: ArrayLike, grid: CandidateGrid = CandidateGrid()) -> Actions:
+    """The grid's returns from one hitting point (x, y, z), with the ones that cannot
+    reach or do not clear the net removed."""
+    t = ITTF_TABLE
+    xs = np.array(grid.depth_fractions) * t.half_length_m
+    ys = np.array(grid.width_fractions) * t.half_width_m
+    speeds = np.array(grid.speeds_mps)
+    gx, gy, gv = np.meshgrid(xs, ys, speeds, indexing="ij")
+    targets = np.column_stack([gx.ravel(), gy.ravel()])
+    v = gv.ravel()
+    shots = direct_shots(np.asarray(hitting_point_m, dtype=float), targets, v)
+    ok = shots.feasible & (np.nan_to_num(shots.net_clearance_m, nan=-1.0) >= grid.net_margin_m)
+    return Actions(targets[ok], v[ok], shots.angle_y_rad[ok], shots.angle_z_rad[ok])
+
+
+_GH_NODES, _GH_WEIGHTS = np.polynomial.hermite_e.hermegauss(5)
+_GH_WEIGHTS = _GH_WEIGHTS / _GH_WEIGHTS.sum()
+
+
+def score_candidates(
+    state: States,
+    actions: Actions,
+    weights: RewardWeights,
+    noise: ExecutionNoise | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Reward, expected reward and chance of landing in for each candidate in one state."""
+    if len(state) != 1:
+        raise StrategyError(f"score one state at a time, got {len(state)}")
+    n = len(actions)
+    rep = state.take(np.zeros(n, dtype=int))
+    reward = features(rep, actions) @ weights.vector
+    if noise is None:
+        return reward, reward.copy(), np.ones(n)
+    sx, sy = noise.target_sigma_m
+    nodes = [(a, b) for a in range(5) for b in range(5)]
+    total = np.zeros(n)
+    for a, b in nodes:
+        shifted = Actions(
+            actions.target_xy_m + np.array([sx * _GH_NODES[a], sy * _GH_NODES[b]]),
+            actions.speed_mps,
+            actions.angle_y_rad,
+            actions.angle_z_rad,
+        )
+        total += _GH_WEIGHTS[a] * _GH_WEIGHTS[b] * (features(rep, shifted) @ weights.vector)
+    p_in = noise.p_in(actions.target_xy_m)
+    lose = -weights.vector[TERMINAL]
+    return reward, p_in * total + (1.0 - p_in) * lose, p_in
+
+
+def select_action(
+    state: States,
+    weights: RewardWeights,
+    hitting_point_m: ArrayLike,
+    feasible: Callable[[Actions], bool] | None = None,
+    grid: CandidateGrid = CandidateGrid(),
+    noise: ExecutionNoise | None = None,
+    max_checks: int | None = None,
+) -> Selection | None:
+    """The best feasible return for one state, or None if none is feasible.
+
+    Args:
+        state: The deciding player's state (a :class:`States` of length 1).
+        weights: The reward.
+        hitting_point_m: Where the player will meet the ball (x, y, z), m.
+        feasible: Called with one candidate (an ``Actions`` of length 1),
+            best first, until it returns True; None accepts the best.
+        grid: The candidate returns.
+        noise: Score by expected reward under this landing scatter.
+        max_checks: Give up after this many feasibility checks.
+    """
+    actions = candidate_actions(hitting_point_m, grid)
+    if len(actions) == 0:
+        return None
+    reward, expected, p_in = score_candidates(state, actions, weights, noise)
+    order = np.argsort(-expected, kind="stable")
+    checked = 0
+    for rank, i in enumerate(order):
+        if max_checks is not None and checked >= max_checks:
+            break
+        candidate = actions.take([i])
+        if feasible is not None:
+            checked += 1
+            if not feasible(candidate):
+                continue
+        return Selection(
+            candidate,
+            float(reward[i]),
+            float(expected[i]),
+            float(p_in[i]),
+            rank,
+            checked,
+            len(actions),
+        )
+    return None
