@@ -87,6 +87,133 @@ class _UsageError(Exception):
     """A command-line value that only the command itself can judge."""
 
 
+def _load_rallies(folder: str):  # type: ignore[no-untyped-def]
+    from strategy.demos import load_demonstrations, rallies_of
+
+    return rallies_of(load_demonstrations(folder))
+
+
+def _cmd_learn(args: argparse.Namespace) -> int:
+    import datetime
+    import time
+
+    from strategy.features import FEATURE_NAMES
+    from strategy.irl import learn
+
+    rallies = _load_rallies(args.demos)
+    start = time.perf_counter()
+    weights = learn(rallies, args.expert, args.method, horizon=args.horizon)
+    seconds = time.perf_counter() - start
+    metadata = {
+        **dict(weights.metadata),
+        "data": str(args.demos),
+        "date": datetime.date.today().isoformat(),
+        "seconds": round(seconds, 4),
+    }
+    from strategy.weights import RewardWeights
+
+    out = RewardWeights(weights.vector, metadata).save(args.out)
+    strokes = sum(r.strokes for r in rallies)
+    print(
+        f"learned {args.method.upper()} weights from {strokes} strokes "
+        f"({metadata['expert_rallies']} expert rallies) in {seconds:.3f} s -> {out}"
+    )
+    top = sorted(
+        zip(FEATURE_NAMES, weights.normalised().vector, strict=True), key=lambda t: -abs(t[1])
+    )
+    print("largest (unit-norm):", ", ".join(f"{n} {v:+.2f}" for n, v in top[:5]))
+    return 0
+
+
+def _cmd_loso(args: argparse.Namespace) -> int:
+    from strategy.evaluation import format_tables, leave_one_subject_out
+
+    result = leave_one_subject_out(
+        _load_rallies(args.demos),
+        args.expert,
+        np.random.default_rng(args.seed),
+        horizon=args.horizon,
+    )
+    if args.json:
+        doc = {
+            "expert": args.expert,
+            "seed": args.seed,
+            "held_out_expert_rallies": result.held_out_expert_rallies,
+            "table1": {
+                m: {u: round(v, 4) for u, v in row.items()} for m, row in result.table1.items()
+            },
+            "table2": {
+                part: {str(h): {u: round(v, 4) for u, v in row.items()} for h, row in rows.items()}
+                for part, rows in result.table2.items()
+            },
+        }
+        print(json.dumps(doc))
+    else:
+        print(format_tables(result))
+    return 0
+
+
+def _cmd_weights_show(args: argparse.Namespace) -> int:
+    from strategy.weights import load_weights
+
+    weights = load_weights(args.file)
+    meta = ", ".join(f"{k}={v}" for k, v in weights.metadata.items()) or "none"
+    print(f"{args.file}  (metadata: {meta})")
+    unit = weights.normalised().vector
+    for (name, value), u in zip(weights.as_dict().items(), unit, strict=True):
+        bar = "#" * round(abs(u) * 30)
+        print(f"  {name:<22} {value + 0.0:+9.4f}  {'-' if u < 0 else '+'}{bar}")
+    if args.plot:
+        from robot_tt.plots import plot_weights
+
+        print("plot:", plot_weights(weights, args.plot, title=str(args.file)))
+    return 0
+
+
+def _cmd_synth_demos(args: argparse.Namespace) -> int:
+    from strategy.demos import write_demonstrations
+    from strategy.synthetic import paper_like_players, synthesise
+
+    rng = np.random.default_rng(args.seed)
+    players, expert = paper_like_players(rng)
+    per_game = max(1, round(args.strokes / (len(players) * 3)))
+    demos = synthesise(players, expert, per_game, rng)
+    file = write_demonstrations(demos, args.out)
+    truth = {
+        p.name: {"temperature": p.temperature, "weights": p.weights.as_dict()} for p in players
+    }
+    from pathlib import Path
+
+    (Path(args.out) / "truth.json").write_text(json.dumps(truth, indent=2) + "\n")
+    print(
+        f"wrote {len(demos)} strokes of {len(players)} synthetic players to {file} (+ truth.json)"
+    )
+    return 0
+
+
+def _cmd_benchmark_irl(args: argparse.Namespace) -> int:
+    import time
+
+    from strategy.demos import rallies_of
+    from strategy.irl import METHODS, learn
+    from strategy.synthetic import paper_like_players, synthesise
+
+    rng = np.random.default_rng(args.seed)
+    players, expert = paper_like_players(rng)
+    demos = synthesise(players, expert, max(1, round(args.strokes / (len(players) * 3))), rng)
+    rallies = rallies_of(demos)
+    report: dict[str, object] = {"strokes": len(demos), "rallies": len(rallies)}
+    for method in METHODS:
+        times = []
+        for _ in range(args.repeat):
+            start = time.perf_counter()
+            learn(rallies, expert.name, method)
+            times.append(time.perf_counter() - start)
+        report[f"{method}_s"] = round(min(times), 4)
+    print(json.dumps(report))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``robot-tt``."""
     parser = _Parser(
@@ -113,6 +240,62 @@ def build_parser() -> argparse.ArgumentParser:
     )
     balls.add_argument("--json", action="store_true", help="print one JSON object")
     balls.set_defaults(func=_cmd_balls)
+
+    learn = sub.add_parser(
+        "learn",
+        help="learn reward weights from demonstrations (MMG, MMS or RE)",
+        description="Learn reward weights from a demonstration folder with one of the three "
+        "IRL methods of Muelling et al. (2014) and write them as a JSON weight file.",
+    )
+    learn.add_argument("--demos", required=True, help="demonstration folder (holding strokes.csv)")
+    learn.add_argument("--expert", required=True, help="the expert subject's name")
+    learn.add_argument("--method", required=True, choices=("mmg", "mms", "re"))
+    learn.add_argument(
+        "--horizon", type=_int_at_least(1), default=3, help="MMS horizon (default 3)"
+    )
+    learn.add_argument("--out", required=True, help="weight file to write")
+    learn.set_defaults(func=_cmd_learn)
+
+    loso = sub.add_parser(
+        "loso",
+        help="leave-one-subject-out evaluation: the paper's Tables 1 and 2",
+        description="Leave each subject out in turn, learn with MMG, MMS and RE, and report "
+        "the average reward difference between held-out expert rallies and the subject.",
+    )
+    loso.add_argument("--demos", required=True, help="demonstration folder (holding strokes.csv)")
+    loso.add_argument("--expert", required=True, help="the expert subject's name")
+    loso.add_argument("--horizon", type=_int_at_least(1), default=3, help="MMS horizon of Table 1")
+    loso.add_argument(
+        "--seed", type=_int_at_least(0), default=0, help="draw of the held-out rallies"
+    )
+    loso.add_argument("--json", action="store_true", help="print one JSON object")
+    loso.set_defaults(func=_cmd_loso)
+
+    weights = sub.add_parser("weights", help="inspect a reward weight file")
+    wsub = weights.add_subparsers(dest="weights_command", required=True, parser_class=_Parser)
+    show = wsub.add_parser("show", help="print the weights (and plot them)")
+    show.add_argument("file", help="a weight file (JSON)")
+    show.add_argument("--plot", metavar="PNG", help="also draw bar charts and the cell heat map")
+    show.set_defaults(func=_cmd_weights_show)
+
+    synth = sub.add_parser(
+        "synth-demos",
+        help="write synthetic demonstrations of players with known reward weights",
+        description="Seven Boltzmann players like the paper's subjects (Naive 1-5, Skilled 1, "
+        "Expert), one game per condition; writes strokes.csv and truth.json.",
+    )
+    synth.add_argument("--out", required=True, help="folder to write")
+    synth.add_argument("--strokes", type=_int_at_least(21), default=3000, help="about this many")
+    synth.add_argument("--seed", type=_int_at_least(0), default=0)
+    synth.set_defaults(func=_cmd_synth_demos)
+
+    bench = sub.add_parser("benchmark", help="speed benchmarks, run by hand")
+    bsub = bench.add_subparsers(dest="benchmark_command", required=True, parser_class=_Parser)
+    irl = bsub.add_parser("irl", help="seconds per IRL method on synthetic strokes")
+    irl.add_argument("--strokes", type=_int_at_least(21), default=10000)
+    irl.add_argument("--repeat", type=_int_at_least(1), default=3, help="best of this many runs")
+    irl.add_argument("--seed", type=_int_at_least(0), default=0)
+    irl.set_defaults(func=_cmd_benchmark_irl)
     return parser
 
 

@@ -55,3 +55,95 @@ def test_bad_input_is_one_line_and_exit_2(args: tuple[str, ...]) -> None:
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "error" in lines[0]
     assert "Traceback" not in out.stderr
+
+
+@pytest.fixture(scope="module")
+def synthetic_demos(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    folder = tmp_path_factory.mktemp("demos")
+    out = run("synth-demos", "--out", str(folder), "--strokes", "1500", "--seed", "2")
+    assert out.returncode == 0, out.stderr
+    assert (folder / "strokes.csv").exists() and (folder / "truth.json").exists()
+    return folder
+
+
+@pytest.mark.parametrize("method", ["mmg", "mms", "re"])
+def test_learn_writes_a_weight_file_that_show_reads(synthetic_demos, tmp_path, method) -> None:  # type: ignore[no-untyped-def]
+    w = tmp_path / f"{method}.json"
+    out = run(
+        "learn",
+        "--demos",
+        str(synthetic_demos),
+        "--expert",
+        "Expert",
+        "--method",
+        method,
+        "--out",
+        str(w),
+    )
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(w.read_text())
+    assert doc["metadata"]["method"] == method and doc["metadata"]["date"]
+    png = tmp_path / "w.png"
+    shown = run("weights", "show", str(w), "--plot", str(png))
+    assert shown.returncode == 0, shown.stderr
+    assert "cell_long_backhand" in shown.stdout and png.stat().st_size > 10_000
+
+
+def test_loso_json_has_both_tables(synthetic_demos) -> None:  # type: ignore[no-untyped-def]
+    out = run("loso", "--demos", str(synthetic_demos), "--expert", "Expert", "--json")
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    assert set(doc["table1"]) == {"mmg", "mms", "re"}
+    assert set(doc["table1"]["re"]) == {
+        "Naive 1",
+        "Naive 2",
+        "Naive 3",
+        "Naive 4",
+        "Naive 5",
+        "Skilled 1",
+        "cooperative",
+    }
+    assert set(doc["table2"]["horizon"]) == {"1", "2", "3"}
+    text = run("loso", "--demos", str(synthetic_demos), "--expert", "Expert")
+    assert "Table 1" in text.stdout and "Table 2" in text.stdout
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("learn", "--demos", "/nonexistent", "--expert", "E", "--method", "re", "--out", "w.json"),
+        ("weights", "show", "/nonexistent.json"),
+        ("loso", "--demos", "/nonexistent", "--expert", "E"),
+    ],
+)
+def test_bad_files_are_one_line_errors(args: tuple[str, ...]) -> None:
+    out = run(*args)
+    assert out.returncode != 0
+    assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
+
+
+def test_unknown_expert_and_bad_method(synthetic_demos) -> None:  # type: ignore[no-untyped-def]
+    out = run(
+        "learn",
+        "--demos",
+        str(synthetic_demos),
+        "--expert",
+        "Nobody",
+        "--method",
+        "re",
+        "--out",
+        "w.json",
+    )
+    assert out.returncode == 1 and "no competitive rallies of expert 'Nobody'" in out.stderr
+    bad = run(
+        "learn",
+        "--demos",
+        str(synthetic_demos),
+        "--expert",
+        "Expert",
+        "--method",
+        "svm",
+        "--out",
+        "w.json",
+    )
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
