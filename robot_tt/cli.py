@@ -102,7 +102,7 @@ def _cmd_learn(args: argparse.Namespace) -> int:
 
     rallies = _load_rallies(args.demos)
     start = time.perf_counter()
-    weights = learn(rallies, args.expert, args.method, horizon=args.horizon)
+    weights = learn(rallies, args.expert, args.method, horizon=args.horizon, mms_norm=args.mms_norm)
     seconds = time.perf_counter() - start
     metadata = {
         **dict(weights.metadata),
@@ -133,6 +133,7 @@ def _cmd_loso(args: argparse.Namespace) -> int:
         args.expert,
         np.random.default_rng(args.seed),
         horizon=args.horizon,
+        mms_norm=args.mms_norm,
     )
     if args.json:
         doc = {
@@ -214,6 +215,15 @@ def _cmd_benchmark_irl(args: argparse.Namespace) -> int:
     return 0
 
 
+MMS_NORM_ARGS = ("--mms-norm",)
+MMS_NORM_OPTIONS: dict[str, object] = {
+    "choices": ("l2", "covariance"),
+    "default": "l2",
+    "help": "MMS margin norm: l2 (the paper's) or covariance (undoes the features' unequal "
+    "spreads; see strategy.irl.mms)",
+}
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``robot-tt``."""
     parser = _Parser(
@@ -254,6 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--horizon", type=_int_at_least(1), default=3, help="MMS horizon (default 3)"
     )
     learn.add_argument("--out", required=True, help="weight file to write")
+    learn.add_argument(*MMS_NORM_ARGS, **MMS_NORM_OPTIONS)
     learn.set_defaults(func=_cmd_learn)
 
     loso = sub.add_parser(
@@ -269,6 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed", type=_int_at_least(0), default=0, help="draw of the held-out rallies"
     )
     loso.add_argument("--json", action="store_true", help="print one JSON object")
+    loso.add_argument(*MMS_NORM_ARGS, **MMS_NORM_OPTIONS)
     loso.set_defaults(func=_cmd_loso)
 
     weights = sub.add_parser("weights", help="inspect a reward weight file")
@@ -311,6 +323,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PROJECT_ERRORS as exc:
         print(f"robot-tt {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_FAILURE
+    except BrokenPipeError:  # output piped into a program that stopped reading (head)
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         print(f"robot-tt {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -21,7 +21,16 @@ import numpy as np
 
 from strategy.demos import Rally
 from strategy.features import NON_TERMINAL
-from strategy.irl import METHODS, IRLError, Method, mmg, mms, relative_entropy, split_expert
+from strategy.irl import (
+    METHODS,
+    IRLError,
+    Method,
+    MmsNorm,
+    mmg,
+    mms,
+    relative_entropy,
+    split_expert,
+)
 
 COOPERATIVE = "cooperative"
 
@@ -53,12 +62,12 @@ def _mean_reward(rallies: Sequence[Rally], w: np.ndarray, last: int | None = Non
 
 
 def _learn(
-    method: Method, expert: Sequence[Rally], non: Sequence[Rally], horizon: int
+    method: Method, expert: Sequence[Rally], non: Sequence[Rally], horizon: int, mms_norm: MmsNorm
 ) -> np.ndarray:
     if method == "mmg":
         w = mmg(expert, non)
     elif method == "mms":
-        w = mms(expert, non, horizon=horizon)
+        w = mms(expert, non, horizon=horizon, norm=mms_norm)
     else:
         w = relative_entropy(expert, non)
     norm = float(np.linalg.norm(w))
@@ -72,6 +81,7 @@ def leave_one_subject_out(
     held_out: int = 20,
     horizon: int = 3,
     methods: Sequence[Method] = METHODS,
+    mms_norm: MmsNorm = "l2",
 ) -> LosoResult:
     """Tables 1 and 2 of the paper for these demonstrations.
 
@@ -82,6 +92,7 @@ def leave_one_subject_out(
         held_out: How many expert rallies to hold out (the paper: 20).
         horizon: MMS horizon of Table 1 (the paper: 3).
         methods: Which methods Table 1 reports.
+        mms_norm: The MMS margin norm (``l2``, the paper's, or ``covariance``).
     """
     split = split_expert(rallies, expert)
     if len(split.expert) <= held_out:
@@ -112,10 +123,10 @@ def leave_one_subject_out(
         if not train_non or not test_unit:
             continue
         for method in methods:
-            w = _learn(method, train_expert, train_non, horizon)
+            w = _learn(method, train_expert, train_non, horizon, mms_norm)
             table1[method][unit] = _mean_reward(test_expert, w) - _mean_reward(test_unit, w)
         for h in (1, 2, 3):
-            w = _learn("mms", train_expert, train_non, h)
+            w = _learn("mms", train_expert, train_non, h, mms_norm)
             horizons[h][unit] = _mean_reward(test_expert, w) - _mean_reward(test_unit, w)
             if h in before:
                 before[h][unit] = _mean_reward(test_expert, w, last=h - 1) - _mean_reward(

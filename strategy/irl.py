@@ -11,7 +11,8 @@ section 9); none needs a model of the game:
   estimate of the non-experts' value in the same state. The objective
   ``w^T D - lambda ||w||_2`` with ``||w||_2 <= 1`` (D the summed
   differences) is maximised by ``w = D / ||D||`` whatever lambda, so that is
-  what it returns.
+  what it returns; an extension measures the margin term in the feature
+  covariance instead (see :func:`mms`).
 - :func:`relative_entropy`, relative-entropy IRL (Algorithm 4, eq. 2) with a
   uniform reference distribution: importance sampling over the non-expert
   rallies, weights computed in log space, the L1 term handled by a proximal
@@ -157,13 +158,31 @@ def nearest_neighbours(
     return out
 
 
+MmsNorm = Literal["l2", "covariance"]
+
+
 def mms(
-    expert: Sequence[Rally], nonexpert: Sequence[Rally], horizon: int = 3, k: int = 5
+    expert: Sequence[Rally],
+    nonexpert: Sequence[Rally],
+    horizon: int = 3,
+    k: int = 5,
+    norm: MmsNorm = "l2",
+    ridge: float = 0.1,
 ) -> FloatArray:
     """Maximum margin of state values (Algorithm 3); returns a unit-norm w.
 
     The state metric is the paper's Gaussian kernel with the data's standard
-    deviation on the diagonal of Sigma.
+    deviation on the diagonal of Sigma. With D the summed differences between
+    the expert's values and the neighbours' values:
+
+    - ``norm="l2"`` (the paper): ``max w^T D - lambda ||w||_2`` over
+      ``||w||_2 <= 1`` gives ``w = D / ||D||``. D estimates the shift of the
+      mean features, about ``Cov(f) w_true``: features with a small spread
+      (the nine cells) are under-weighted.
+    - ``norm="covariance"`` (an extension): the margin term measured in the
+      non-experts' feature covariance, ``lambda sqrt(w^T (C + r I) w)``,
+      gives ``w ~ (C + r I)^-1 D``, which undoes that distortion; ``r`` is
+      ``ridge`` times the mean feature variance.
     """
     s_e, v_e = horizon_values(expert, horizon)
     s_n, v_n = horizon_values(nonexpert, horizon)
@@ -171,8 +190,14 @@ def mms(
     scale = np.where(scale > 1e-12, scale, 1.0)
     nn = nearest_neighbours(s_e, s_n, k, scale)
     difference = (v_e - v_n[nn].mean(axis=1)).sum(axis=0)
-    norm = float(np.linalg.norm(difference))
-    return difference / norm if norm > 0.0 else difference
+    if norm == "covariance":
+        c = np.cov(v_n.T) if v_n.shape[0] > 1 else np.zeros((v_n.shape[1],) * 2)
+        r = ridge * max(float(np.mean(np.diag(c))), 1e-12)
+        difference = np.linalg.solve(c + r * np.eye(c.shape[0]), difference)
+    elif norm != "l2":
+        raise IRLError(f"unknown MMS norm {norm!r} (expected l2 or covariance)")
+    length = float(np.linalg.norm(difference))
+    return difference / length if length > 0.0 else difference
 
 
 # --- RE -------------------------------------------------------------------------------------
@@ -230,18 +255,21 @@ def learn(
     horizon: int = 3,
     k: int = 5,
     l1: float = 0.01,
+    mms_norm: MmsNorm = "l2",
 ) -> RewardWeights:
     """Learn reward weights from demonstrations with one of the three methods."""
     split = split_expert(rallies, expert)
     if method == "mmg":
         w = mmg(split.expert, split.nonexpert)
     elif method == "mms":
-        w = mms(split.expert, split.nonexpert, horizon=horizon, k=k)
+        w = mms(split.expert, split.nonexpert, horizon=horizon, k=k, norm=mms_norm)
     elif method == "re":
         w = relative_entropy(split.expert, split.nonexpert, l1=l1)
     else:
         raise IRLError(f"unknown method {method!r} (expected one of {', '.join(METHODS)})")
-    params: dict[str, object] = {"horizon": horizon, "k": k} if method == "mms" else {}
+    params: dict[str, object] = {}
+    if method == "mms":
+        params = {"horizon": horizon, "k": k, "norm": mms_norm}
     if method == "re":
         params = {"l1": l1}
     return RewardWeights(

@@ -106,6 +106,19 @@ def test_loso_json_has_both_tables(synthetic_demos) -> None:  # type: ignore[no-
     assert set(doc["table2"]["horizon"]) == {"1", "2", "3"}
     text = run("loso", "--demos", str(synthetic_demos), "--expert", "Expert")
     assert "Table 1" in text.stdout and "Table 2" in text.stdout
+    whitened = run(
+        "loso",
+        "--demos",
+        str(synthetic_demos),
+        "--expert",
+        "Expert",
+        "--json",
+        "--mms-norm",
+        "covariance",
+    )
+    other = json.loads(whitened.stdout)
+    assert other["table1"]["re"] == doc["table1"]["re"]
+    assert other["table1"]["mms"] != doc["table1"]["mms"]
 
 
 @pytest.mark.parametrize(

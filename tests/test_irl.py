@@ -60,20 +60,22 @@ def test_re_recovers_the_true_reward(ground_truth) -> None:  # type: ignore[no-u
     assert correlation(learn(rallies, "Expert", "re"), f, truth) >= 0.9
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="MMS returns the normalised summed difference D, which estimates Cov(f) w rather "
-    "than w; with these features' unequal spreads it reaches about 0.73, short of the "
-    "issue's 0.8 (open in issue 3)",
-)
 def test_mms_recovers_the_true_reward(ground_truth) -> None:  # type: ignore[no-untyped-def]
     rallies, f, truth = ground_truth
-    assert correlation(learn(rallies, "Expert", "mms", horizon=1), f, truth) >= 0.8
+    for horizon in (1, 3):
+        w = learn(rallies, "Expert", "mms", horizon=horizon, mms_norm="covariance")
+        assert correlation(w, f, truth) >= 0.8
 
 
-def test_mms_learns_the_direction_of_the_true_reward(ground_truth) -> None:  # type: ignore[no-untyped-def]
+def test_paper_mms_learns_the_direction_of_the_true_reward(ground_truth) -> None:  # type: ignore[no-untyped-def]
+    # The paper's l2 margin returns D / |D|, about Cov(f) w_true: correlated with the
+    # truth, but distorted by the features' unequal spreads (about 0.73 here).
     rallies, f, truth = ground_truth
-    assert correlation(learn(rallies, "Expert", "mms", horizon=1), f, truth) >= 0.65
+    paper = correlation(learn(rallies, "Expert", "mms", horizon=1), f, truth)
+    whitened = correlation(
+        learn(rallies, "Expert", "mms", horizon=1, mms_norm="covariance"), f, truth
+    )
+    assert 0.65 <= paper < whitened
 
 
 def test_mms_maximiser_is_the_normalised_summed_difference(rng: np.random.Generator) -> None:
