@@ -31,3 +31,17 @@ def test_example_1_runs_and_draws_the_table(tmp_path: Path) -> None:
     # The table top is blue and fills a good part of the side view.
     blue = (rgb[..., 2] > 100) & (rgb[..., 2] > 1.5 * rgb[..., 0])
     assert blue.mean() > 0.05
+
+
+def test_example_2_learns_and_chooses() -> None:
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "02_learn_and_choose.py")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    for method in ("MMG", "MMS", "RE"):
+        line = next(x for x in out.stdout.splitlines() if x.startswith(method + ":"))
+        assert float(line.split()[-1]) > 0.5  # every learned reward points the truth's way
+    assert out.stdout.count("lands in") == 3
