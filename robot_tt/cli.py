@@ -113,6 +113,17 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     from strategy.weights import RewardWeights
 
     out = RewardWeights(weights.vector, metadata).save(args.out)
+    if metadata.get("converged") is False:
+        print(
+            "robot-tt learn: warning: RE did not converge"
+            + (
+                f"; unbounded along {metadata['unbounded_features']}"
+                if metadata.get("unbounded_features")
+                else ""
+            )
+            + " (the expert's feature counts lie outside the non-experts'; raise l1 or add data)",
+            file=sys.stderr,
+        )
     strokes = sum(r.strokes for r in rallies)
     print(
         f"learned {args.method.upper()} weights from {strokes} strokes "
@@ -140,6 +151,7 @@ def _cmd_loso(args: argparse.Namespace) -> int:
             "expert": args.expert,
             "seed": args.seed,
             "held_out_expert_rallies": result.held_out_expert_rallies,
+            "skipped": result.skipped,
             "table1": {
                 m: {u: round(v, 4) for u, v in row.items()} for m, row in result.table1.items()
             },

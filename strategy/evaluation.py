@@ -6,8 +6,8 @@ unit's rallies and without 20 held-out rallies of the expert's competitive
 game. The reported figure is the average reward per state-action pair of the
 held-out expert rallies minus that of the unit's test rallies (its
 competitive game; for ``cooperative``, the expert's cooperative game), with
-the terminal feature excluded and the weights scaled to unit norm, so that
-methods compare. Table 1 gives it per method and unit; Table 2 gives MMS at
+the terminal feature excluded and the other weights scaled to unit norm, so
+that methods compare. Table 1 gives it per method and unit; Table 2 gives MMS at
 horizons 1 to 3, and the same difference for the states just before the
 terminal (the last stroke for H = 2, the last two for H = 3).
 """
@@ -44,12 +44,14 @@ class LosoResult:
         table2: ``{"horizon": {H: {unit: diff}}, "before_terminal": {H: {unit: diff}}}``.
         units: The left-out units in table order.
         held_out_expert_rallies: How many expert rallies were held out.
+        skipped: Units left out of the tables, each with the reason.
     """
 
     table1: dict[str, dict[str, float]]
     table2: dict[str, dict[int, dict[str, float]]]
     units: tuple[str, ...]
     held_out_expert_rallies: int
+    skipped: dict[str, str]
 
 
 def _mean_reward(rallies: Sequence[Rally], w: np.ndarray, last: int | None = None) -> float:
@@ -70,7 +72,9 @@ def _learn(
         w = mms(expert, non, horizon=horizon, norm=mms_norm)
     else:
         w = relative_entropy(expert, non)
-    norm = float(np.linalg.norm(w))
+    # Unit norm over the features that are evaluated: the terminal weight, which the
+    # tables leave out, must not shrink the rest (MMS gives it none at H = 1).
+    norm = float(np.linalg.norm(w[NON_TERMINAL]))
     return w / norm if norm > 0.0 else w
 
 
@@ -117,10 +121,15 @@ def leave_one_subject_out(
     table1: dict[str, dict[str, float]] = {m: {} for m in methods}
     horizons: dict[int, dict[str, float]] = {h: {} for h in (1, 2, 3)}
     before: dict[int, dict[str, float]] = {h: {} for h in (2, 3)}
+    skipped: dict[str, str] = {}
     for unit in units:
         train_non = [r for r in split.nonexpert if not left_out(unit, r)]
         test_unit = test_rallies(unit)
-        if not train_non or not test_unit:
+        if not test_unit:
+            skipped[unit] = "no competitive game" if unit != COOPERATIVE else "no cooperative game"
+            continue
+        if not train_non:
+            skipped[unit] = "no other non-expert data to learn from"
             continue
         for method in methods:
             w = _learn(method, train_expert, train_non, horizon, mms_norm)
@@ -137,6 +146,7 @@ def leave_one_subject_out(
         table2={"horizon": horizons, "before_terminal": before},
         units=tuple(u for u in units if any(u in t for t in table1.values())),
         held_out_expert_rallies=held_out,
+        skipped=skipped,
     )
 
 
@@ -166,4 +176,6 @@ def format_tables(result: LosoResult) -> str:
             f"{'horizon ' + str(h):<22}"
             + "".join(f"{row.get(u, np.nan):>{width}.2f}" for u in units)
         )
+    for unit, why in result.skipped.items():
+        lines.append(f"left out of the tables: {unit} ({why})")
     return "\n".join(lines)

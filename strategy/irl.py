@@ -10,8 +10,8 @@ section 9); none needs a model of the game:
   over a horizon H in every state it met against a k-nearest-neighbour
   estimate of the non-experts' value in the same state. The objective
   ``w^T D - lambda ||w||_2`` with ``||w||_2 <= 1`` (D the summed
-  differences) is maximised by ``w = D / ||D||`` whatever lambda, so that is
-  what it returns; an extension measures the margin term in the feature
+  differences) is maximised by ``w = D / ||D||`` for any lambda < ||D||
+  (w = 0 beyond), so that is what it returns; an extension measures the margin term in the feature
   covariance instead (see :func:`mms`).
 - :func:`relative_entropy`, relative-entropy IRL (Algorithm 4, eq. 2) with a
   uniform reference distribution: importance sampling over the non-expert
@@ -126,7 +126,10 @@ def horizon_values(rallies: Sequence[Rally], horizon: int) -> tuple[FloatArray, 
     """Per stroke: its state vector and the mean feature row over the horizon.
 
     For stroke t of a rally with strokes 0..T-1 and terminal row T, the mean
-    runs over rows t .. min(t + H - 1, T) (the paper's V with H_t).
+    runs over rows t .. min(t + H - 1, T) (the paper's V with H_t). The
+    window may reach the terminal row, so that the values near the end of a
+    rally carry its outcome; with H = 1 it never does, and MMS then learns no
+    weight for the terminal feature.
     """
     if horizon < 1:
         raise IRLError(f"horizon must be at least 1, got {horizon}")
@@ -172,8 +175,11 @@ def mms(
     """Maximum margin of state values (Algorithm 3); returns a unit-norm w.
 
     The state metric is the paper's Gaussian kernel with the data's standard
-    deviation on the diagonal of Sigma. With D the summed differences between
-    the expert's values and the neighbours' values:
+    deviation on the diagonal of Sigma, read literally (DESIGN section 9):
+    ``(s - s')^T diag(std)^-1 (s - s')``. Unlike a variance-scaled metric it
+    depends on the units of the state (m, m/s, rad), which are fixed here.
+    With D the summed differences between the expert's values and the
+    neighbours' values:
 
     - ``norm="l2"`` (the paper): ``max w^T D - lambda ||w||_2`` over
       ``||w||_2 <= 1`` gives ``w = D / ||D||``. D estimates the shift of the
@@ -203,20 +209,43 @@ def mms(
 # --- RE -------------------------------------------------------------------------------------
 
 
-def relative_entropy(
+@dataclass(frozen=True)
+class RelativeEntropyFit:
+    """Result of :func:`relative_entropy_fit`.
+
+    Attributes:
+        weights: The learned w.
+        converged: The ascent stopped because w stopped changing.
+        iterations: Steps taken.
+        unbounded: Features whose gradient still exceeds the L1 term at the end:
+            the expert's count lies outside the non-expert rallies' range in
+            these, so the objective keeps growing along them (raise ``l1``, or
+            add non-expert data that covers them).
+    """
+
+    weights: FloatArray
+    converged: bool
+    iterations: int
+    unbounded: tuple[str, ...]
+
+
+def relative_entropy_fit(
     expert: Sequence[Rally],
     nonexpert: Sequence[Rally],
     l1: float = 0.01,
     tol: float = 1e-8,
     max_iter: int = 20000,
-) -> FloatArray:
-    """Relative-entropy IRL (Algorithm 4) with a uniform reference; returns w.
+) -> RelativeEntropyFit:
+    """Relative-entropy IRL (Algorithm 4) with a uniform reference.
 
     Maximises ``w^T f_E - ln sum_tau exp(w^T f_tau) - l1 ||w||_1`` over the
     non-expert rallies tau (importance sampling with a uniform Q) by
     accelerated proximal gradient ascent with step 1/L, L bounding the
-    curvature of the log-partition term.
+    curvature of the log-partition term. The trajectory weights are computed
+    in log space; w is never renormalised during the ascent.
     """
+    from strategy.features import FEATURE_NAMES
+
     if l1 < 0.0:
         raise IRLError(f"l1 must be non-negative, got {l1}")
     f_e = feature_counts(expert).mean(axis=0)
@@ -237,15 +266,34 @@ def relative_entropy(
 
     w = np.zeros(f_e.shape[0])
     y, t = w.copy(), 1.0
-    for _ in range(max_iter):
+    converged = False
+    iterations = 0
+    for iterations in range(1, max_iter + 1):  # noqa: B007
         w_next = prox(y + step * gradient(y))
         t_next = 0.5 * (1.0 + np.sqrt(1.0 + 4.0 * t * t))
         y = w_next + ((t - 1.0) / t_next) * (w_next - w)
         delta = float(np.linalg.norm(w_next - w))
         w, t = w_next, t_next
         if delta < tol:
+            converged = True
             break
-    return w
+    g = gradient(w)
+    unbounded = tuple(
+        FEATURE_NAMES[i]
+        for i in np.nonzero(np.abs(g) > l1 + 1e-3 * max(1.0, float(np.abs(f_e).max())))[0]
+    )
+    return RelativeEntropyFit(w, converged and not unbounded, iterations, unbounded)
+
+
+def relative_entropy(
+    expert: Sequence[Rally],
+    nonexpert: Sequence[Rally],
+    l1: float = 0.01,
+    tol: float = 1e-8,
+    max_iter: int = 20000,
+) -> FloatArray:
+    """The weights of :func:`relative_entropy_fit` (see there)."""
+    return relative_entropy_fit(expert, nonexpert, l1, tol, max_iter).weights
 
 
 def learn(
@@ -264,14 +312,20 @@ def learn(
     elif method == "mms":
         w = mms(split.expert, split.nonexpert, horizon=horizon, k=k, norm=mms_norm)
     elif method == "re":
-        w = relative_entropy(split.expert, split.nonexpert, l1=l1)
+        fit = relative_entropy_fit(split.expert, split.nonexpert, l1=l1)
+        w = fit.weights
     else:
         raise IRLError(f"unknown method {method!r} (expected one of {', '.join(METHODS)})")
     params: dict[str, object] = {}
     if method == "mms":
         params = {"horizon": horizon, "k": k, "norm": mms_norm}
     if method == "re":
-        params = {"l1": l1}
+        params = {
+            "l1": l1,
+            "converged": fit.converged,
+            "iterations": fit.iterations,
+            "unbounded_features": " ".join(fit.unbounded),
+        }
     return RewardWeights(
         w,
         {
