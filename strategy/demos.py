@@ -157,20 +157,32 @@ def load_demonstrations(folder: Path | str) -> Demonstrations:
     path = Path(folder)
     file = path / STROKES_FILE if path.is_dir() else path
     try:
-        handle = file.open(newline="", encoding="utf-8")
+        handle = file.open(newline="", encoding="utf-8-sig")
     except OSError as exc:
         raise DemonstrationError(f"{file}: cannot read ({exc.strerror})") from exc
     with handle:
         reader = csv.DictReader(handle)
-        header = reader.fieldnames or []
+        try:
+            header = reader.fieldnames or []
+        except UnicodeDecodeError as exc:
+            raise _fail(file, 1, "not UTF-8 text") from exc
         missing = [c for c in COLUMNS if c not in header]
         if missing:
             raise _fail(file, 1, f"missing column {missing[0]!r}")
+        twice = sorted({c for c in header if header.count(c) > 1})
+        if twice:
+            raise _fail(file, 1, f"column {twice[0]!r} appears twice")
         rows: list[dict[str, object]] = []
         outcome_of: dict[tuple[str, str, int, int], str] = {}
+        seen: set[tuple[object, ...]] = set()
         try:
             for raw in reader:
-                rows.append(_parse_row(raw, file, reader.line_num, outcome_of))
+                row = _parse_row(raw, file, reader.line_num, outcome_of)
+                key = tuple(row[k] for k in ("subject", "condition", "game", "rally", "stroke"))
+                if key in seen:
+                    raise _fail(file, reader.line_num, "the same stroke appears twice")
+                seen.add(key)
+                rows.append(row)
         except UnicodeDecodeError as exc:
             raise _fail(file, reader.line_num + 1, "not UTF-8 text") from exc
         except csv.Error as exc:
@@ -217,9 +229,13 @@ def _parse_row(
     except StrategyError as exc:
         raise _fail(file, line, str(exc)) from None
     row["rally_state"] = int(rally_state)
+    empty = [(raw[c] or "").strip() == "" for c in INCOMING]
+    no_incoming = rally_state is RallyState.PLAYER_SERVE and all(empty)
+    if rally_state is RallyState.PLAYER_SERVE and any(empty) and not all(empty):
+        raise _fail(file, line, "on a serve the incoming-ball columns are all empty or all given")
     for name in NUMERIC:
         text = (raw[name] or "").strip()
-        if text == "" and name in INCOMING and rally_state is RallyState.PLAYER_SERVE:
+        if no_incoming and name in INCOMING:
             row[name] = math.nan
             continue
         try:
@@ -228,6 +244,8 @@ def _parse_row(
             raise _fail(file, line, f"{name} must be a number, got {text!r}") from None
         if not math.isfinite(value):
             raise _fail(file, line, f"{name} must be finite, got {text!r}")
+        if name in ("in_speed", "out_speed") and value < 0.0:
+            raise _fail(file, line, f"{name} must not be negative, got {text!r}")
         row[name] = value
     return row
 

@@ -77,6 +77,7 @@ DISTANCE_X_BOUND_M = 3.0
 DISTANCE_Y_BOUND_M = 2.0
 MOVEMENT_BOUND = 2.0 * 3.0
 EDGE_DECAY_PER_M = 1.5
+POSITION_LIMIT_M = 1000.0
 
 FEATURE_BOUNDS: dict[str, tuple[float, float]] = {
     name: (
@@ -103,7 +104,8 @@ def features(states: States, actions: Actions) -> FloatArray:
     if len(states) != len(actions):
         raise StrategyError(f"{len(states)} states but {len(actions)} actions")
     t = ITTF_TABLE
-    pb = actions.target_xy_m
+    # Positions far beyond any table (1 km) add nothing but overflow: clip them.
+    pb = np.clip(actions.target_xy_m, -POSITION_LIMIT_M, POSITION_LIMIT_M)
     n = len(actions)
     out = np.zeros((n, N_FEATURES))
 
@@ -121,13 +123,14 @@ def features(states: States, actions: Actions) -> FloatArray:
     speed = actions.speed_mps
     out[:, 13] = np.clip(speed / SPEED_BOUND_MPS, 0.0, 1.0)
     out[:, 14] = (speed > SMASH_SPEED_MPS).astype(float)
-    po = states.opponent_xy_m
+    po = np.clip(states.opponent_xy_m, -POSITION_LIMIT_M, POSITION_LIMIT_M)
     out[:, 15] = np.clip(np.abs(po[:, 0] - pb[:, 0]) / DISTANCE_X_BOUND_M, 0.0, 1.0)
     out[:, 16] = np.clip(np.abs(po[:, 1] - pb[:, 1]) / DISTANCE_Y_BOUND_M, 0.0, 1.0)
-    eo = states.opponent_elbow_xy_m
+    eo = np.clip(states.opponent_elbow_xy_m, -POSITION_LIMIT_M, POSITION_LIMIT_M)
     slope = np.tan(np.clip(theta_y, -1.5, 1.5))
     out[:, 17] = np.exp(-np.abs(eo[:, 1] - pb[:, 1] - slope * (eo[:, 0] - pb[:, 0])))
-    movement = (po[:, 1] - pb[:, 1]) * states.opponent_velocity_xy_mps[:, 1]
+    v_oy = np.clip(states.opponent_velocity_xy_mps[:, 1], -POSITION_LIMIT_M, POSITION_LIMIT_M)
+    movement = (po[:, 1] - pb[:, 1]) * v_oy
     out[:, 18] = np.clip(movement / MOVEMENT_BOUND, -1.0, 1.0)
     return out
 

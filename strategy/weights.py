@@ -102,6 +102,28 @@ def _reject_constant(token: str) -> float:
     raise ValueError(f"{token} is not a finite number")
 
 
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"{text} is not a finite number")
+    return value
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > 300:
+        raise ValueError("an integer with more than 300 digits is not a weight")
+    return int(text)
+
+
+def _unique_object(pairs: list[tuple[str, object]]) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"key {key!r} appears twice")
+        out[key] = value
+    return out
+
+
 def load_weights(path: Path | str) -> RewardWeights:
     """Read and validate a weight file; every problem is one line naming the file."""
     file = Path(path)
@@ -112,11 +134,19 @@ def load_weights(path: Path | str) -> RewardWeights:
     except UnicodeDecodeError as exc:
         raise WeightsError(f"{file}: not UTF-8 text") from exc
     try:
-        doc = json.loads(text, parse_constant=_reject_constant)
+        doc = json.loads(
+            text,
+            parse_constant=_reject_constant,
+            parse_float=_finite_float,
+            parse_int=_bounded_int,
+            object_pairs_hook=_unique_object,
+        )
     except json.JSONDecodeError as exc:
         raise WeightsError(f"{file}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
     except ValueError as exc:
         raise WeightsError(f"{file}: {exc}") from exc
+    except RecursionError:
+        raise WeightsError(f"{file}: nested too deeply to be a weight file") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("weights"), dict):
         raise WeightsError(f'{file}: expected an object with a "weights" object')
     extra = sorted(set(doc) - {"weights", "metadata"})
@@ -131,7 +161,7 @@ def load_weights(path: Path | str) -> RewardWeights:
             raise WeightsError(
                 f"{file}: weight of {name!r} must be a number, got {type(value).__name__}"
             )
-        if not math.isfinite(value):
+        if not math.isfinite(float(value)):
             raise WeightsError(f"{file}: weight of {name!r} is not finite")
         values.append(float(value))
     metadata = doc.get("metadata", {})

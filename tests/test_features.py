@@ -83,7 +83,7 @@ def test_cell_of_a_bounce_on_its_centre_is_the_largest() -> None:
 
 def test_features_stay_in_bounds_for_any_finite_input(rng: np.random.Generator) -> None:
     n = 5000
-    big = lambda *shape: rng.normal(0.0, 1.0, shape) * 10.0 ** rng.uniform(-3, 4, shape)  # noqa: E731
+    big = lambda *shape: rng.normal(0.0, 1.0, shape) * 10.0 ** rng.uniform(-3, 300, shape)  # noqa: E731
     states = States(
         big(n, 2),
         big(n),

@@ -126,6 +126,7 @@ def corrupt(tmp_path: Path, demos, column: str, value: str, row: int = 3) -> Pat
         ("rally_outcome", "D", "rally_outcome must be W or L"),
         ("rally_state", "serving", "unknown rally_state 'serving'"),
         ("subject", "", "empty subject"),
+        ("out_speed", "-3", "out_speed must not be negative"),
     ],
 )
 def test_malformed_demonstrations_name_file_and_line(  # type: ignore[no-untyped-def]
@@ -154,3 +155,50 @@ def test_missing_column_empty_set_and_missing_file(tmp_path: Path) -> None:
         load_demonstrations(tmp_path)
     with pytest.raises(DemonstrationError, match="cannot read"):
         load_demonstrations(tmp_path / "nowhere")
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('{"weights": {"elbow": 1e999}}', "not a finite number"),
+        ('{"weights": {"elbow": ' + "9" * 400 + "}}", "more than 300 digits"),
+        ('{"weights": {"elbow": 1, "elbow": 2}}', "'elbow' appears twice"),
+        ("[" * 100000 + "]" * 100000, "nested too deeply"),
+        ('{"weights": {}, "metadata": {"x": 1e999}}', "not a finite number"),
+    ],
+)
+def test_weight_files_that_would_crash_a_naive_loader(
+    tmp_path: Path, text: str, message: str
+) -> None:
+    f = tmp_path / "w.json"
+    f.write_text(text)
+    with pytest.raises(WeightsError, match=message):
+        load_weights(f)
+
+
+def test_duplicates_bom_and_partial_serves(tmp_path: Path, demos) -> None:  # type: ignore[no-untyped-def]
+    f = write_demonstrations(demos, tmp_path)
+    lines = f.read_text().splitlines()
+    f.write_text("\n".join([*lines, lines[2]]) + "\n")
+    with pytest.raises(DemonstrationError, match="the same stroke appears twice"):
+        load_demonstrations(tmp_path)
+    f.write_text("\n".join([lines[0] + ",subject", *(x + ",X" for x in lines[1:])]) + "\n")
+    with pytest.raises(DemonstrationError, match="column 'subject' appears twice"):
+        load_demonstrations(tmp_path)
+    f.write_text("\ufeff" + "\n".join(lines) + "\n", encoding="utf-8")
+    assert len(load_demonstrations(tmp_path)) == len(demos)
+    serve = next(i for i in range(len(demos)) if demos.states.rally_state[i] == 0)
+    header = lines[0].split(",")
+    row_index = next(
+        k
+        for k, x in enumerate(lines[1:], start=1)
+        if x.split(",")[header.index("rally_state")] == "player_serve"
+    )
+    assert serve >= 0
+    cells = lines[row_index].split(",")
+    cells[header.index("in_speed")] = "5.0"
+    bad = [*lines]
+    bad[row_index] = ",".join(cells)
+    f.write_text("\n".join(bad) + "\n")
+    with pytest.raises(DemonstrationError, match="all empty or all given"):
+        load_demonstrations(tmp_path)
