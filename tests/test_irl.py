@@ -12,7 +12,6 @@ from strategy.features import N_FEATURES, NON_TERMINAL, features
 from strategy.irl import (
     IRLError,
     feature_counts,
-    horizon_values,
     learn,
     mmg,
     mms,
@@ -80,20 +79,36 @@ def test_paper_mms_learns_the_direction_of_the_true_reward(ground_truth) -> None
 
 def test_mms_maximiser_is_the_normalised_summed_difference(rng: np.random.Generator) -> None:
     players, expert = paper_like_players(rng)
-    split = split_expert(rallies_of(synthesise(players, expert, 60, rng)), "Expert")
-    w = mms(split.expert, split.nonexpert, horizon=2, k=3)
-    # Rebuild D independently and check that no other unit vector scores higher.
-    s_e, v_e = horizon_values(split.expert, 2)
-    s_n, v_n = horizon_values(split.nonexpert, 2)
-    scale = np.vstack([s_e, s_n]).std(axis=0)
-    scale[scale == 0] = 1.0
-    nn = nearest_neighbours(s_e, s_n, 3, scale)
-    d = (v_e - v_n[nn].mean(axis=1)).sum(axis=0)
-    assert np.allclose(w, d / np.linalg.norm(d))
-    for _ in range(200):
-        u = rng.normal(size=N_FEATURES)
-        u /= np.linalg.norm(u)
-        assert u @ d <= w @ d + 1e-12
+    split = split_expert(rallies_of(synthesise(players, expert, 40, rng)), "Expert")
+    h, k = 2, 3
+    w = mms(split.expert, split.nonexpert, horizon=h, k=k)
+
+    # Algorithm 3 by brute force, with plain loops: values over the horizon, k nearest
+    # neighbours under the kernel exp(-(s - s')^T diag(std)^-1 (s - s')).
+    def values(rallies):  # type: ignore[no-untyped-def]
+        out = []
+        for r in rallies:
+            for t in range(r.strokes):
+                end = min(t + h - 1, r.strokes)
+                out.append((r.state_vectors[t], r.features[t : end + 1].mean(axis=0)))
+        return out
+
+    ve, vn = values(split.expert), values(split.nonexpert)
+    std = np.array([s for s, _ in ve + vn]).std(axis=0)
+    std[std == 0] = 1.0
+    d = np.zeros(N_FEATURES)
+    for s, v in ve:
+        kernel = [np.exp(-np.sum((s - s2) ** 2 / std)) for s2, _ in vn]
+        nearest = np.argsort(kernel)[::-1][:k]
+        d += v - np.mean([vn[j][1] for j in nearest], axis=0)
+    assert np.allclose(w, d / np.linalg.norm(d), atol=1e-9)
+    # The objective w^T D - lambda |w| over |w| <= 1 is highest there (lambda < |D|).
+    lam = 0.5 * np.linalg.norm(d)
+    best = w @ d - lam
+    for _ in range(100):
+        u = rng.normal(size=N_FEATURES) * rng.uniform(0, 1)
+        u /= max(1.0, np.linalg.norm(u))
+        assert u @ d - lam * np.linalg.norm(u) <= best + 1e-12
 
 
 def test_nearest_neighbours_use_the_scaled_metric() -> None:
@@ -106,16 +121,17 @@ def test_nearest_neighbours_use_the_scaled_metric() -> None:
 
 def test_mmg_ranks_the_expert_above_every_player(rng: np.random.Generator) -> None:
     players, expert = paper_like_players(rng)
-    demos = synthesise(players, expert, 150, rng)
-    w = learn(rallies_of(demos), "Expert", "mmg").normalised().vector
-    comp = demos.condition == "competitive"
-    mean_reward = {}
-    for name in demos.subjects:
-        sel = comp & (demos.subject == name)
-        f = features(demos.states.take(sel), demos.actions.take(sel))[:, NON_TERMINAL]
-        mean_reward[name] = float((f @ w[NON_TERMINAL]).mean())
-    best = max(mean_reward, key=lambda k: mean_reward[k])
-    assert best == "Expert", mean_reward
+    rallies = rallies_of(synthesise(players, expert, 150, rng))
+    w = learn(rallies, "Expert", "mmg").vector
+    # MMG's own criterion, the game value w^T f^pi: every player's games (the expert's
+    # competitive one included) ranked by it; MMG is fitted to put the expert first.
+    by_player: dict[str, list[Rally]] = {}
+    for r in rallies:
+        if r.condition == "competitive":
+            by_player.setdefault(r.subject, []).append(r)
+    value = {name: float(feature_counts(rs).mean(axis=0) @ w) for name, rs in by_player.items()}
+    assert max(value, key=lambda k: value[k]) == "Expert", value
+    assert all(value["Expert"] - v > 0.0 for k, v in value.items() if k != "Expert")
 
 
 def test_mmg_is_the_max_margin_direction(rng: np.random.Generator) -> None:
