@@ -36,6 +36,7 @@ class Shots:
         angle_z_rad: Angle below the horizontal at the bounce.
         net_clearance_m: Height of the ball's centre above the net's top at x = 0
             (negative: into the net); NaN where infeasible.
+        min_speed_mps: The slowest bounce speed any shot to that point can have.
     """
 
     feasible: NDArray[np.bool_]
@@ -43,6 +44,7 @@ class Shots:
     angle_y_rad: FloatArray
     angle_z_rad: FloatArray
     net_clearance_m: FloatArray
+    min_speed_mps: FloatArray
 
 
 def direct_shots(
@@ -107,4 +109,5 @@ def direct_shots(
         angle_y_rad=angle_y,
         angle_z_rad=np.where(feasible, angle_z, nan),
         net_clearance_m=np.where(feasible, clearance, nan),
+        min_speed_mps=np.sqrt(speed2(t_min)),
     )

@@ -35,13 +35,22 @@ class SyntheticPlayer:
 
     Attributes:
         name: Subject name.
-        weights: Its true reward weights.
+        weights: Its true reward weights (the nice and competitive games).
         temperature: Its T: small chooses nearly the best candidate, large nearly at random.
+        cooperative: Its reward in the cooperative game (keeping the rally going);
+            None plays ``weights`` there too.
     """
 
     name: str
     weights: RewardWeights
     temperature: float
+    cooperative: RewardWeights | None = None
+
+    def reward_for(self, condition: str) -> RewardWeights:
+        """The reward it plays in a condition."""
+        if condition == "cooperative" and self.cooperative is not None:
+            return self.cooperative
+        return self.weights
 
 
 def random_states(n: int, rng: np.random.Generator) -> States:
@@ -79,23 +88,42 @@ def hitting_points(states: States, height_m: float = 0.25) -> FloatArray:
 
 
 def random_candidates(
-    hit: FloatArray, n: int, rng: np.random.Generator, margin_m: float = 0.05
+    hit: FloatArray,
+    n: int,
+    rng: np.random.Generator,
+    margin_m: float = 0.05,
+    net_margin_m: float = 0.02,
 ) -> Actions:
-    """``n`` random feasible returns per hitting point (bounce point and speed uniform), (H * n)."""
+    """``n`` random returns per hitting point that land in and clear the net, (H * n).
+
+    Bounce points are uniform on the court (``margin_m`` inside the lines) and
+    bounce speeds uniform in 4 to 13 m/s; a speed too slow to reach the point
+    is raised to the slowest that does. Returns whose drag-free shot would not
+    clear the net by ``net_margin_m`` are drawn again (up to four tries; a
+    hitting point with no clearing return keeps its last draw).
+    """
     t = ITTF_TABLE
-    m = hit.shape[0] * n
-    out_hit = np.repeat(hit, n, axis=0)
-    targets = np.column_stack(
-        [
-            rng.uniform(margin_m, t.half_length_m - margin_m, m),
-            rng.uniform(-t.half_width_m + margin_m, t.half_width_m - margin_m, m),
-        ]
-    )
-    speeds = rng.uniform(4.0, 13.0, m)
-    shots = direct_shots(out_hit, targets, speeds)
-    # An impossible (too slow) return is played at the slowest speed that reaches.
-    speeds = np.where(shots.feasible, speeds, 13.0)
-    shots = direct_shots(out_hit, targets, speeds)
+    h = hit.shape[0]
+    targets = np.empty((h * n, 2))
+    speeds = np.empty(h * n)
+    found = np.zeros(h * n, dtype=bool)
+    rows = np.repeat(hit, n, axis=0)
+    for _ in range(4):
+        todo = np.nonzero(~found)[0]
+        if todo.size == 0:
+            break
+        xy = np.column_stack(
+            [
+                rng.uniform(margin_m, t.half_length_m - margin_m, todo.size),
+                rng.uniform(-t.half_width_m + margin_m, t.half_width_m - margin_m, todo.size),
+            ]
+        )
+        v = rng.uniform(4.0, 13.0, todo.size)
+        v = np.maximum(v, 1.001 * direct_shots(rows[todo], xy, v).min_speed_mps)
+        clear = direct_shots(rows[todo], xy, v).net_clearance_m >= net_margin_m
+        targets[todo], speeds[todo] = xy, v
+        found[todo] = np.nan_to_num(clear, nan=0.0).astype(bool)
+    shots = direct_shots(rows, targets, speeds)
     return Actions(targets, speeds, shots.angle_y_rad, np.nan_to_num(shots.angle_z_rad, nan=0.3))
 
 
@@ -104,13 +132,14 @@ def boltzmann_choice(
     player: SyntheticPlayer,
     rng: np.random.Generator,
     n_candidates: int = 40,
+    condition: str = "competitive",
 ) -> Actions:
     """Each state's action, drawn among random candidates with p ~ exp(w^T f / T)."""
     n = len(states)
     hit = hitting_points(states)
     cand = random_candidates(hit, n_candidates, rng)
     rep = states.take(np.repeat(np.arange(n), n_candidates))
-    score = (features(rep, cand) @ player.weights.vector).reshape(n, n_candidates)
+    score = (features(rep, cand) @ player.reward_for(condition).vector).reshape(n, n_candidates)
     logits = score / player.temperature
     logits -= logits.max(axis=1, keepdims=True)
     p = np.exp(logits)
@@ -148,7 +177,7 @@ def synthesise(
     for p_index, player in enumerate(players):
         for condition in conditions:
             states = random_states(strokes_per_game, rng)
-            actions = boltzmann_choice(states, player, rng)
+            actions = boltzmann_choice(states, player, rng, condition=condition)
             reward = features(states, actions) @ expert.weights.vector
             lengths = []
             left = strokes_per_game
@@ -233,14 +262,34 @@ def expert_weights() -> RewardWeights:
     return RewardWeights.from_mapping(w, method="synthetic", data="expert of the paper's findings")
 
 
+def cooperative_weights() -> RewardWeights:
+    """A reward for keeping the rally going: to the middle of the court, to the
+    opponent, slow and safe from the edges."""
+    w = dict.fromkeys(FEATURE_NAMES, 0.0)
+    w.update(
+        {
+            "cell_mid_middle": 1.0,
+            "cell_long_middle": 0.5,
+            "edge_x": -0.8,
+            "edge_y": -0.8,
+            "speed": -0.8,
+            "opponent_distance_x": -0.5,
+            "opponent_distance_y": -1.0,
+            "terminal": 1.0,
+        }
+    )
+    return RewardWeights.from_mapping(w, method="synthetic", data="cooperative play")
+
+
 def paper_like_players(rng: np.random.Generator) -> tuple[list[SyntheticPlayer], SyntheticPlayer]:
     """Seven players as in the paper: Naive 1 to 5, Skilled 1 and the Expert.
 
     Each non-expert's true weights are the expert's blended with a random
     direction (blend 0.3 to 1.0, so their distance from the expert grows from
-    Skilled 1 to Naive 5) and it plays at a higher temperature.
+    Skilled 1 to Naive 5) and it plays at a higher temperature. In the
+    cooperative game everyone plays :func:`cooperative_weights`.
     """
-    expert = SyntheticPlayer("Expert", expert_weights(), 0.05)
+    expert = SyntheticPlayer("Expert", expert_weights(), 0.05, cooperative_weights())
     base = expert.weights.vector
     players = []
     blends = (0.3, 0.45, 0.6, 0.7, 0.85, 1.0)
@@ -250,5 +299,9 @@ def paper_like_players(rng: np.random.Generator) -> tuple[list[SyntheticPlayer],
         direction *= np.linalg.norm(base) / np.linalg.norm(direction)
         w = (1.0 - blend) * base + blend * direction
         w[FEATURE_NAMES.index("terminal")] = 1.0
-        players.append(SyntheticPlayer(name, RewardWeights(w, {"blend": blend}), 0.3 + 0.5 * blend))
+        players.append(
+            SyntheticPlayer(
+                name, RewardWeights(w, {"blend": blend}), 0.3 + 0.5 * blend, cooperative_weights()
+            )
+        )
     return [*players, expert], expert

@@ -59,22 +59,23 @@ def test_re_recovers_the_true_reward(ground_truth) -> None:  # type: ignore[no-u
     assert correlation(learn(rallies, "Expert", "re"), f, truth) >= 0.9
 
 
-def test_mms_recovers_the_true_reward(ground_truth) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize("horizon", [1, 3])
+@pytest.mark.parametrize("norm", ["l2", "covariance"])
+def test_mms_recovers_the_true_reward(ground_truth, horizon: int, norm: str) -> None:  # type: ignore[no-untyped-def]
     rallies, f, truth = ground_truth
-    for horizon in (1, 3):
-        w = learn(rallies, "Expert", "mms", horizon=horizon, mms_norm="covariance")
-        assert correlation(w, f, truth) >= 0.8
+    w = learn(rallies, "Expert", "mms", horizon=horizon, mms_norm=norm)  # type: ignore[arg-type]
+    assert correlation(w, f, truth) >= 0.8
 
 
-def test_paper_mms_learns_the_direction_of_the_true_reward(ground_truth) -> None:  # type: ignore[no-untyped-def]
-    # The paper's l2 margin returns D / |D|, about Cov(f) w_true: correlated with the
-    # truth, but distorted by the features' unequal spreads (about 0.73 here).
+def test_covariance_norm_undoes_the_spread_distortion(ground_truth) -> None:  # type: ignore[no-untyped-def]
+    # The paper's l2 margin returns D / |D|, about Cov(f) w_true: distorted by the
+    # features' unequal spreads; the covariance norm removes that (0.87 -> 0.95 here).
     rallies, f, truth = ground_truth
     paper = correlation(learn(rallies, "Expert", "mms", horizon=1), f, truth)
     whitened = correlation(
         learn(rallies, "Expert", "mms", horizon=1, mms_norm="covariance"), f, truth
     )
-    assert 0.65 <= paper < whitened
+    assert paper < whitened
 
 
 def test_mms_maximiser_is_the_normalised_summed_difference(rng: np.random.Generator) -> None:
