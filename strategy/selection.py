@@ -10,8 +10,10 @@ under the player's landing scatter::
     E[r] = P(in) E[w^T f] + (1 - P(in)) (-w_terminal)
 
 where P(in) is the chance that the noisy bounce point lands on the opponent's
-court (a miss loses the rally: the terminal feature's -1) and ``E[w^T f]`` a
-Gauss-Hermite average over the noise. Feasibility (can the robot reach the
+court (a miss loses the rally: the terminal feature's -1; the net is left to
+the candidates' clearance margin) and ``E[w^T f]`` a Gauss-Hermite average
+over the noise in the bounce point and the speed (which matters at the smash
+threshold). Feasibility (can the robot reach the
 racket state in time?) is expensive, so candidates go to the caller's
 ``feasible`` callback best-first and the first feasible one wins: only a few
 are ever checked.
@@ -119,6 +121,8 @@ def candidate_actions(hitting_point_m: ArrayLike, grid: CandidateGrid = Candidat
 
 _GH_NODES, _GH_WEIGHTS = np.polynomial.hermite_e.hermegauss(5)
 _GH_WEIGHTS = _GH_WEIGHTS / _GH_WEIGHTS.sum()
+_GH3_NODES, _GH3_WEIGHTS = np.polynomial.hermite_e.hermegauss(3)
+_GH3_WEIGHTS = _GH3_WEIGHTS / _GH3_WEIGHTS.sum()
 
 
 def score_candidates(
@@ -135,17 +139,31 @@ def score_candidates(
     reward = features(rep, actions) @ weights.vector
     if noise is None:
         return reward, reward.copy(), np.ones(n)
+    # Gauss-Hermite nodes over the bounce point (5 x 5) and the speed (3), all at once.
     sx, sy = noise.target_sigma_m
-    nodes = [(a, b) for a in range(5) for b in range(5)]
-    total = np.zeros(n)
-    for a, b in nodes:
-        shifted = Actions(
-            actions.target_xy_m + np.array([sx * _GH_NODES[a], sy * _GH_NODES[b]]),
-            actions.speed_mps,
-            actions.angle_y_rad,
-            actions.angle_z_rad,
-        )
-        total += _GH_WEIGHTS[a] * _GH_WEIGHTS[b] * (features(rep, shifted) @ weights.vector)
+    gx, gy = np.meshgrid(_GH_NODES, _GH_NODES, indexing="ij")
+    qw = np.outer(_GH_WEIGHTS, _GH_WEIGHTS).ravel()
+    offsets = np.column_stack([sx * gx.ravel(), sy * gy.ravel()])
+    speed_nodes = _GH3_NODES if noise.speed_sigma_mps > 0.0 else np.zeros(1)
+    speed_weights = _GH3_WEIGHTS if noise.speed_sigma_mps > 0.0 else np.ones(1)
+    k_xy, k_v = offsets.shape[0], speed_nodes.shape[0]
+    k = k_xy * k_v
+    targets = (actions.target_xy_m[:, None, None, :] + offsets[None, :, None, :]).repeat(
+        k_v, axis=2
+    )
+    speeds = np.maximum(
+        actions.speed_mps[:, None, None] + noise.speed_sigma_mps * speed_nodes[None, None, :], 0.0
+    ).repeat(k_xy, axis=1)
+    shifted = Actions(
+        targets.reshape(n * k, 2),
+        speeds.reshape(n * k),
+        np.repeat(actions.angle_y_rad, k),
+        np.repeat(actions.angle_z_rad, k),
+    )
+    values = (features(state.take(np.zeros(n * k, dtype=int)), shifted) @ weights.vector).reshape(
+        n, k
+    )
+    total = values @ np.outer(qw, speed_weights).ravel()
     p_in = noise.p_in(actions.target_xy_m)
     lose = -weights.vector[TERMINAL]
     return reward, p_in * total + (1.0 - p_in) * lose, p_in

@@ -117,3 +117,14 @@ def test_selection_uses_the_state(rng: np.random.Generator) -> None:
             np.sign(sel.action.target_xy_m[0, 1]) != np.sign(s.opponent_xy_m[0, 1])
             or abs(s.opponent_xy_m[0, 1]) < 0.05
         )
+
+
+def test_speed_noise_matters_at_the_smash_threshold() -> None:
+    state = random_states(1, np.random.default_rng(0))
+    actions = Actions([[0.8, 0.0], [0.8, 0.0]], [9.9, 6.0], [0.0, 0.0], [0.2, 0.2])
+    w = only("smash")
+    _, quiet, _ = score_candidates(state, actions, w, ExecutionNoise((0.05, 0.05), 0.0))
+    _, noisy, _ = score_candidates(state, actions, w, ExecutionNoise((0.05, 0.05), 1.0))
+    assert quiet[0] == pytest.approx(0.0, abs=1e-6)  # 9.9 m/s is no smash ...
+    assert noisy[0] > 0.1  # ... but with 1 m/s of scatter it often is
+    assert noisy[1] == pytest.approx(0.0, abs=1e-3)  # 6 m/s never gets there
