@@ -119,7 +119,7 @@ def candidate_actions(hitting_point_m: ArrayLike, grid: CandidateGrid = Candidat
     return Actions(targets[ok], v[ok], shots.angle_y_rad[ok], shots.angle_z_rad[ok])
 
 
-_GH_NODES, _GH_WEIGHTS = np.polynomial.hermite_e.hermegauss(5)
+_GH_NODES, _GH_WEIGHTS = np.polynomial.hermite_e.hermegauss(3)
 _GH_WEIGHTS = _GH_WEIGHTS / _GH_WEIGHTS.sum()
 _GH3_NODES, _GH3_WEIGHTS = np.polynomial.hermite_e.hermegauss(3)
 _GH3_WEIGHTS = _GH3_WEIGHTS / _GH3_WEIGHTS.sum()
@@ -139,7 +139,7 @@ def score_candidates(
     reward = features(rep, actions) @ weights.vector
     if noise is None:
         return reward, reward.copy(), np.ones(n)
-    # Gauss-Hermite nodes over the bounce point (5 x 5) and the speed (3), all at once.
+    # Gauss-Hermite nodes over the bounce point (3 x 3) and the speed (3), all at once.
     sx, sy = noise.target_sigma_m
     gx, gy = np.meshgrid(_GH_NODES, _GH_NODES, indexing="ij")
     qw = np.outer(_GH_WEIGHTS, _GH_WEIGHTS).ravel()
