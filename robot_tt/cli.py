@@ -236,6 +236,11 @@ MMS_NORM_OPTIONS: dict[str, object] = {
 }
 
 
+def _add_demonstration_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--demos", required=True, help="demonstration folder (holding strokes.csv)")
+    parser.add_argument("--expert", required=True, help="the expert subject's name")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``robot-tt``."""
     parser = _Parser(
@@ -269,8 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Learn reward weights from a demonstration folder with one of the three "
         "IRL methods of Muelling et al. (2014) and write them as a JSON weight file.",
     )
-    learn.add_argument("--demos", required=True, help="demonstration folder (holding strokes.csv)")
-    learn.add_argument("--expert", required=True, help="the expert subject's name")
+    _add_demonstration_arguments(learn)
     learn.add_argument("--method", required=True, choices=("mmg", "mms", "re"))
     learn.add_argument(
         "--horizon", type=_int_at_least(1), default=3, help="MMS horizon (default 3)"
@@ -285,8 +289,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Leave each subject out in turn, learn with MMG, MMS and RE, and report "
         "the average reward difference between held-out expert rallies and the subject.",
     )
-    loso.add_argument("--demos", required=True, help="demonstration folder (holding strokes.csv)")
-    loso.add_argument("--expert", required=True, help="the expert subject's name")
+    _add_demonstration_arguments(loso)
     loso.add_argument("--horizon", type=_int_at_least(1), default=3, help="MMS horizon of Table 1")
     loso.add_argument(
         "--seed", type=_int_at_least(0), default=0, help="draw of the held-out rallies"
