@@ -115,7 +115,7 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     out = RewardWeights(weights.vector, metadata).save(args.out)
     if metadata.get("converged") is False:
         print(
-            "robot-tt learn: warning: RE did not converge"
+            f"robot-tt learn: warning: RE did not converge in {metadata.get('iterations')} steps"
             + (
                 f"; unbounded along {metadata['unbounded_features']}"
                 if metadata.get("unbounded_features")

@@ -233,16 +233,16 @@ def relative_entropy_fit(
     expert: Sequence[Rally],
     nonexpert: Sequence[Rally],
     l1: float = 0.01,
-    tol: float = 1e-8,
+    tol: float = 1e-9,
     max_iter: int = 20000,
 ) -> RelativeEntropyFit:
     """Relative-entropy IRL (Algorithm 4) with a uniform reference.
 
     Maximises ``w^T f_E - ln sum_tau exp(w^T f_tau) - l1 ||w||_1`` over the
-    non-expert rallies tau (importance sampling with a uniform Q) by
-    accelerated proximal gradient ascent with step 1/L, L bounding the
-    curvature of the log-partition term. The trajectory weights are computed
-    in log space; w is never renormalised during the ascent.
+    non-expert rallies tau (importance sampling with a uniform Q), the L1 term
+    by splitting w into positive and negative parts, with L-BFGS-B. The
+    trajectory weights are computed in log space; w is never renormalised
+    during the ascent.
     """
     from strategy.features import FEATURE_NAMES
 
@@ -250,33 +250,40 @@ def relative_entropy_fit(
         raise IRLError(f"l1 must be non-negative, got {l1}")
     f_e = feature_counts(expert).mean(axis=0)
     f_n = feature_counts(nonexpert)
-    centred = f_n - f_n.mean(axis=0)
-    lipschitz = max(float(np.max(np.sum(centred * centred, axis=1))), 1e-12)
-    step = 1.0 / lipschitz
+    from scipy.optimize import minimize
+
+    def loss_and_gradient(w: FloatArray) -> tuple[float, FloatArray]:
+        """Minus the smooth part of the objective, and its gradient (log space)."""
+        logits = f_n @ w
+        top = float(logits.max())
+        p = np.exp(logits - top)
+        total = float(p.sum())
+        p /= total
+        return top + np.log(total) - float(w @ f_e), p @ f_n - f_e
+
+    # The L1 term, split w = u - v with u, v >= 0, makes a smooth bound-constrained
+    # problem that L-BFGS-B solves in a few hundred steps.
+    m = f_e.shape[0]
+
+    def split_objective(z: FloatArray) -> tuple[float, FloatArray]:
+        loss, grad = loss_and_gradient(z[:m] - z[m:])
+        return loss + l1 * float(z.sum()), np.concatenate([grad + l1, -grad + l1])
+
+    result = minimize(
+        split_objective,
+        np.zeros(2 * m),
+        jac=True,
+        method="L-BFGS-B",
+        bounds=[(0.0, None)] * (2 * m),
+        options={"maxiter": max_iter, "ftol": 1e-15, "gtol": tol},
+    )
+    w = result.x[:m] - result.x[m:]
+    iterations = int(result.nit)
+    converged = bool(result.success)
 
     def gradient(w: FloatArray) -> FloatArray:
-        logits = f_n @ w
-        logits -= logits.max()
-        p = np.exp(logits)
-        p /= p.sum()
-        return f_e - p @ f_n
+        return -loss_and_gradient(w)[1]
 
-    def prox(w: FloatArray) -> FloatArray:
-        return np.sign(w) * np.maximum(np.abs(w) - step * l1, 0.0)
-
-    w = np.zeros(f_e.shape[0])
-    y, t = w.copy(), 1.0
-    converged = False
-    iterations = 0
-    for iterations in range(1, max_iter + 1):  # noqa: B007
-        w_next = prox(y + step * gradient(y))
-        t_next = 0.5 * (1.0 + np.sqrt(1.0 + 4.0 * t * t))
-        y = w_next + ((t - 1.0) / t_next) * (w_next - w)
-        delta = float(np.linalg.norm(w_next - w))
-        w, t = w_next, t_next
-        if delta < tol:
-            converged = True
-            break
     g = gradient(w)
     unbounded = tuple(
         FEATURE_NAMES[i]
@@ -285,11 +292,38 @@ def relative_entropy_fit(
     return RelativeEntropyFit(w, converged and not unbounded, iterations, unbounded)
 
 
+def smallest_bounded_l1(expert: Sequence[Rally], nonexpert: Sequence[Rally]) -> float:
+    """The smallest L1 weight for which RE's objective has a maximum.
+
+    The objective is bounded exactly when some distribution over the
+    non-expert rallies matches the expert's mean feature count to within the
+    L1 weight in every feature (the dual of eq. 2): the L1 weight must be at
+    least ``min_P max_i |E_P[f_i] - f_E,i|``, a small linear programme.
+    """
+    from scipy.optimize import linprog
+
+    f_e = feature_counts(expert).mean(axis=0)
+    f_n = feature_counts(nonexpert)
+    n, m = f_n.shape
+    # Variables: p (n) and t; minimise t subject to |f_n^T p - f_e| <= t, sum p = 1, p >= 0.
+    cost = np.zeros(n + 1)
+    cost[-1] = 1.0
+    a_ub = np.block([[f_n.T, -np.ones((m, 1))], [-f_n.T, -np.ones((m, 1))]])
+    b_ub = np.concatenate([f_e, -f_e])
+    a_eq = np.concatenate([np.ones(n), [0.0]])[None, :]
+    result = linprog(
+        cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=[1.0], bounds=(0, None), method="highs"
+    )
+    if not result.success:
+        raise IRLError(f"could not bound the RE objective ({result.message})")
+    return float(result.x[-1])
+
+
 def relative_entropy(
     expert: Sequence[Rally],
     nonexpert: Sequence[Rally],
     l1: float = 0.01,
-    tol: float = 1e-8,
+    tol: float = 1e-9,
     max_iter: int = 20000,
 ) -> FloatArray:
     """The weights of :func:`relative_entropy_fit` (see there)."""
@@ -302,16 +336,24 @@ def learn(
     method: Method,
     horizon: int = 3,
     k: int = 5,
-    l1: float = 0.01,
+    l1: float | None = None,
     mms_norm: MmsNorm = "l2",
 ) -> RewardWeights:
-    """Learn reward weights from demonstrations with one of the three methods."""
+    """Learn reward weights from demonstrations with one of the three methods.
+
+    For RE, ``l1=None`` takes 0.01 or, if the expert's feature counts lie
+    outside what the non-expert rallies can mix (the objective would then
+    grow without bound), 1.5 times the smallest L1 weight that bounds it.
+    """
     split = split_expert(rallies, expert)
     if method == "mmg":
         w = mmg(split.expert, split.nonexpert)
     elif method == "mms":
         w = mms(split.expert, split.nonexpert, horizon=horizon, k=k, norm=mms_norm)
     elif method == "re":
+        l1_min = smallest_bounded_l1(split.expert, split.nonexpert)
+        if l1 is None:
+            l1 = max(0.01, 1.5 * l1_min)
         fit = relative_entropy_fit(split.expert, split.nonexpert, l1=l1)
         w = fit.weights
     else:
@@ -322,6 +364,7 @@ def learn(
     if method == "re":
         params = {
             "l1": l1,
+            "l1_bounding": round(l1_min, 6),
             "converged": fit.converged,
             "iterations": fit.iterations,
             "unbounded_features": " ".join(fit.unbounded),
