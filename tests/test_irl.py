@@ -17,6 +17,8 @@ from strategy.irl import (
     mms,
     nearest_neighbours,
     relative_entropy,
+    relative_entropy_fit,
+    smallest_bounded_l1,
     split_expert,
 )
 from strategy.synthetic import (
@@ -199,3 +201,29 @@ def test_expert_must_exist_and_have_enough_rallies(rng: np.random.Generator) -> 
         learn(rallies, "Nobody", "re")
     with pytest.raises(IRLError, match="need more than"):
         leave_one_subject_out(rallies, "Expert", rng, held_out=500)
+
+
+def test_re_stays_bounded_when_the_expert_does_what_nobody_else_does() -> None:
+    # The expert smashes (feature 14) in every stroke; no non-expert ever does.
+    rng = np.random.default_rng(0)
+
+    def rally(subject: str, condition: str, smash: float) -> Rally:
+        f = rng.uniform(0.0, 1.0, (3, N_FEATURES))
+        f[:, 14] = smash
+        f[:, -1] = 0.0
+        terminal = np.zeros((1, N_FEATURES))
+        terminal[0, -1] = 1.0
+        return Rally(
+            subject, condition, 0, True, np.vstack([f, terminal]), rng.normal(size=(3, 16))
+        )
+
+    rallies = [rally("E", "competitive", 1.0) for _ in range(20)]
+    rallies += [rally(f"N{i % 4}", "competitive", 0.0) for i in range(80)]
+    split = split_expert(rallies, "E")
+    bound = smallest_bounded_l1(split.expert, split.nonexpert)
+    assert bound == pytest.approx(3.0, rel=1e-6)  # three strokes of 1.0 against none
+    loose = relative_entropy_fit(split.expert, split.nonexpert, l1=0.01, max_iter=3000)
+    assert not loose.converged and "smash" in loose.unbounded
+    w = learn(rallies, "E", "re")
+    assert w.metadata["converged"] is True and w.metadata["l1"] == pytest.approx(1.5 * bound)
+    assert np.all(np.isfinite(w.vector)) and np.linalg.norm(w.vector) < 100.0
