@@ -168,3 +168,30 @@ def test_best_of_five() -> None:
     assert s.over and s.match_winner is R
     with pytest.raises(ValueError, match="over"):
         s.after(R)
+
+
+@pytest.mark.parametrize(
+    ("racket_speed_mps", "tilt_rad", "winner", "reason"),
+    [(4.0, 0.3, R, "missed"), (3.0, 0.5, O, "bad_serve")],
+)
+def test_referee_decides_a_serve_simulated_in_mujoco(
+    racket_speed_mps: float, tilt_rad: float, winner: Side, reason: str
+) -> None:
+    """A kinematic robot racket serves a dropped ball; nobody returns it."""
+    from robot_tt.ball import BallState
+    from sim.world import TableWorld, WorldConfig
+
+    world = TableWorld(WorldConfig(mocap_rackets=(RR, OR)))
+    normal = np.array([np.cos(tilt_rad), 0.0, -np.sin(tilt_rad)])  # facing +x, closed a little
+    x_axis = np.cross([0.0, 1.0, 0.0], normal)
+    x_axis /= np.linalg.norm(x_axis)
+    rot = np.column_stack([x_axis, np.cross(normal, x_axis), normal])
+    world.set_racket(RR, [-1.6, 0.0, 0.25], rot, velocity_world_mps=[racket_speed_mps, 0.0, 0.0])
+    world.set_racket(OR, [3.0, 0.0, 0.3], np.eye(3))  # the opponent stays away
+    world.launch_ball(BallState([-1.52, 0.0, 0.25], [0.0, 0.0, 0.0]))
+    for _ in range(3000):
+        if any(e.surface is RR for e in world.step()):
+            world.set_racket(RR, [-2.5, 0.0, 0.25], rot)  # stop after the stroke
+    result = decide_rally(world.events, R)
+    assert (result.winner, result.reason) == (winner, reason)
+    assert world.events[0].surface is RR and world.events[1].surface is RC
