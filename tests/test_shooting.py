@@ -1,0 +1,55 @@
+"""Inverse ballistics and impact inversion against the forward model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot_tt.ball import DEFAULT_BALL_MODEL as M
+from robot_tt.ball import BallState, fly_to_first_contact, impact
+from robot_tt.shooting import ShootingError, outgoing_velocity, racket_for
+
+HIT = np.array([-1.6, 0.1, 0.25])
+
+
+@pytest.mark.parametrize(
+    ("target", "speed"), [((1.0, -0.5), 7.0), ((0.4, 0.6), 5.0), ((1.2, 0.0), 11.0)]
+)
+def test_shot_lands_on_target_at_speed(target: tuple[float, float], speed: float) -> None:
+    spin = np.array([0.0, 30.0, 0.0])  # topspin on the way out
+    shot = outgoing_velocity(HIT, target, speed, spin)
+    r = fly_to_first_contact(BallState(HIT, shot.velocity_world_mps, spin), M)
+    bounce = r.events[-1]
+    assert bounce.surface.value == "opponent_court"
+    assert np.allclose(bounce.position_world_m[:2], target, atol=0.006)
+    assert np.linalg.norm(bounce.velocity_in_world_mps) == pytest.approx(speed, abs=0.06)
+
+
+def test_impossible_shot_is_refused() -> None:
+    with pytest.raises(ShootingError, match="no shot"):
+        outgoing_velocity(HIT, (1.2, 0.0), 1.0)  # far too slow to get there
+
+
+def test_racket_inversion_reproduces_the_wanted_outgoing_velocity(rng: np.random.Generator) -> None:
+    for _ in range(20):
+        v_in = rng.uniform([-8.0, -1.0, -1.0], [-3.0, 1.0, 2.0])
+        w_in = rng.normal(0.0, 60.0, 3)
+        v_want = rng.uniform([3.0, -2.0, -0.5], [12.0, 2.0, 2.5])
+        racket = racket_for(v_in, v_want, w_in)
+        v_out, _ = impact(
+            v_in, w_in, racket.normal_world, M.racket, M.ball, racket.velocity_world_mps
+        )
+        assert np.linalg.norm(v_out - v_want) < 1e-3
+        assert np.linalg.norm(racket.normal_world) == pytest.approx(1.0)
+
+
+def test_frictionless_inversion_is_the_closed_form() -> None:
+    from dataclasses import replace
+
+    frictionless = replace(M, racket=replace(M.racket, friction=0.0))
+    v_in, v_out = np.array([-5.0, 0.0, 1.0]), np.array([7.0, 1.0, 1.0])
+    racket = racket_for(v_in, v_out, model=frictionless, iterations=1)
+    n = (v_out - v_in) / np.linalg.norm(v_out - v_in)
+    e = M.racket.restitution
+    assert np.allclose(racket.normal_world, n)
+    assert racket.velocity_world_mps @ n == pytest.approx((v_out @ n + e * (v_in @ n)) / (1 + e))
