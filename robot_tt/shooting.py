@@ -1,23 +1,26 @@
 """Inverse ballistics and impact inversion on the shared ball model (DESIGN section 7).
 
 Given where the ball is struck and where and how fast it should bounce on the
-other court, :func:`outgoing_velocity` finds the velocity it must leave the
-racket with (shooting on the full flight model: drag, Magnus with the given
-spin); :func:`racket_for` finds the racket normal and velocity that turn the
-incoming ball into that outgoing one, first with the frictionless closed form
-of DESIGN section 7, then corrected through the model's own impact (which has
-friction), so that the ball really leaves as wanted. Pure numpy.
+other court, :func:`outgoing_velocity` (for a serve, :func:`serve_velocity`)
+finds the velocity it must leave the racket with, shooting on the full flight
+model (drag, Magnus with the given spin). :func:`racket_for` finds the racket
+normal and velocity that turn the incoming ball into that outgoing one: first
+with the frictionless closed form of DESIGN section 7, then corrected through
+the model's own impact (which has friction), so that the ball really leaves
+as wanted. Pure numpy.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
-from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, BallState, fly_to_first_contact, impact
+from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, BallState, impact, propagate
+from robot_tt.contact import ContactEvent, Surface
 
 FloatArray = NDArray[np.float64]
 
@@ -63,6 +66,57 @@ def _vacuum_guess(
     return np.array([horizontal[0], horizontal[1], vz])
 
 
+def _newton(
+    hit: FloatArray,
+    spin: FloatArray,
+    v0: FloatArray,
+    goal: FloatArray,
+    measure: Callable[[tuple[ContactEvent, ...]], FloatArray | None],
+    model: BallModel,
+    stops: frozenset[Surface],
+    tolerances: FloatArray,
+    max_iterations: int,
+) -> tuple[FloatArray, tuple[ContactEvent, ...], float] | None:
+    """Newton's method on the launch velocity with a finite-difference Jacobian.
+
+    ``measure`` turns the events of a roll-out into the three measured
+    quantities (None: the shot failed, e.g. into the net); each iteration rolls
+    out the current velocity and three perturbed ones as one batch.
+    """
+    eps = 1e-3
+    v = v0.copy()
+    for _ in range(max_iterations):
+        probes = np.vstack([v, v + np.diag([eps, eps, eps])])
+        states = BallState(np.tile(hit, (4, 1)), probes, np.tile(spin, (4, 1)))
+        result = propagate(states, 3.0, model, dt_s=2e-3, stop_surfaces=stops)
+        values = np.full((4, 3), np.nan)
+        for i, ev in enumerate(result.events):
+            m = measure(ev)
+            if m is not None:
+                values[i] = m
+        f0 = values[0]
+        if not np.all(np.isfinite(f0)):
+            v = v + np.array([0.0, 0.0, 0.3])  # into the net or off the table: lift it
+            continue
+        error = f0 - goal
+        if np.all(np.abs(error) < tolerances):
+            return v, result.events[0], float(np.atleast_1d(result.time_s)[0])
+        jac = (values[1:] - f0).T / eps
+        if not np.all(np.isfinite(jac)):
+            v = v + np.array([0.0, 0.0, 0.1])
+            continue
+        step = np.linalg.lstsq(jac, -error, rcond=None)[0]
+        v = v + min(1.0, 3.0 / max(float(np.linalg.norm(step)), 1e-12)) * step
+    return None
+
+
+def _courts(target_x: float) -> tuple[Surface, Surface]:
+    """(the striker's own court, the court it aims at) for a target at x."""
+    if target_x > 0.0:
+        return Surface.ROBOT_COURT, Surface.OPPONENT_COURT
+    return Surface.OPPONENT_COURT, Surface.ROBOT_COURT
+
+
 def outgoing_velocity(
     hit_point_m: ArrayLike,
     target_xy_m: ArrayLike,
@@ -74,64 +128,98 @@ def outgoing_velocity(
 ) -> Shot:
     """The velocity off the racket that lands the ball at ``target_xy_m`` with ``bounce_speed_mps``.
 
-    Newton's method on (bounce x, bounce y, bounce speed) with a
-    finite-difference Jacobian, every evaluation a batch roll-out of the
-    shared model; starts from the drag-free solution.
+    Newton's method on (bounce x, bounce y, bounce speed), every evaluation a
+    batch roll-out of the shared model, from the drag-free solution.
 
     Raises:
         ShootingError: if no such shot is found (for example, it would hit the net).
     """
     hit = np.asarray(hit_point_m, dtype=float)
     target = np.asarray(target_xy_m, dtype=float)
-    spin = np.asarray(spin_world_radps, dtype=float)
-    goal = np.array([target[0], target[1], float(bounce_speed_mps)])
-    v = _vacuum_guess(hit, target, float(bounce_speed_mps), model.gravity_mps2, model.ball.radius_m)
-    eps = 1e-3
+    own, far = _courts(float(target[0]))
 
-    def evaluate(velocities: FloatArray) -> tuple[FloatArray, list[object]]:
-        n = velocities.shape[0]
-        states = BallState(np.tile(hit, (n, 1)), velocities, np.tile(spin, (n, 1)))
-        r = fly_to_first_contact(states, model, max_time_s=3.0, dt_s=2e-3)
-        out = np.full((n, 3), np.nan)
-        for i, ev in enumerate(r.events):
-            if ev and ev[-1].surface.is_court:
-                e = ev[-1]
-                out[i] = [
-                    e.position_world_m[0],
-                    e.position_world_m[1],
-                    np.linalg.norm(e.velocity_in_world_mps),
-                ]
-        return out, list(zip(r.events, np.atleast_1d(r.time_s), strict=True))
+    def measure(events: tuple[ContactEvent, ...]) -> FloatArray | None:
+        if len(events) != 1 or events[0].surface is not far:
+            return None
+        e = events[0]
+        return np.array([*e.position_world_m[:2], np.linalg.norm(e.velocity_in_world_mps)])
 
-    for _ in range(max_iterations):
-        probes = np.vstack([v, v + np.diag([eps, eps, eps])])
-        values, info = evaluate(probes)
-        f0 = values[0]
-        if not np.all(np.isfinite(f0)):
-            # Into the net or off the table: lift the shot a little and try again.
-            v = v + np.array([0.0, 0.0, 0.3])
-            continue
-        error = f0 - goal
-        if abs(error[0]) < tolerance_m and abs(error[1]) < tolerance_m and abs(error[2]) < 0.05:
-            events, time_s = info[0]
-            e = events[-1]  # type: ignore[index]
-            return Shot(
-                velocity_world_mps=v,
-                bounce_xy_m=f0[:2].copy(),
-                bounce_speed_mps=float(f0[2]),
-                flight_time_s=float(time_s),  # type: ignore[arg-type]
-                bounce_velocity_world_mps=np.asarray(e.velocity_in_world_mps).copy(),
-            )
-        jac = (values[1:] - f0).T / eps
-        if not np.all(np.isfinite(jac)):
-            v = v + np.array([0.0, 0.0, 0.1])
-            continue
-        step = np.linalg.lstsq(jac, -error, rcond=None)[0]
-        scale = min(1.0, 3.0 / max(float(np.linalg.norm(step)), 1e-12))
-        v = v + scale * step
+    g, r = model.gravity_mps2, model.ball.radius_m
+    solved = _newton(
+        hit,
+        np.asarray(spin_world_radps, dtype=float),
+        _vacuum_guess(hit, target, float(bounce_speed_mps), g, r),
+        np.array([target[0], target[1], float(bounce_speed_mps)]),
+        measure,
+        model,
+        frozenset({own, far, Surface.NET, Surface.FLOOR, Surface.TABLE_SIDE}),
+        np.array([tolerance_m, tolerance_m, 0.05]),
+        max_iterations,
+    )
+    if solved is None:
+        raise ShootingError(
+            f"no shot from {np.round(hit, 3).tolist()} lands at {np.round(target, 3).tolist()} "
+            f"at {bounce_speed_mps:.1f} m/s"
+        )
+    return _shot(*solved)
+
+
+def serve_velocity(
+    hit_point_m: ArrayLike,
+    target_xy_m: ArrayLike,
+    first_bounce_depth_m: float = 0.4,
+    spin_world_radps: ArrayLike = (0.0, 0.0, 0.0),
+    model: BallModel = DEFAULT_BALL_MODEL,
+    tolerance_m: float = 0.005,
+    max_iterations: int = 15,
+) -> Shot:
+    """A serve: first bounce on the server's own court, second bounce at ``target_xy_m``.
+
+    The first bounce is placed ``first_bounce_depth_m`` in front of the
+    hitting point along the line to the target (a serve is struck down onto
+    the own court near its end); Newton's method matches that bounce point
+    and the second bounce's distance along x. The speed follows from them.
+    """
+    hit = np.asarray(hit_point_m, dtype=float)
+    target = np.asarray(target_xy_m, dtype=float)
+    own, far = _courts(float(target[0]))
+    direction = (target - hit[:2]) / max(float(np.linalg.norm(target - hit[:2])), 1e-9)
+    first = hit[:2] + first_bounce_depth_m * direction
+
+    def measure(events: tuple[ContactEvent, ...]) -> FloatArray | None:
+        if len(events) != 2 or events[0].surface is not own or events[1].surface is not far:
+            return None
+        return np.array([*events[0].position_world_m[:2], events[1].position_world_m[0]])
+
+    g, r = model.gravity_mps2, model.ball.radius_m
+    for speed in (6.0, 8.0, 5.0, 10.0):  # drag-free starts onto the first bounce point
+        solved = _newton(
+            hit,
+            np.asarray(spin_world_radps, dtype=float),
+            _vacuum_guess(hit, first, speed, g, r),
+            np.array([first[0], first[1], target[0]]),
+            measure,
+            model,
+            frozenset({far, Surface.NET, Surface.FLOOR, Surface.TABLE_SIDE}),
+            np.array([tolerance_m, tolerance_m, 2 * tolerance_m]),
+            max_iterations,
+        )
+        if solved is not None:
+            return _shot(*solved)
     raise ShootingError(
-        f"no shot from {np.round(hit, 3).tolist()} lands at {np.round(target, 3).tolist()} "
-        f"at {bounce_speed_mps:.1f} m/s"
+        f"no serve from {np.round(hit, 3).tolist()} bounces at {np.round(first, 3).tolist()} "
+        f"and then at x = {target[0]:.2f} m"
+    )
+
+
+def _shot(v: FloatArray, events: tuple[ContactEvent, ...], time_s: float) -> Shot:
+    e = events[-1]
+    return Shot(
+        velocity_world_mps=v,
+        bounce_xy_m=np.asarray(e.position_world_m[:2]).copy(),
+        bounce_speed_mps=float(np.linalg.norm(e.velocity_in_world_mps)),
+        flight_time_s=time_s,
+        bounce_velocity_world_mps=np.asarray(e.velocity_in_world_mps).copy(),
     )
 
 

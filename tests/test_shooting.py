@@ -53,3 +53,21 @@ def test_frictionless_inversion_is_the_closed_form() -> None:
     e = M.racket.restitution
     assert np.allclose(racket.normal_world, n)
     assert racket.velocity_world_mps @ n == pytest.approx((v_out @ n + e * (v_in @ n)) / (1 + e))
+
+
+@pytest.mark.parametrize("target", [(0.8, 0.3), (1.2, 0.0), (0.3, -0.4), (0.6, 0.6)])
+def test_serve_bounces_on_own_court_then_on_target(target: tuple[float, float]) -> None:
+    from robot_tt.shooting import serve_velocity
+
+    hit = np.array([-1.55, 0.0, 0.22])
+    shot = serve_velocity(hit, target, first_bounce_depth_m=0.4)
+    events = fly_to_first_contact(BallState(hit, shot.velocity_world_mps), M).events
+    assert events[-1].surface.value == "robot_court"
+    assert events[-1].position_world_m[0] == pytest.approx(
+        -1.55 + 0.4 * (target[0] + 1.55) / np.hypot(target[0] + 1.55, target[1]), abs=0.01
+    )
+    from robot_tt.ball import propagate
+
+    full = propagate(BallState(hit, shot.velocity_world_mps), 1.5, M).events
+    assert [e.surface.value for e in full[:2]] == ["robot_court", "opponent_court"]
+    assert np.allclose(full[1].position_world_m[:2], target, atol=0.02)
