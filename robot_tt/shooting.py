@@ -85,29 +85,54 @@ def _newton(
     """
     eps = 1e-3
     v = v0.copy()
+    basis = np.eye(3)
     for _ in range(max_iterations):
-        probes = np.vstack([v, v + np.diag([eps, eps, eps])])
-        states = BallState(np.tile(hit, (4, 1)), probes, np.tile(spin, (4, 1)))
+        # The current velocity and a step either way along each axis, as one batch:
+        # near the net or an edge one side of a difference may fail, the other not.
+        probes = np.vstack([v, v + eps * basis, v - eps * basis])
+        states = BallState(np.tile(hit, (7, 1)), probes, np.tile(spin, (7, 1)))
         result = propagate(states, 3.0, model, dt_s=2e-3, stop_surfaces=stops)
-        values = np.full((4, 3), np.nan)
+        values = np.full((7, 3), np.nan)
         for i, ev in enumerate(result.events):
             m = measure(ev)
             if m is not None:
                 values[i] = m
         f0 = values[0]
         if not np.all(np.isfinite(f0)):
-            v = v + np.array([0.0, 0.0, 0.3])  # into the net or off the table: lift it
+            v = v + _nudge(result.events[0], goal)
             continue
         error = f0 - goal
         if np.all(np.abs(error) < tolerances):
             return v, result.events[0], float(np.atleast_1d(result.time_s)[0])
-        jac = (values[1:] - f0).T / eps
+        jac = np.empty((3, 3))
+        for j in range(3):
+            plus, minus = values[1 + j], values[4 + j]
+            if np.all(np.isfinite(plus)) and np.all(np.isfinite(minus)):
+                jac[:, j] = (plus - minus) / (2 * eps)
+            elif np.all(np.isfinite(plus)):
+                jac[:, j] = (plus - f0) / eps
+            elif np.all(np.isfinite(minus)):
+                jac[:, j] = (f0 - minus) / eps
+            else:
+                jac[:, j] = np.nan
         if not np.all(np.isfinite(jac)):
-            v = v + np.array([0.0, 0.0, 0.1])
+            v = v + _nudge(result.events[0], goal)
             continue
         step = np.linalg.lstsq(jac, -error, rcond=None)[0]
         v = v + min(1.0, 3.0 / max(float(np.linalg.norm(step)), 1e-12)) * step
     return None
+
+
+def _nudge(events: tuple[ContactEvent, ...], goal: FloatArray) -> FloatArray:
+    """A step for a failed shot: up if it met the net or fell short, down if it flew long."""
+    if not events:
+        return np.array([0.0, 0.0, -0.3])
+    first = events[-1]
+    x = float(first.position_world_m[0])
+    flew_past = abs(x) > abs(float(goal[0])) and np.sign(x) == np.sign(goal[0])
+    if first.surface in (Surface.FLOOR, Surface.TABLE_SIDE) and flew_past:
+        return np.array([0.0, 0.0, -0.3])
+    return np.array([0.0, 0.0, 0.3])
 
 
 def _courts(target_x: float) -> tuple[Surface, Surface]:
@@ -125,11 +150,13 @@ def outgoing_velocity(
     model: BallModel = DEFAULT_BALL_MODEL,
     tolerance_m: float = 0.005,
     max_iterations: int = 12,
+    initial_velocity_mps: ArrayLike | None = None,
 ) -> Shot:
     """The velocity off the racket that lands the ball at ``target_xy_m`` with ``bounce_speed_mps``.
 
     Newton's method on (bounce x, bounce y, bounce speed), every evaluation a
-    batch roll-out of the shared model, from the drag-free solution.
+    batch roll-out of the shared model, from ``initial_velocity_mps`` (for
+    example the solution without spin) or the drag-free solution.
 
     Raises:
         ShootingError: if no such shot is found (for example, it would hit the net).
@@ -148,7 +175,11 @@ def outgoing_velocity(
     solved = _newton(
         hit,
         np.asarray(spin_world_radps, dtype=float),
-        _vacuum_guess(hit, target, float(bounce_speed_mps), g, r),
+        (
+            np.asarray(initial_velocity_mps, dtype=float)
+            if initial_velocity_mps is not None
+            else _vacuum_guess(hit, target, float(bounce_speed_mps), g, r)
+        ),
         np.array([target[0], target[1], float(bounce_speed_mps)]),
         measure,
         model,
@@ -172,6 +203,7 @@ def serve_velocity(
     model: BallModel = DEFAULT_BALL_MODEL,
     tolerance_m: float = 0.005,
     max_iterations: int = 15,
+    initial_velocity_mps: ArrayLike | None = None,
 ) -> Shot:
     """A serve: first bounce on the server's own court, second bounce at ``target_xy_m``.
 
@@ -192,11 +224,14 @@ def serve_velocity(
         return np.array([*events[0].position_world_m[:2], events[1].position_world_m[0]])
 
     g, r = model.gravity_mps2, model.ball.radius_m
-    for speed in (6.0, 8.0, 5.0, 10.0):  # drag-free starts onto the first bounce point
+    starts = [_vacuum_guess(hit, first, speed, g, r) for speed in (6.0, 8.0, 5.0, 10.0)]
+    if initial_velocity_mps is not None:
+        starts.insert(0, np.asarray(initial_velocity_mps, dtype=float))
+    for start in starts:  # drag-free starts onto the first bounce point
         solved = _newton(
             hit,
             np.asarray(spin_world_radps, dtype=float),
-            _vacuum_guess(hit, first, speed, g, r),
+            start,
             np.array([first[0], first[1], target[0]]),
             measure,
             model,

@@ -1,0 +1,495 @@
+"""Virtual players: a body, a racket hand and a stroke with human-like limits (DESIGN section 10).
+
+A virtual player stands behind its end line and moves along it with a
+reaction time and bounded speed and acceleration. When the other player
+strikes, it waits its reaction time, predicts the ball with the shared model
+(a virtual human sees the ball well), picks where to meet it (where the ball
+crosses its hitting plane after bouncing on its court), moves its body so the
+racket hand can reach, asks its policy for a return, and plays it with its
+kinematic (mocap) racket: the impact itself is the world's, so the ball
+really bounces off the racket. Its aim is perturbed by an execution error that
+grows as its time margin shrinks and when the ball comes at its elbow (where
+forehand and backhand meet).
+
+Parameters and their sources (fixed before any result was measured):
+
+- reaction time 0.2 s: simple visual reaction times of athletes are 0.15 to
+  0.25 s; table tennis players start their movement about 0.2 s after the
+  opponent's stroke;
+- lateral speed 3 m/s and acceleration 12 m/s^2: side steps of trained
+  players reach 2 to 3 m/s within a step or two;
+- reach 0.7 m from the body's centre to the racket hand, a forearm and a
+  racket's length;
+- aiming error 0.07 m (one standard deviation) with time to spare, plus
+  0.02 m for every 0.1 s short of a 0.3 s margin, plus 0.1 m at the elbow;
+  speed error 0.5 m/s.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robot_tt.ball import (
+    DEFAULT_BALL_MODEL,
+    BallModel,
+    BallState,
+    Plane,
+    fly_to_plane,
+    impact,
+    propagate,
+)
+from robot_tt.contact import ContactEvent, Surface
+from robot_tt.geometry import ITTF_TABLE, Side
+from robot_tt.shooting import ShootingError, outgoing_velocity, racket_for, serve_velocity
+from sim import SimError
+from sim.world import TableWorld
+from strategy.mdp import Actions, RallyState, States
+
+FloatArray = NDArray[np.float64]
+RACKET = {Side.ROBOT: Surface.ROBOT_RACKET, Side.OPPONENT: Surface.OPPONENT_RACKET}
+COURT = {Side.ROBOT: Surface.ROBOT_COURT, Side.OPPONENT: Surface.OPPONENT_COURT}
+
+
+@dataclass(frozen=True)
+class PlayerParameters:
+    """A virtual player's limits (see the module docstring for the sources).
+
+    Attributes:
+        reaction_time_s: Delay from the other player's stroke to its first move.
+        max_speed_mps: Largest lateral speed of its body.
+        max_accel_mps2: Largest lateral acceleration of its body.
+        reach_m: Largest lateral distance from its body's centre to the racket hand.
+        comfortable_reach_m: Lateral reach it moves its body to keep the ball within.
+        stance_depth_m: How far behind its end line its body stands.
+        hitting_depth_m: How far behind its end line it meets the ball.
+        aim_sigma_m: Aiming error (one standard deviation) with time to spare.
+        hurry_sigma_per_s_m: Extra aiming error per second short of ``comfortable_margin_s``.
+        comfortable_margin_s: Time margin above which it is not hurried.
+        elbow_sigma_m: Extra aiming error for a ball at its elbow.
+        speed_sigma_mps: Error of the return's speed.
+    """
+
+    reaction_time_s: float = 0.2
+    max_speed_mps: float = 3.0
+    max_accel_mps2: float = 12.0
+    reach_m: float = 0.7
+    comfortable_reach_m: float = 0.45
+    stance_depth_m: float = 0.5
+    hitting_depth_m: float = 0.2
+    aim_sigma_m: float = 0.07
+    hurry_sigma_per_s_m: float = 0.2
+    comfortable_margin_s: float = 0.3
+    elbow_sigma_m: float = 0.1
+    speed_sigma_mps: float = 0.5
+
+
+HUMAN = PlayerParameters()
+
+
+@dataclass(frozen=True)
+class Return:
+    """What a policy wants: the bounce point on the opponent's court (own view) and its speed."""
+
+    target_xy_m: FloatArray
+    speed_mps: float
+
+
+SAFE_RETURN = Return(np.array([0.75, 0.0]), 6.0)
+"""The return a player falls back on when the one it wants cannot be shot."""
+
+Policy = Callable[[States, FloatArray, np.random.Generator], Return]
+"""A policy maps the deciding player's state (own view), its hitting point (own
+view) and a random generator to a :class:`Return`."""
+
+
+@dataclass
+class StrokeRecord:
+    """One stroke as the demonstration format records it (own view of the striker)."""
+
+    state: States
+    intended: Return
+    time_s: float
+    realised_xy_m: FloatArray | None = None
+    realised_speed_mps: float | None = None
+    realised_angles_rad: tuple[float, float] | None = None
+
+
+@dataclass
+class _Body:
+    y_m: float
+    v_mps: float = 0.0
+    goal_y_m: float = 0.0
+
+
+@dataclass
+class _Plan:
+    impact_time_s: float
+    start_time_s: float
+    centre_m: FloatArray
+    rotation: FloatArray
+    velocity_mps: FloatArray
+    placed: bool = False
+
+
+def _rotation_with_z(normal: FloatArray) -> FloatArray:
+    z = normal / np.linalg.norm(normal)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+@dataclass
+class VirtualPlayer:
+    """One virtual player at one end of the table.
+
+    Args:
+        side: Its end (``Side.ROBOT`` plays from x < 0).
+        policy: How it chooses its returns and serves.
+        params: Its limits.
+        model: The ball model it predicts with.
+        name: For records.
+    """
+
+    side: Side
+    policy: Policy
+    params: PlayerParameters = HUMAN
+    model: BallModel = DEFAULT_BALL_MODEL
+    name: str = "player"
+    body: _Body = field(default_factory=lambda: _Body(0.0))
+    strokes: list[StrokeRecord] = field(default_factory=list)
+    trace: list[tuple[float, float]] | None = None
+    """If a list, the body's (y, v) after every step is appended to it (for checks)."""
+    _plan: _Plan | None = None
+    _pending_since: float | None = None
+    _last_own_bounce: ContactEvent | None = None
+
+    # --- geometry, in the world frame -------------------------------------------------
+
+    @property
+    def _sign(self) -> float:
+        return float(self.side)  # -1 for the robot's end, +1 for the opponent's
+
+    @property
+    def body_xy_m(self) -> FloatArray:
+        """Centre of its body on the floor plan."""
+        x = self._sign * (ITTF_TABLE.half_length_m + self.params.stance_depth_m)
+        return np.array([x, self.body.y_m])
+
+    @property
+    def forehand_sign(self) -> float:
+        """+1 if its forehand (a right hand) is towards +y."""
+        return self._sign  # facing -x at x > 0, its right is +y; facing +x, -y
+
+    @property
+    def hand_xy_m(self) -> FloatArray:
+        """Its racket hand at rest, on its forehand side."""
+        return self.body_xy_m + np.array([0.0, 0.3 * self.forehand_sign])
+
+    @property
+    def elbow_xy_m(self) -> FloatArray:
+        """Its elbow, where forehand and backhand meet."""
+        return self.body_xy_m + np.array([-self._sign * 0.1, 0.05 * self.forehand_sign])
+
+    def _own_view(self, xy: FloatArray) -> FloatArray:
+        """World (x, y) as this player sees them (its own court at x < 0)."""
+        return -xy if self.side is Side.OPPONENT else xy
+
+    def _world(self, xy: FloatArray) -> FloatArray:
+        return self._own_view(xy)  # the mirror is its own inverse
+
+    # --- the body ---------------------------------------------------------------------
+
+    def reset(self, y_m: float = 0.0) -> None:
+        """Stand still at ``y_m`` with nothing planned (between rallies: no motion is traced)."""
+        self.body = _Body(y_m, 0.0, y_m)
+        if self.trace is not None:
+            self.trace.append((float("nan"), float("nan")))  # a new rally starts here
+        self._plan = None
+        self._pending_since = None
+        self._last_own_bounce = None
+
+    def _advance_body(self, dt: float) -> None:
+        p, b = self.params, self.body
+        error = b.goal_y_m - b.y_m
+        # Fastest approach that can still stop at the goal, within the speed limit.
+        wanted = np.sign(error) * min(p.max_speed_mps, np.sqrt(2.0 * p.max_accel_mps2 * abs(error)))
+        dv = float(np.clip(wanted - b.v_mps, -p.max_accel_mps2 * dt, p.max_accel_mps2 * dt))
+        b.v_mps = float(np.clip(b.v_mps + dv, -p.max_speed_mps, p.max_speed_mps))
+        b.y_m += b.v_mps * dt
+        if self.trace is not None:
+            self.trace.append((b.y_m, b.v_mps))
+
+    def _time_to_reach(self, goal_y: float) -> float:
+        """Time for the body to cover the distance to ``goal_y`` from rest (bang-bang)."""
+        p = self.params
+        d = abs(goal_y - self.body.y_m)
+        d_ramp = p.max_speed_mps**2 / p.max_accel_mps2
+        if d <= d_ramp:
+            return 2.0 * np.sqrt(d / p.max_accel_mps2)
+        return 2.0 * p.max_speed_mps / p.max_accel_mps2 + (d - d_ramp) / p.max_speed_mps
+
+    # --- the stroke -------------------------------------------------------------------
+
+    def state_for(self, opponent: VirtualPlayer, rally_state: RallyState) -> States:
+        """The MDP state of this player now (own view)."""
+        e = self._last_own_bounce
+        if e is None or rally_state is RallyState.PLAYER_SERVE:
+            bounce, speed, ay, az = np.full(2, np.nan), np.nan, np.nan, np.nan
+        else:
+            v = np.asarray(e.velocity_in_world_mps)
+            v_own = np.array([*self._own_view(v[:2]), v[2]])
+            bounce = self._own_view(np.asarray(e.position_world_m[:2]))
+            speed = float(np.linalg.norm(v))
+            ay = float(np.arctan2(v_own[1], -v_own[0]))
+            az = float(np.arctan2(-v_own[2], np.hypot(v_own[0], v_own[1])))
+        return States(
+            bounce_xy_m=bounce[None, :],
+            in_speed_mps=[speed],
+            in_angle_y_rad=[ay],
+            in_angle_z_rad=[az],
+            self_xy_m=self._own_view(self.body_xy_m)[None, :],
+            opponent_xy_m=self._own_view(opponent.hand_xy_m)[None, :],
+            opponent_elbow_xy_m=self._own_view(opponent.elbow_xy_m)[None, :],
+            opponent_velocity_xy_mps=self._own_view(np.array([0.0, opponent.body.v_mps]))[None, :],
+            rally_state=[int(rally_state)],
+        )
+
+    def _aim_sigma(self, margin_s: float, hit_y: float) -> float:
+        p = self.params
+        hurry = max(0.0, p.comfortable_margin_s - margin_s) * p.hurry_sigma_per_s_m
+        at_elbow = p.elbow_sigma_m * np.exp(-(((hit_y - self.elbow_xy_m[1]) / 0.12) ** 2))
+        return p.aim_sigma_m + hurry + at_elbow
+
+    def _schedule(
+        self,
+        hit_point: FloatArray,
+        impact_time: float,
+        v_in: FloatArray,
+        w_in: FloatArray,
+        goal: Return,
+        rng: np.random.Generator,
+        margin_s: float,
+        serve: bool,
+    ) -> bool:
+        sigma = self._aim_sigma(margin_s, float(hit_point[1]))
+        aim_own = goal.target_xy_m + rng.normal(0.0, sigma, 2)
+        speed = max(2.0, goal.speed_mps + rng.normal(0.0, self.params.speed_sigma_mps))
+        target = self._world(aim_own)
+        spin = np.zeros(3)
+        guess = None
+        racket = None
+        # The racket's friction spins the ball: shoot again with that spin; if no shot at
+        # the wanted speed exists with it, try a few other speeds before keeping the first.
+        for speeds in ((speed,), (speed, speed - 1.0, speed - 2.0, speed + 2.0, speed - 3.0)):
+            shot = None
+            for v_bounce in speeds:
+                try:
+                    if serve:
+                        shot = serve_velocity(
+                            hit_point, target, 0.4, spin, self.model, initial_velocity_mps=guess
+                        )
+                    else:
+                        shot = outgoing_velocity(
+                            hit_point,
+                            target,
+                            v_bounce,
+                            spin,
+                            self.model,
+                            initial_velocity_mps=guess,
+                        )
+                    break
+                except ShootingError:
+                    shot = None
+            if shot is None:
+                break
+            guess = shot.velocity_world_mps
+            racket = racket_for(v_in, shot.velocity_world_mps, w_in, self.model)
+            _, spin = impact(
+                v_in,
+                w_in,
+                racket.normal_world,
+                self.model.racket,
+                self.model.ball,
+                racket.velocity_world_mps,
+            )
+        if racket is None:
+            return False
+        half = 0.5 * 0.007 + self.model.ball.radius_m
+        centre = hit_point - half * racket.normal_world
+        lead = 0.04
+        self._plan = _Plan(
+            impact_time_s=impact_time,
+            start_time_s=impact_time - lead,
+            centre_m=centre - racket.velocity_world_mps * lead,
+            rotation=_rotation_with_z(racket.normal_world),
+            velocity_mps=racket.velocity_world_mps,
+        )
+        return True
+
+    def serve(self, world: TableWorld, opponent: VirtualPlayer, rng: np.random.Generator) -> None:
+        """Toss the ball in front of the racket hand and plan the serve."""
+        hand = self.hand_xy_m
+        toss = np.array([self._sign * (ITTF_TABLE.half_length_m + 0.15), hand[1], 0.22])
+        world.launch_ball(BallState(toss, np.zeros(3)))
+        t0 = world.time_s
+        dt_fall = 0.03
+        hit = toss - np.array([0.0, 0.0, 0.5 * self.model.gravity_mps2 * dt_fall**2])
+        v_in = np.array([0.0, 0.0, -self.model.gravity_mps2 * dt_fall])
+        state = self.state_for(opponent, RallyState.PLAYER_SERVE)
+        goal = self.policy(state, self._own_view_point(hit), rng)
+        self.strokes.append(StrokeRecord(state, goal, t0 + dt_fall))
+        if not self._schedule(hit, t0 + dt_fall, v_in, np.zeros(3), goal, rng, 1.0, serve=True):
+            self.strokes.pop()
+
+    def _own_view_point(self, p: FloatArray) -> FloatArray:
+        return np.array([*self._own_view(p[:2]), p[2]])
+
+    def observe(
+        self,
+        world: TableWorld,
+        events: list[ContactEvent],
+        opponent: VirtualPlayer,
+        rng: np.random.Generator,
+    ) -> None:
+        """React to the world after a step: new events, the body, the racket."""
+        now = world.time_s
+        for e in events:
+            if e.surface is COURT[self.side]:
+                self._last_own_bounce = e
+            if e.surface is RACKET[self.side.other]:
+                self._pending_since = e.time_s  # the other player struck: react
+                self._plan = None
+            if e.surface is RACKET[self.side] and self._plan is not None:
+                self._plan = None
+                world.set_racket(RACKET[self.side], self._parking(), np.eye(3))
+        if (
+            self._pending_since is not None
+            and now >= self._pending_since + self.params.reaction_time_s
+        ):
+            self._pending_since = None
+            self._plan_return(world, opponent, rng)
+        self._advance_body(world.timestep_s)
+        plan = self._plan
+        if plan is not None and not plan.placed and now >= plan.start_time_s - 1e-9:
+            late = now - plan.start_time_s
+            world.set_racket(
+                RACKET[self.side],
+                plan.centre_m + plan.velocity_mps * late,
+                plan.rotation,
+                plan.velocity_mps,
+            )
+            plan.placed = True
+        if plan is not None and plan.placed and now > plan.impact_time_s + 0.05:
+            self._plan = None  # the ball did not come: put the racket away
+            world.set_racket(RACKET[self.side], self._parking(), np.eye(3))
+
+    def _parking(self) -> FloatArray:
+        return np.array([self._sign * (ITTF_TABLE.half_length_m + 1.5), self.body.y_m, 0.3])
+
+    def _plan_return(
+        self, world: TableWorld, opponent: VirtualPlayer, rng: np.random.Generator
+    ) -> None:
+        ball = world.ball_state()
+        x_plane = self._sign * (ITTF_TABLE.half_length_m + self.params.hitting_depth_m)
+        path = fly_to_plane(
+            ball, Plane.x_equals(x_plane, towards_negative_x=self.side is Side.ROBOT), self.model
+        )
+        own_bounces = [e for e in path.events if e.surface is COURT[self.side]]
+        if path.stopped_at != "plane" or len(own_bounces) != 1 or len(path.events) != 1:
+            return  # going out, into the net or bouncing twice: let it go
+        # Meet the ball at the top of its bounce, or where it crosses the end line
+        # region if it peaks earlier (a short ball), never beyond the hitting plane.
+        bounce = own_bounces[0]
+        after = BallState(
+            bounce.position_world_m, bounce.velocity_out_world_mps, bounce.spin_out_world_radps
+        )
+        t_apex = max(float(bounce.velocity_out_world_mps[2]) / self.model.gravity_mps2, 0.0)
+        t_plane = float(path.time_s) - bounce.time_s  # event times count from now
+        early = Plane.x_equals(
+            self._sign * (ITTF_TABLE.half_length_m - 0.15),
+            towards_negative_x=self.side is Side.ROBOT,
+        )
+        t_line = float(fly_to_plane(after, early, self.model).time_s)
+        t_hit = min(max(t_apex, t_line), t_plane)
+        meet = propagate(after, t_hit, self.model)
+        hit = meet.state.position_world_m
+        v_hit, w_hit = meet.state.velocity_world_mps, meet.state.spin_world_radps
+        impact_time = world.time_s + bounce.time_s + t_hit
+        # Move just enough that the racket hand meets the ball within a comfortable reach.
+        d = float(hit[1] - self.body.y_m)
+        goal_y = self.body.y_m + np.sign(d) * max(0.0, abs(d) - self.params.comfortable_reach_m)
+        arrive = self._time_to_reach(goal_y)
+        margin = impact_time - world.time_s - arrive
+        if margin < -0.05:
+            return  # cannot get there in time
+        self.body.goal_y_m = goal_y
+        self._last_own_bounce = own_bounces[0]
+        state = self.state_for(opponent, RallyState.NOT_SERVED)
+        goal = self.policy(state, self._own_view_point(hit), rng)
+        record = StrokeRecord(state, goal, impact_time)
+        for attempt in (goal, SAFE_RETURN):  # if the wanted return cannot be shot, play safe
+            if self._schedule(
+                hit, impact_time, np.asarray(v_hit), np.asarray(w_hit), attempt, rng, margin, False
+            ):
+                self.strokes.append(record)
+                return
+
+
+# --- scripted policies ----------------------------------------------------------------
+
+
+def scripted_policy(style: str) -> Policy:
+    """The fixed opponent's styles: ``cooperative``, ``nice`` or ``competitive``.
+
+    - cooperative: plays to the other player, to the middle depth, slowly;
+    - nice: safe returns inside the court, away from the lines, medium pace;
+    - competitive: aims deep and away from the other player, fast.
+    """
+    if style not in ("cooperative", "nice", "competitive"):
+        raise SimError(f"unknown style {style!r} (expected cooperative, nice or competitive)")
+
+    def policy(state: States, hit_point: FloatArray, rng: np.random.Generator) -> Return:
+        opp_y = float(state.opponent_xy_m[0, 1])
+        if style == "cooperative":
+            return Return(np.array([0.8, float(np.clip(opp_y, -0.45, 0.45))]), 5.5)
+        if style == "nice":
+            return Return(
+                np.array([rng.uniform(0.55, 1.0), rng.uniform(-0.4, 0.4)]), rng.uniform(6.0, 8.0)
+            )
+        away = -np.sign(opp_y) if abs(opp_y) > 0.05 else rng.choice([-1.0, 1.0])
+        return Return(
+            np.array([rng.uniform(0.95, 1.15), away * rng.uniform(0.45, 0.6)]),
+            rng.uniform(8.0, 10.0),
+        )
+
+    return policy
+
+
+def strategy_policy(weights: object, noise: object | None = None) -> Policy:
+    """A policy choosing by the strategy package's action selection under a reward."""
+    from strategy.selection import CandidateGrid, ExecutionNoise, select_action
+    from strategy.weights import RewardWeights
+
+    if not isinstance(weights, RewardWeights):
+        raise SimError("strategy_policy needs RewardWeights")
+    grid = CandidateGrid()
+
+    def policy(state: States, hit_point: FloatArray, rng: np.random.Generator) -> Return:
+        sel = select_action(
+            state,
+            weights,
+            hit_point,
+            grid=grid,
+            noise=noise if isinstance(noise, ExecutionNoise) else None,
+        )
+        if sel is None:
+            return Return(np.array([0.8, 0.0]), 6.0)
+        a: Actions = sel.action
+        return Return(a.target_xy_m[0].copy(), float(a.speed_mps[0]))
+
+    return policy

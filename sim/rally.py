@@ -1,0 +1,104 @@
+"""Rallies between two virtual players in the MuJoCo world, decided by the referee.
+
+Seeded and deterministic: the same world configuration, players and seed give
+the same events and the same point, bit for bit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot_tt.contact import ContactEvent, Surface
+from robot_tt.geometry import Side
+from sim.player import StrokeRecord, VirtualPlayer
+from sim.referee import PointResult, decide_rally
+from sim.world import TableWorld, WorldConfig
+
+
+@dataclass(frozen=True)
+class RallyRecord:
+    """One rally: how it ended, its events and each player's strokes."""
+
+    result: PointResult
+    events: tuple[ContactEvent, ...]
+    strokes: dict[Side, tuple[StrokeRecord, ...]]
+    duration_s: float
+
+
+def rally_world() -> TableWorld:
+    """A world with a kinematic racket at each end."""
+    return TableWorld(WorldConfig(mocap_rackets=(Surface.ROBOT_RACKET, Surface.OPPONENT_RACKET)))
+
+
+def play_rally(
+    world: TableWorld,
+    players: dict[Side, VirtualPlayer],
+    server: Side,
+    rng: np.random.Generator,
+    max_time_s: float = 20.0,
+    settle_s: float = 1.5,
+) -> RallyRecord:
+    """Play one rally from the serve until the ball is dead; the referee decides it.
+
+    The ball is dead once it touches the floor, or nothing has touched it for
+    ``settle_s`` seconds, or after ``max_time_s``.
+    """
+    for side, player in players.items():
+        player.reset(0.0)
+        player.strokes.clear()
+        world.set_racket(
+            {Side.ROBOT: Surface.ROBOT_RACKET, Side.OPPONENT: Surface.OPPONENT_RACKET}[side],
+            player._parking(),
+            np.eye(3),
+        )
+    players[server].serve(world, players[server.other], rng)
+    start = world.time_s
+    last_event = start
+    while world.time_s - start < max_time_s:
+        new = world.step()
+        for side, player in players.items():
+            player.observe(world, new, players[side.other], rng)
+        if new:
+            last_event = world.time_s
+        if any(e.surface is Surface.FLOOR for e in new) or world.time_s - last_event > settle_s:
+            break
+    events = world.events
+    _fill_realised(players, events)
+    return RallyRecord(
+        result=decide_rally(events, server),
+        events=events,
+        strokes={side: tuple(p.strokes) for side, p in players.items()},
+        duration_s=world.time_s - start,
+    )
+
+
+def _fill_realised(players: dict[Side, VirtualPlayer], events: tuple[ContactEvent, ...]) -> None:
+    """Give each stroke the bounce its ball really made on the other court."""
+    racket = {Surface.ROBOT_RACKET: Side.ROBOT, Surface.OPPONENT_RACKET: Side.OPPONENT}
+    court = {Side.ROBOT: Surface.OPPONENT_COURT, Side.OPPONENT: Surface.ROBOT_COURT}
+    counters = {Side.ROBOT: 0, Side.OPPONENT: 0}
+    for i, e in enumerate(events):
+        side = racket.get(e.surface)
+        if side is None:
+            continue
+        k = counters[side]
+        counters[side] += 1
+        strokes = players[side].strokes
+        if k >= len(strokes):
+            continue
+        for later in events[i + 1 :]:
+            if later.surface in racket:
+                break
+            if later.surface is court[side]:
+                v = np.asarray(later.velocity_in_world_mps)
+                mirror = -1.0 if side is Side.OPPONENT else 1.0
+                vx, vy = mirror * v[0], mirror * v[1]
+                strokes[k].realised_xy_m = mirror * np.asarray(later.position_world_m[:2])
+                strokes[k].realised_speed_mps = float(np.linalg.norm(v))
+                strokes[k].realised_angles_rad = (
+                    float(np.arctan2(vy, vx)),
+                    float(np.arctan2(-v[2], np.hypot(vx, vy))),
+                )
+                break
