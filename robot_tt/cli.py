@@ -204,6 +204,73 @@ def _cmd_synth_demos(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_rally(args: argparse.Namespace) -> int:
+    from robot_tt.geometry import Side
+    from sim.player import VirtualPlayer, scripted_policy, strategy_policy
+    from sim.rally import play_rally, rally_world
+    from strategy.synthetic import expert_weights
+
+    if args.weights:
+        from strategy.weights import load_weights
+
+        weights = load_weights(args.weights)
+    else:
+        weights = expert_weights()
+    players = {
+        Side.ROBOT: VirtualPlayer(Side.ROBOT, strategy_policy(weights), name="subject"),
+        Side.OPPONENT: VirtualPlayer(
+            Side.OPPONENT, scripted_policy(args.opponent), name="opponent"
+        ),
+    }
+    server = Side.ROBOT if args.server == "subject" else Side.OPPONENT
+    record = play_rally(rally_world(), players, server, np.random.default_rng(args.seed))
+    names = {Side.ROBOT: "subject", Side.OPPONENT: "opponent"}
+    strokes = []
+    for side in (Side.ROBOT, Side.OPPONENT):
+        for s in record.strokes[side]:
+            strokes.append(
+                {
+                    "time_s": round(s.time_s, 4),
+                    "player": names[side],
+                    "target_xy_m": [round(float(c), 3) for c in s.intended.target_xy_m],
+                    "speed_mps": round(s.intended.speed_mps, 2),
+                    "landed_xy_m": None
+                    if s.realised_xy_m is None
+                    else [round(float(c), 3) for c in s.realised_xy_m],
+                }
+            )
+    strokes.sort(key=lambda d: d["time_s"])  # type: ignore[arg-type, return-value]
+    result = record.result
+    doc = {
+        "seed": args.seed,
+        "opponent": args.opponent,
+        "server": args.server,
+        "winner": None if result.winner is None else names[result.winner],
+        "reason": result.reason,
+        "strokes": strokes,
+        "events": [
+            {"time_s": round(e.time_s, 4), "surface": e.surface.value} for e in record.events
+        ],
+        "duration_s": round(record.duration_s, 3),
+    }
+    if args.json:
+        print(json.dumps(doc))
+        return 0
+    print(f"rally (seed {args.seed}): subject vs a {args.opponent} opponent, {args.server} serves")
+    for st in strokes:
+        landed = st["landed_xy_m"] or "did not land on the court"
+        print(
+            f"  {st['time_s']:7.3f} s  {st['player']:<8} aims at {st['target_xy_m']} "
+            f"({st['speed_mps']} m/s), landed {landed}  (own view)"
+        )
+    winner = doc["winner"] or "nobody (let)"
+    print(
+        f"point to {winner}: {result.reason} after {result.strokes} strokes, "
+        f"{record.duration_s:.2f} s"
+    )
+    return 0
+
+
 def _cmd_benchmark_irl(args: argparse.Namespace) -> int:
     import time
 
@@ -315,6 +382,21 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--strokes", type=_int_at_least(21), default=3000, help="about this many")
     synth.add_argument("--seed", type=_int_at_least(0), default=0)
     synth.set_defaults(func=_cmd_synth_demos)
+
+    rally = sub.add_parser(
+        "rally",
+        help="play one rally between a subject and a scripted opponent in MuJoCo",
+        description="A virtual subject (choosing returns with reward weights) plays one rally "
+        "against the fixed opponent in the MuJoCo world; the referee decides it.",
+    )
+    rally.add_argument("--opponent", choices=("cooperative", "nice", "competitive"), default="nice")
+    rally.add_argument("--seed", type=_int_at_least(0), default=0)
+    rally.add_argument("--server", choices=("subject", "opponent"), default="subject")
+    rally.add_argument(
+        "--weights", help="the subject's reward weights (default: the synthetic expert's)"
+    )
+    rally.add_argument("--json", action="store_true", help="print one JSON object")
+    rally.set_defaults(func=_cmd_rally)
 
     bench = sub.add_parser("benchmark", help="speed benchmarks, run by hand")
     bsub = bench.add_subparsers(dest="benchmark_command", required=True, parser_class=_Parser)

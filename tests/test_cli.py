@@ -160,3 +160,27 @@ def test_unknown_expert_and_bad_method(synthetic_demos) -> None:  # type: ignore
         "w.json",
     )
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_rally_prints_strokes_and_the_decision() -> None:
+    out = run("rally", "--opponent", "competitive", "--seed", "1", "--json")
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    assert doc["winner"] in ("subject", "opponent", None)
+    assert doc["reason"] in (
+        "bad_serve",
+        "own_court",
+        "out",
+        "double_bounce",
+        "missed",
+        "volley",
+        "double_hit",
+        "let",
+    )
+    assert doc["strokes"] and doc["events"][0]["surface"] == "robot_racket"
+    again = json.loads(run("rally", "--opponent", "competitive", "--seed", "1", "--json").stdout)
+    assert again == doc  # the same seed gives the same rally
+    text = run("rally", "--seed", "0")
+    assert text.returncode == 0 and "point to" in text.stdout
+    bad = run("rally", "--opponent", "bogus")
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
