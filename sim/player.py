@@ -42,16 +42,15 @@ from robot_tt.ball import (
     impact,
     propagate,
 )
-from robot_tt.contact import ContactEvent, Surface
+from robot_tt.contact import ContactEvent
 from robot_tt.geometry import ITTF_TABLE, Side
 from robot_tt.shooting import ShootingError, outgoing_velocity, racket_for, serve_velocity
 from sim import SimError
+from sim.referee import COURT, RACKET
 from sim.world import TableWorld
 from strategy.mdp import Actions, RallyState, States
 
 FloatArray = NDArray[np.float64]
-RACKET = {Side.ROBOT: Surface.ROBOT_RACKET, Side.OPPONENT: Surface.OPPONENT_RACKET}
-COURT = {Side.ROBOT: Surface.ROBOT_COURT, Side.OPPONENT: Surface.OPPONENT_COURT}
 
 
 @dataclass(frozen=True)
@@ -366,7 +365,7 @@ class VirtualPlayer:
                 self._plan = None
             if e.surface is RACKET[self.side] and self._plan is not None:
                 self._plan = None
-                world.set_racket(RACKET[self.side], self._parking(), np.eye(3))
+                world.set_racket(RACKET[self.side], self.parking_position(), np.eye(3))
         if (
             self._pending_since is not None
             and now >= self._pending_since + self.params.reaction_time_s
@@ -386,9 +385,10 @@ class VirtualPlayer:
             plan.placed = True
         if plan is not None and plan.placed and now > plan.impact_time_s + 0.05:
             self._plan = None  # the ball did not come: put the racket away
-            world.set_racket(RACKET[self.side], self._parking(), np.eye(3))
+            world.set_racket(RACKET[self.side], self.parking_position(), np.eye(3))
 
-    def _parking(self) -> FloatArray:
+    def parking_position(self) -> FloatArray:
+        """Where its racket waits, out of the ball's way."""
         return np.array([self._sign * (ITTF_TABLE.half_length_m + 1.5), self.body.y_m, 0.3])
 
     def _plan_return(

@@ -13,7 +13,7 @@ import numpy as np
 from robot_tt.contact import ContactEvent, Surface
 from robot_tt.geometry import Side
 from sim.player import StrokeRecord, VirtualPlayer
-from sim.referee import PointResult, decide_rally
+from sim.referee import COURT, RACKET, PointResult, decide_rally
 from sim.world import TableWorld, WorldConfig
 
 
@@ -48,11 +48,7 @@ def play_rally(
     for side, player in players.items():
         player.reset(0.0)
         player.strokes.clear()
-        world.set_racket(
-            {Side.ROBOT: Surface.ROBOT_RACKET, Side.OPPONENT: Surface.OPPONENT_RACKET}[side],
-            player._parking(),
-            np.eye(3),
-        )
+        world.set_racket(RACKET[side], player.parking_position(), np.eye(3))
     players[server].serve(world, players[server.other], rng)
     start = world.time_s
     last_event = start
@@ -76,8 +72,8 @@ def play_rally(
 
 def _fill_realised(players: dict[Side, VirtualPlayer], events: tuple[ContactEvent, ...]) -> None:
     """Give each stroke the bounce its ball really made on the other court."""
-    racket = {Surface.ROBOT_RACKET: Side.ROBOT, Surface.OPPONENT_RACKET: Side.OPPONENT}
-    court = {Side.ROBOT: Surface.OPPONENT_COURT, Side.OPPONENT: Surface.ROBOT_COURT}
+    racket = {surface: side for side, surface in RACKET.items()}
+    court = {side: COURT[side.other] for side in Side}
     counters = {Side.ROBOT: 0, Side.OPPONENT: 0}
     for i, e in enumerate(events):
         side = racket.get(e.surface)
