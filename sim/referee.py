@@ -13,9 +13,11 @@ the world (the robot at x < 0, the opponent at x > 0):
   striker's own court is ``own_court``; one that touches the floor or the side
   of the table first is ``out``.
 - After the ball bounces on a player's court, that player must strike it
-  before it touches anything else: a second bounce there is
-  ``double_bounce``; the ball falling to the floor, touching the net or the
-  other court is ``missed``.
+  before it touches anything but the net: a second bounce there is
+  ``double_bounce``; the ball touching the floor, the other court or anything
+  else is ``missed`` (Law 2.10.1.3).
+- A serve that touched the net and is then obstructed by the receiver is a
+  ``let`` as well (Law 2.9.1.1).
 - Striking the ball before it bounced on one's own court while it is over the
   playing surface (or a body touching it there) is ``volley``; beyond the
   table the ball was already out, so the striker's opponent loses (``out``).
@@ -134,7 +136,13 @@ def decide_rally(
         hitter = _side_of_racket(s)
         court = _court_side(s)
         if s is Surface.ROBOT_BODY:
-            if bounced is Side.ROBOT or striker is Side.ROBOT or over_table(event):
+            if bounced is not None:
+                # A good return (or serve) touched the robot: if the robot had to strike it,
+                # it lost by touching it with its body; otherwise its striker had done well.
+                return lose(bounced, "body" if bounced is Side.ROBOT else "missed", event)
+            if serving and net_on_serve and bounced_own and striker is not Side.ROBOT:
+                return PointResult(None, "let", strokes, event.time_s)  # obstructed let
+            if striker is Side.ROBOT or over_table(event):
                 return lose(Side.ROBOT, "body", event)
             return lose(striker, "out", event)
         if serving and bounced is None:
@@ -158,6 +166,9 @@ def decide_rally(
                 serving = False
                 continue
             if hitter is receiver:
+                if net_on_serve and bounced_own:
+                    # A serve that touched the net, obstructed: a let (Law 2.9.1.1).
+                    return PointResult(None, "let", strokes, event.time_s)
                 if over_table(event):
                     return lose(receiver, "volley", event)
                 return lose(server, "bad_serve", event)
@@ -188,13 +199,11 @@ def decide_rally(
             continue
         if court is receiver:
             return lose(receiver, "double_bounce", event)
-        if hitter is striker:
-            return (
-                lose(striker, "double_hit", event)
-                if over_table(event)
-                else lose(receiver, "missed", event)
-            )
-        return lose(receiver, "missed", event)  # floor, net, side or the other court
+        if s is Surface.NET:
+            continue  # still in play: the receiver may yet strike it (Law 2.10.1.3)
+        # Anything else (the floor, the side, the other court, the striker's racket)
+        # touched a good return before the receiver struck it: the striker scores.
+        return lose(receiver, "missed", event)
     # The events ran out before a decision.
     if bounced is not None:
         return lose(bounced, "missed", None)

@@ -91,7 +91,8 @@ def test_double_bounce_loses() -> None:
 
 def test_missed_ball_loses() -> None:
     check(rally(RR, RC, OC, FLOOR), R, R, "missed")
-    check(rally(RR, RC, OC, NET), R, R, "missed")  # bounced, then rolled into the net
+    check(rally(RR, RC, OC, NET, FLOOR), R, R, "missed")  # bounced, into the net, then down
+    check(rally(RR, RC, OC, NET, OR, RC, FLOOR), R, O, "missed")  # net after the bounce: in play
 
 
 def test_volley_over_the_table_loses_but_beyond_it_the_ball_was_out() -> None:
@@ -103,6 +104,18 @@ def test_volley_over_the_table_loses_but_beyond_it_the_ball_was_out() -> None:
 def test_double_hit_loses() -> None:
     check(rally(RR, RC, OC, OR, (OR, 1.6, 0.0)), R, R, "double_hit")
     check(rally(RR, RR), R, O, "double_hit")
+
+
+def test_a_good_return_touching_anything_but_the_receiver_scores_for_the_striker() -> None:
+    # The striker's own racket meeting its good return before the receiver does.
+    check(rally(RR, RC, OC, (RR, 0.5, 0.0)), R, R, "missed")
+    # A good robot serve hitting the robot's own body afterwards: still the robot's point.
+    check(rally(RR, RC, OC, (BODY, -1.5, 0.0)), R, R, "missed")
+
+
+def test_obstructing_a_net_serve_is_a_let() -> None:
+    result = decide_rally(rally(OR, OC, NET, (RR, -0.5, 0.0)), O)
+    assert result.let
 
 
 def test_robot_body_touch_loses_unless_the_ball_was_already_out() -> None:
