@@ -159,6 +159,8 @@ class VirtualPlayer:
     params: PlayerParameters = HUMAN
     model: BallModel = DEFAULT_BALL_MODEL
     name: str = "player"
+    blade_thickness_m: float = 0.007
+    """Thickness of its racket's blade (the rally runner sets the world's)."""
     body: _Body = field(default_factory=lambda: _Body(0.0))
     strokes: list[StrokeRecord] = field(default_factory=list)
     trace: list[tuple[float, float]] | None = None
@@ -215,6 +217,11 @@ class VirtualPlayer:
     def _advance_body(self, dt: float) -> None:
         p, b = self.params, self.body
         error = b.goal_y_m - b.y_m
+        if abs(error) <= 0.5 * p.max_accel_mps2 * dt * dt and abs(b.v_mps) <= p.max_accel_mps2 * dt:
+            b.y_m, b.v_mps = b.goal_y_m, 0.0  # arrived: stand still rather than chatter
+            if self.trace is not None:
+                self.trace.append((b.y_m, b.v_mps))
+            return
         # Fastest approach that can still stop at the goal, within the speed limit.
         wanted = np.sign(error) * min(p.max_speed_mps, np.sqrt(2.0 * p.max_accel_mps2 * abs(error)))
         dv = float(np.clip(wanted - b.v_mps, -p.max_accel_mps2 * dt, p.max_accel_mps2 * dt))
@@ -282,9 +289,12 @@ class VirtualPlayer:
         spin = np.zeros(3)
         guess = None
         racket = None
-        # The racket's friction spins the ball: shoot again with that spin; if no shot at
-        # the wanted speed exists with it, try a few other speeds before keeping the first.
-        for speeds in ((speed,), (speed, speed - 1.0, speed - 2.0, speed + 2.0, speed - 3.0)):
+        # Shoot without spin, then again with the spin the racket's friction gives; if no
+        # shot at the wanted speed exists, try a few other speeds, and keep the last found.
+        ladder = tuple(
+            max(2.0, v) for v in (speed, speed - 1.0, speed - 2.0, speed + 2.0, speed - 3.0)
+        )
+        for speeds in (ladder, ladder):
             shot = None
             for v_bounce in speeds:
                 try:
@@ -318,7 +328,7 @@ class VirtualPlayer:
             )
         if racket is None:
             return False
-        half = 0.5 * 0.007 + self.model.ball.radius_m
+        half = 0.5 * self.blade_thickness_m + self.model.ball.radius_m
         centre = hit_point - half * racket.normal_world
         lead = 0.04
         self._plan = _Plan(
@@ -429,7 +439,10 @@ class VirtualPlayer:
             return  # cannot get there in time
         self.body.goal_y_m = goal_y
         self._last_own_bounce = own_bounces[0]
-        state = self.state_for(opponent, RallyState.NOT_SERVED)
+        returning_serve = not self.strokes and bool(opponent.strokes)
+        state = self.state_for(
+            opponent, RallyState.OPPONENT_SERVE if returning_serve else RallyState.NOT_SERVED
+        )
         goal = self.policy(state, self._own_view_point(hit), rng)
         record = StrokeRecord(state, goal, impact_time)
         for attempt in (goal, SAFE_RETURN):  # if the wanted return cannot be shot, play safe

@@ -48,6 +48,7 @@ def play_rally(
     for side, player in players.items():
         player.reset(0.0)
         player.strokes.clear()
+        player.blade_thickness_m = world.config.racket.blade_thickness_m
         world.set_racket(RACKET[side], player.parking_position(), np.eye(3))
     players[server].serve(world, players[server.other], rng)
     start = world.time_s

@@ -9,6 +9,7 @@ from robot_tt.geometry import Side
 from sim import SimError
 from sim.player import HUMAN, VirtualPlayer, scripted_policy, strategy_policy
 from sim.rally import play_rally, rally_world
+from strategy.mdp import RallyState
 from strategy.synthetic import expert_weights
 
 
@@ -65,6 +66,10 @@ def test_strokes_are_recorded_in_the_strikers_view(four_rallies) -> None:  # typ
     records, _, _ = four_rallies
     strokes = [s for r in records for side in r.strokes for s in r.strokes[side]]
     assert strokes
+    kinds = {int(s.state.rally_state[0]) for s in strokes}
+    assert int(RallyState.PLAYER_SERVE) in kinds
+    if any(r.result.strokes >= 2 for r in records):
+        assert int(RallyState.OPPONENT_SERVE) in kinds  # the return of a serve
     for s in strokes:
         assert s.state.self_xy_m[0, 0] < 0.0  # every player sees itself at x < 0
         assert s.intended.target_xy_m[0] > 0.0
