@@ -319,6 +319,12 @@ def smallest_bounded_l1(expert: Sequence[Rally], nonexpert: Sequence[Rally]) -> 
     return float(result.x[-1])
 
 
+def default_l1(l1_bounding: float) -> float:
+    """RE's default L1 weight: 0.01, or 1.5 times the smallest weight that bounds the
+    objective when the expert lies outside what the non-experts can mix."""
+    return max(0.01, 1.5 * l1_bounding)
+
+
 def relative_entropy(
     expert: Sequence[Rally],
     nonexpert: Sequence[Rally],
@@ -353,7 +359,7 @@ def learn(
     elif method == "re":
         l1_min = smallest_bounded_l1(split.expert, split.nonexpert)
         if l1 is None:
-            l1 = max(0.01, 1.5 * l1_min)
+            l1 = default_l1(l1_min)
         fit = relative_entropy_fit(split.expert, split.nonexpert, l1=l1)
         w = fit.weights
     else:

@@ -167,16 +167,9 @@ def test_rally_prints_strokes_and_the_decision() -> None:
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout)
     assert doc["winner"] in ("subject", "opponent", None)
-    assert doc["reason"] in (
-        "bad_serve",
-        "own_court",
-        "out",
-        "double_bounce",
-        "missed",
-        "volley",
-        "double_hit",
-        "let",
-    )
+    from sim.referee import REASONS
+
+    assert doc["reason"] in (*REASONS, "let")
     assert doc["strokes"] and doc["events"][0]["surface"] == "robot_racket"
     again = json.loads(run("rally", "--opponent", "competitive", "--seed", "1", "--json").stdout)
     assert again == doc  # the same seed gives the same rally
