@@ -3,11 +3,11 @@
 Given where the ball is struck and where and how fast it should bounce on the
 other court, :func:`outgoing_velocity` (for a serve, :func:`serve_velocity`)
 finds the velocity it must leave the racket with, shooting on the full flight
-model (drag, Magnus with the given spin). :func:`racket_for` finds the racket
-normal and velocity that turn the incoming ball into that outgoing one: first
-with the frictionless closed form of DESIGN section 7, then corrected through
-the model's own impact (which has friction), so that the ball really leaves
-as wanted. Pure numpy.
+model (drag, Magnus with the given spin; flown by :mod:`robot_tt.flight`).
+:func:`racket_for` finds the racket normal and velocity that turn the incoming
+ball into that outgoing one: first with the frictionless closed form of DESIGN
+section 7, then corrected through the model's own impact (which has friction),
+so that the ball really leaves as wanted. Pure numpy.
 """
 
 from __future__ import annotations
@@ -19,8 +19,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
-from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, BallState, impact, propagate
-from robot_tt.contact import ContactEvent, Surface
+from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, BallState, impact
+from robot_tt.flight import BOUNCED, OFF_TABLE, TIME, Flight, fly
+from robot_tt.geometry import ITTF_TABLE, TableGeometry
 
 FloatArray = NDArray[np.float64]
 
@@ -66,44 +67,117 @@ def _vacuum_guess(
     return np.array([horizontal[0], horizontal[1], vz])
 
 
+Measure = Callable[[Flight], FloatArray]
+"""Maps the flights of a batch to the three measured quantities per ball ((N, 3), NaN: failed)."""
+
+
+def direct_speed_band_mps(
+    hit_point_m: ArrayLike,
+    target_xy_m: ArrayLike,
+    net_clearance_m: float = 0.01,
+    model: BallModel = DEFAULT_BALL_MODEL,
+    table: TableGeometry = ITTF_TABLE,
+) -> tuple[float, float]:
+    """Drag-free estimate of the slowest and fastest bounce speeds of shots that clear the net.
+
+    For fixed end points, a longer flight arcs higher: the vacuum parabola whose
+    centre passes ``net_clearance_m`` above the net top (plus a ball radius) at
+    ``x = 0`` is the flattest allowed one, and its bounce speed the fastest;
+    the slowest is the least bounce speed over all longer flights (up to 3 s).
+    A shot that does not cross the net line has no fastest (infinity). Drag
+    makes both true bounds lower: on this table by about 5 % (slowest) and
+    10 to 15 % (fastest).
+    """
+    hit = np.asarray(hit_point_m, dtype=float)
+    target = np.asarray(target_xy_m, dtype=float)
+    g, r = model.gravity_mps2, model.ball.radius_m
+    distance = float(np.linalg.norm(target - hit[:2]))
+    z0, z1 = float(hit[2]), r
+    t_flattest = 1e-3
+    if hit[0] * target[0] < 0.0:
+        s = -hit[0] / (target[0] - hit[0])  # fraction of the way at the net line
+        need = table.net_height_m + r + net_clearance_m - (z0 + (z1 - z0) * s)
+        t_flattest = float(np.sqrt(max(2.0 * need / (g * s * (1.0 - s)), 1e-6)))
+    times = np.linspace(t_flattest, max(3.0, t_flattest), 600)
+    speeds = np.hypot(distance / times, (z0 - z1) / times + 0.5 * g * times)
+    fastest = float(speeds[0]) if hit[0] * target[0] < 0.0 else float("inf")
+    return float(speeds.min()), fastest
+
+
+Measure = Callable[[Flight], FloatArray]
+"""Maps the flights of a batch to the three measured quantities per ball ((N, 3), NaN: failed)."""
+
+
+def fastest_direct_speed_mps(
+    hit_point_m: ArrayLike,
+    target_xy_m: ArrayLike,
+    net_clearance_m: float = 0.01,
+    model: BallModel = DEFAULT_BALL_MODEL,
+    table: TableGeometry = ITTF_TABLE,
+) -> float:
+    """Drag-free estimate of the fastest bounce speed of a direct shot that clears the net.
+
+    For fixed end points, a longer flight arcs higher: the vacuum parabola whose
+    centre passes ``net_clearance_m`` above the net top (plus a ball radius) at
+    ``x = 0`` is the flattest allowed one, and its bounce speed the fastest.
+    Infinite if the shot does not cross the net line. With drag the true bound
+    is within a few per cent of this one.
+    """
+    hit = np.asarray(hit_point_m, dtype=float)
+    target = np.asarray(target_xy_m, dtype=float)
+    if hit[0] * target[0] >= 0.0:
+        return float("inf")
+    g, r = model.gravity_mps2, model.ball.radius_m
+    s = -hit[0] / (target[0] - hit[0])  # fraction of the way at the net line
+    z0, z1 = hit[2], r
+    height = table.net_height_m + r + net_clearance_m
+    need = height - (z0 + (z1 - z0) * s)
+    t2 = max(2.0 * need / (g * s * (1.0 - s)), 1e-6)
+    t = float(np.sqrt(t2))
+    distance = float(np.linalg.norm(target - hit[:2]))
+    down = (z0 - z1) / t + 0.5 * g * t
+    return float(np.hypot(distance / t, down))
+
+
 def _newton(
     hit: FloatArray,
     spin: FloatArray,
     v0: FloatArray,
     goal: FloatArray,
-    measure: Callable[[tuple[ContactEvent, ...]], FloatArray | None],
+    measure: Measure,
     model: BallModel,
-    stops: frozenset[Surface],
+    max_bounces: int,
     tolerances: FloatArray,
     max_iterations: int,
-) -> tuple[FloatArray, tuple[ContactEvent, ...], float] | None:
+) -> tuple[FloatArray, Flight] | None:
     """Newton's method on the launch velocity with a finite-difference Jacobian.
 
-    ``measure`` turns the events of a roll-out into the three measured
-    quantities (None: the shot failed, e.g. into the net); each iteration rolls
-    out the current velocity and three perturbed ones as one batch.
+    Each iteration flies the current velocity and a step either way along each
+    axis as one batch (near the net or an edge one side of a difference may
+    fail, the other not); returns the solution and its flight (batch of one).
     """
     eps = 1e-3
     v = v0.copy()
     basis = np.eye(3)
+    nudges = 0
     for _ in range(max_iterations):
-        # The current velocity and a step either way along each axis, as one batch:
-        # near the net or an edge one side of a difference may fail, the other not.
+        if nudges > 3:
+            return None  # it keeps falling back into the net or out: no such shot
         probes = np.vstack([v, v + eps * basis, v - eps * basis])
-        states = BallState(np.tile(hit, (7, 1)), probes, np.tile(spin, (7, 1)))
-        result = propagate(states, 3.0, model, dt_s=2e-3, stop_surfaces=stops)
-        values = np.full((7, 3), np.nan)
-        for i, ev in enumerate(result.events):
-            m = measure(ev)
-            if m is not None:
-                values[i] = m
+        flights = fly(
+            BallState(np.tile(hit, (7, 1)), probes, np.tile(spin, (7, 1))),
+            model,
+            max_bounces=max_bounces,
+        )
+        values = measure(flights)
         f0 = values[0]
         if not np.all(np.isfinite(f0)):
-            v = v + _nudge(result.events[0], goal)
+            v = v + _nudge(flights, goal)
+            nudges += 1
             continue
         error = f0 - goal
         if np.all(np.abs(error) < tolerances):
-            return v, result.events[0], float(np.atleast_1d(result.time_s)[0])
+            return v, flights
         jac = np.empty((3, 3))
         for j in range(3):
             plus, minus = values[1 + j], values[4 + j]
@@ -116,30 +190,28 @@ def _newton(
             else:
                 jac[:, j] = np.nan
         if not np.all(np.isfinite(jac)):
-            v = v + _nudge(result.events[0], goal)
+            v = v + _nudge(flights, goal)
+            nudges += 1
             continue
         step = np.linalg.lstsq(jac, -error, rcond=None)[0]
         v = v + min(1.0, 3.0 / max(float(np.linalg.norm(step)), 1e-12)) * step
     return None
 
 
-def _nudge(events: tuple[ContactEvent, ...], goal: FloatArray) -> FloatArray:
-    """A step for a failed shot: up if it met the net or fell short, down if it flew long."""
-    if not events:
-        return np.array([0.0, 0.0, -0.3])
-    first = events[-1]
-    x = float(first.position_world_m[0])
+def _nudge(flights: Flight, goal: FloatArray) -> FloatArray:
+    """A step for a failed shot (ball 0): down if it flew long, otherwise up."""
+    outcome = int(flights.outcome[0])
+    x = float(flights.end.position_world_m[0, 0])
     flew_past = abs(x) > abs(float(goal[0])) and np.sign(x) == np.sign(goal[0])
-    if first.surface in (Surface.FLOOR, Surface.TABLE_SIDE) and flew_past:
+    if outcome == TIME or (outcome == OFF_TABLE and flew_past):
         return np.array([0.0, 0.0, -0.3])
     return np.array([0.0, 0.0, 0.3])
 
 
-def _courts(target_x: float) -> tuple[Surface, Surface]:
-    """(the striker's own court, the court it aims at) for a target at x."""
-    if target_x > 0.0:
-        return Surface.ROBOT_COURT, Surface.OPPONENT_COURT
-    return Surface.OPPONENT_COURT, Surface.ROBOT_COURT
+def _cleared(flights: Flight, net_clearance_m: float) -> NDArray[np.bool_]:
+    """Balls that crossed the net line with at least ``net_clearance_m`` (or beside the posts)."""
+    c = flights.net_clearance_m
+    return np.isnan(c) | (c >= net_clearance_m)
 
 
 def outgoing_velocity(
@@ -151,25 +223,41 @@ def outgoing_velocity(
     tolerance_m: float = 0.005,
     max_iterations: int = 12,
     initial_velocity_mps: ArrayLike | None = None,
+    net_clearance_m: float = 0.01,
 ) -> Shot:
     """The velocity off the racket that lands the ball at ``target_xy_m`` with ``bounce_speed_mps``.
 
     Newton's method on (bounce x, bounce y, bounce speed), every evaluation a
-    batch roll-out of the shared model, from ``initial_velocity_mps`` (for
-    example the solution without spin) or the drag-free solution.
+    batch flight of the shared model (:func:`robot_tt.flight.fly`), from
+    ``initial_velocity_mps`` (for example the solution without spin) or the
+    drag-free solution. The ball must pass at least ``net_clearance_m`` over
+    the net, so that a small execution error does not put it into the net.
 
     Raises:
         ShootingError: if no such shot is found (for example, it would hit the net).
     """
     hit = np.asarray(hit_point_m, dtype=float)
     target = np.asarray(target_xy_m, dtype=float)
-    own, far = _courts(float(target[0]))
+    far_sign = np.sign(target[0])
+    slowest, fastest = direct_speed_band_mps(hit, target, net_clearance_m, model)
+    if not 0.9 * slowest <= bounce_speed_mps <= 1.02 * fastest:
+        raise ShootingError(
+            f"no shot from {np.round(hit, 3).tolist()} to {np.round(target, 3).tolist()} clears "
+            f"the net at {bounce_speed_mps:.1f} m/s (about {slowest:.1f} to {fastest:.1f} m/s "
+            "without drag)"
+        )
 
-    def measure(events: tuple[ContactEvent, ...]) -> FloatArray | None:
-        if len(events) != 1 or events[0].surface is not far:
-            return None
-        e = events[0]
-        return np.array([*e.position_world_m[:2], np.linalg.norm(e.velocity_in_world_mps)])
+    def measure(flights: Flight) -> FloatArray:
+        bounce = flights.bounce_position_world_m[:, 0]
+        ok = (
+            (flights.outcome == BOUNCED)
+            & (np.sign(bounce[:, 0]) == far_sign)
+            & _cleared(flights, net_clearance_m)
+        )
+        speed = np.linalg.norm(flights.bounce_velocity_in_world_mps[:, 0], axis=-1)
+        values = np.column_stack([bounce[:, :2], speed])
+        values[~ok] = np.nan
+        return values
 
     g, r = model.gravity_mps2, model.ball.radius_m
     solved = _newton(
@@ -183,7 +271,7 @@ def outgoing_velocity(
         np.array([target[0], target[1], float(bounce_speed_mps)]),
         measure,
         model,
-        frozenset({own, far, Surface.NET, Surface.FLOOR, Surface.TABLE_SIDE}),
+        1,
         np.array([tolerance_m, tolerance_m, 0.05]),
         max_iterations,
     )
@@ -204,6 +292,7 @@ def serve_velocity(
     tolerance_m: float = 0.005,
     max_iterations: int = 15,
     initial_velocity_mps: ArrayLike | None = None,
+    net_clearance_m: float = 0.01,
 ) -> Shot:
     """A serve: first bounce on the server's own court, second bounce at ``target_xy_m``.
 
@@ -214,14 +303,22 @@ def serve_velocity(
     """
     hit = np.asarray(hit_point_m, dtype=float)
     target = np.asarray(target_xy_m, dtype=float)
-    own, far = _courts(float(target[0]))
     direction = (target - hit[:2]) / max(float(np.linalg.norm(target - hit[:2])), 1e-9)
     first = hit[:2] + first_bounce_depth_m * direction
 
-    def measure(events: tuple[ContactEvent, ...]) -> FloatArray | None:
-        if len(events) != 2 or events[0].surface is not own or events[1].surface is not far:
-            return None
-        return np.array([*events[0].position_world_m[:2], events[1].position_world_m[0]])
+    own_sign = np.sign(hit[0])
+
+    def measure(flights: Flight) -> FloatArray:
+        first_b, second_b = (flights.bounce_position_world_m[:, k] for k in (0, 1))
+        ok = (
+            (flights.outcome == BOUNCED)
+            & (np.sign(first_b[:, 0]) == own_sign)
+            & (np.sign(second_b[:, 0]) == -own_sign)
+            & _cleared(flights, net_clearance_m)
+        )
+        values = np.column_stack([first_b[:, :2], second_b[:, 0]])
+        values[~ok] = np.nan
+        return values
 
     g, r = model.gravity_mps2, model.ball.radius_m
     starts = [_vacuum_guess(hit, first, speed, g, r) for speed in (6.0, 8.0, 5.0, 10.0)]
@@ -235,7 +332,7 @@ def serve_velocity(
             np.array([first[0], first[1], target[0]]),
             measure,
             model,
-            frozenset({far, Surface.NET, Surface.FLOOR, Surface.TABLE_SIDE}),
+            2,
             np.array([tolerance_m, tolerance_m, 2 * tolerance_m]),
             max_iterations,
         )
@@ -247,14 +344,15 @@ def serve_velocity(
     )
 
 
-def _shot(v: FloatArray, events: tuple[ContactEvent, ...], time_s: float) -> Shot:
-    e = events[-1]
+def _shot(v: FloatArray, flights: Flight) -> Shot:
+    k = int(flights.bounces[0]) - 1
+    v_in = flights.bounce_velocity_in_world_mps[0, k]
     return Shot(
         velocity_world_mps=v,
-        bounce_xy_m=np.asarray(e.position_world_m[:2]).copy(),
-        bounce_speed_mps=float(np.linalg.norm(e.velocity_in_world_mps)),
-        flight_time_s=time_s,
-        bounce_velocity_world_mps=np.asarray(e.velocity_in_world_mps).copy(),
+        bounce_xy_m=flights.bounce_position_world_m[0, k, :2].copy(),
+        bounce_speed_mps=float(np.linalg.norm(v_in)),
+        flight_time_s=float(flights.bounce_time_s[0, k]),
+        bounce_velocity_world_mps=v_in.copy(),
     )
 
 

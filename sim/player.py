@@ -28,23 +28,22 @@ Parameters and their sources (fixed before any result was measured):
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_tt.ball import (
-    DEFAULT_BALL_MODEL,
-    BallModel,
-    BallState,
-    Plane,
-    fly_to_plane,
-    impact,
-    propagate,
-)
-from robot_tt.contact import ContactEvent
+from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, BallState, impact, propagate
+from robot_tt.contact import ContactEvent, Surface
+from robot_tt.flight import NET, PLANE, fly
 from robot_tt.geometry import ITTF_TABLE, Side
-from robot_tt.shooting import ShootingError, outgoing_velocity, racket_for, serve_velocity
+from robot_tt.shooting import (
+    ShootingError,
+    direct_speed_band_mps,
+    outgoing_velocity,
+    racket_for,
+    serve_velocity,
+)
 from sim import SimError
 from sim.referee import COURT, RACKET
 from sim.world import TableWorld
@@ -231,13 +230,25 @@ class VirtualPlayer:
             self.trace.append((b.y_m, b.v_mps))
 
     def _time_to_reach(self, goal_y: float) -> float:
-        """Time for the body to cover the distance to ``goal_y`` from rest (bang-bang)."""
+        """Least time for the body to come to rest at ``goal_y`` from its current state.
+
+        Bang-bang with the speed limit: brake if moving away (or too fast to stop
+        short of the goal), accelerate, cruise if the top speed is reached, brake.
+        """
         p = self.params
-        d = abs(goal_y - self.body.y_m)
-        d_ramp = p.max_speed_mps**2 / p.max_accel_mps2
-        if d <= d_ramp:
-            return 2.0 * np.sqrt(d / p.max_accel_mps2)
-        return 2.0 * p.max_speed_mps / p.max_accel_mps2 + (d - d_ramp) / p.max_speed_mps
+        a, vmax = p.max_accel_mps2, p.max_speed_mps
+        d = goal_y - self.body.y_m
+        toward = float(np.sign(d)) if d != 0.0 else float(np.sign(self.body.v_mps) or 1.0)
+        dist, v = abs(d), toward * self.body.v_mps  # v > 0: moving towards the goal
+        t = 0.0
+        stop = v * v / (2.0 * a)
+        if v < 0.0 or stop > dist:  # first come to rest, then go from there
+            t += abs(v) / a
+            dist = dist + stop if v < 0.0 else stop - dist
+            v = 0.0
+        peak = min(vmax, float(np.sqrt(a * dist + 0.5 * v * v)))
+        cruise = dist - (peak * peak - v * v) / (2.0 * a) - peak * peak / (2.0 * a)
+        return t + (peak - v) / a + peak / a + max(cruise, 0.0) / vmax
 
     # --- the stroke -------------------------------------------------------------------
 
@@ -291,9 +302,11 @@ class VirtualPlayer:
         racket = None
         # Shoot without spin, then again with the spin the racket's friction gives; if no
         # shot at the wanted speed exists, try a few other speeds, and keep the last found.
-        ladder = tuple(
-            max(2.0, v) for v in (speed, speed - 1.0, speed - 2.0, speed + 2.0, speed - 3.0)
-        )
+        ladder: tuple[float, ...] = (speed,)
+        if not serve:  # within the speeds that clear the net (drag lowers both bounds)
+            slowest, fastest = direct_speed_band_mps(hit_point, target)
+            lo, hi = 0.97 * slowest, 0.85 * fastest
+            ladder = (float(np.clip(speed, lo, max(lo, hi))), 0.5 * (lo + hi))
         for speeds in (ladder, ladder):
             shot = None
             for v_bounce in speeds:
@@ -341,18 +354,27 @@ class VirtualPlayer:
         return True
 
     def serve(self, world: TableWorld, opponent: VirtualPlayer, rng: np.random.Generator) -> None:
-        """Toss the ball in front of the racket hand and plan the serve."""
+        """Toss the ball up from the open hand behind the end line, and plan the serve.
+
+        ITTF law 2.6.2: the ball is projected near vertically upwards, rising at
+        least 16 cm; it is tossed from 5 cm above the playing surface to rise
+        18 cm and struck on the way down, 15 cm above the surface.
+        """
         hand = self.hand_xy_m
-        toss = np.array([self._sign * (ITTF_TABLE.half_length_m + 0.15), hand[1], 0.22])
-        world.launch_ball(BallState(toss, np.zeros(3)))
+        palm = np.array([self._sign * (ITTF_TABLE.half_length_m + 0.15), hand[1], 0.05])
+        rise_m, strike_z_m, g = 0.18, 0.15, self.model.gravity_mps2
+        up_mps = float(np.sqrt(2.0 * g * rise_m))
+        t_strike = up_mps / g + float(np.sqrt(2.0 * (palm[2] + rise_m - strike_z_m) / g))
+        toss = BallState(palm, np.array([0.0, 0.0, up_mps]), np.zeros(3))
+        world.launch_ball(toss)
         t0 = world.time_s
-        dt_fall = 0.03
-        hit = toss - np.array([0.0, 0.0, 0.5 * self.model.gravity_mps2 * dt_fall**2])
-        v_in = np.array([0.0, 0.0, -self.model.gravity_mps2 * dt_fall])
+        at_strike = fly(toss, self.model, max_time_s=t_strike).end
+        hit = at_strike.position_world_m[0]
+        v_in = at_strike.velocity_world_mps[0]
         state = self.state_for(opponent, RallyState.PLAYER_SERVE)
         goal = self.policy(state, self._own_view_point(hit), rng)
-        self.strokes.append(StrokeRecord(state, goal, t0 + dt_fall))
-        if not self._schedule(hit, t0 + dt_fall, v_in, np.zeros(3), goal, rng, 1.0, serve=True):
+        self.strokes.append(StrokeRecord(state, goal, t0 + t_strike))
+        if not self._schedule(hit, t0 + t_strike, v_in, np.zeros(3), goal, rng, 1.0, serve=True):
             self.strokes.pop()
 
     def _own_view_point(self, p: FloatArray) -> FloatArray:
@@ -404,41 +426,21 @@ class VirtualPlayer:
     def _plan_return(
         self, world: TableWorld, opponent: VirtualPlayer, rng: np.random.Generator
     ) -> None:
-        ball = world.ball_state()
-        x_plane = self._sign * (ITTF_TABLE.half_length_m + self.params.hitting_depth_m)
-        path = fly_to_plane(
-            ball, Plane.x_equals(x_plane, towards_negative_x=self.side is Side.ROBOT), self.model
-        )
-        own_bounces = [e for e in path.events if e.surface is COURT[self.side]]
-        if path.stopped_at != "plane" or len(own_bounces) != 1 or len(path.events) != 1:
-            return  # going out, into the net or bouncing twice: let it go
-        # Meet the ball at the top of its bounce, or where it crosses the end line
-        # region if it peaks earlier (a short ball), never beyond the hitting plane.
-        bounce = own_bounces[0]
-        after = BallState(
-            bounce.position_world_m, bounce.velocity_out_world_mps, bounce.spin_out_world_radps
-        )
-        t_apex = max(float(bounce.velocity_out_world_mps[2]) / self.model.gravity_mps2, 0.0)
-        t_plane = float(path.time_s) - bounce.time_s  # event times count from now
-        early = Plane.x_equals(
-            self._sign * (ITTF_TABLE.half_length_m - 0.15),
-            towards_negative_x=self.side is Side.ROBOT,
-        )
-        t_line = float(fly_to_plane(after, early, self.model).time_s)
-        t_hit = min(max(t_apex, t_line), t_plane)
-        meet = propagate(after, t_hit, self.model)
-        hit = meet.state.position_world_m
-        v_hit, w_hit = meet.state.velocity_world_mps, meet.state.spin_world_radps
-        impact_time = world.time_s + bounce.time_s + t_hit
-        # Move just enough that the racket hand meets the ball within a comfortable reach.
+        meet = self._meeting_point(world.ball_state())
+        if meet is None:
+            return  # going out, into the net, or not bouncing on its court: let it go
+        hit, v_hit, w_hit, bounce, t_hit = meet
+        impact_time = world.time_s + t_hit
+        # Move just enough that the racket hand meets the ball within a comfortable
+        # reach; a ball still within the full reach when the body is late is played.
         d = float(hit[1] - self.body.y_m)
         goal_y = self.body.y_m + np.sign(d) * max(0.0, abs(d) - self.params.comfortable_reach_m)
-        arrive = self._time_to_reach(goal_y)
-        margin = impact_time - world.time_s - arrive
-        if margin < -0.05:
+        margin = t_hit - self._time_to_reach(goal_y)
+        spare_reach = self.params.reach_m - self.params.comfortable_reach_m
+        if margin < 0.0 and -margin * self.params.max_speed_mps > spare_reach:
             return  # cannot get there in time
         self.body.goal_y_m = goal_y
-        self._last_own_bounce = own_bounces[0]
+        self._last_own_bounce = replace(bounce, time_s=world.time_s + bounce.time_s)
         returning_serve = not self.strokes and bool(opponent.strokes)
         state = self.state_for(
             opponent, RallyState.OPPONENT_SERVE if returning_serve else RallyState.NOT_SERVED
@@ -446,11 +448,85 @@ class VirtualPlayer:
         goal = self.policy(state, self._own_view_point(hit), rng)
         record = StrokeRecord(state, goal, impact_time)
         for attempt in (goal, SAFE_RETURN):  # if the wanted return cannot be shot, play safe
-            if self._schedule(
-                hit, impact_time, np.asarray(v_hit), np.asarray(w_hit), attempt, rng, margin, False
-            ):
+            if self._schedule(hit, impact_time, v_hit, w_hit, attempt, rng, margin, False):
                 self.strokes.append(record)
                 return
+
+    def _meeting_point(
+        self, ball: BallState
+    ) -> tuple[FloatArray, FloatArray, FloatArray, ContactEvent, float] | None:
+        """Where and when (from now) to strike an incoming ball, and its bounce on its court.
+
+        The ball is met at the top of its bounce on this player's court, or where
+        it reaches the end line region if it peaks earlier, but never beyond the
+        hitting plane, and before it would bounce again or come down beside the
+        table (a short ball is met between its bounces). None: the ball will not
+        bounce on its court (it goes long or wide, or into the net).
+        """
+        toward_robot = self.side is Side.ROBOT
+        x_plane = self._sign * (ITTF_TABLE.half_length_m + self.params.hitting_depth_m)
+        path = fly(
+            ball, self.model, max_bounces=3, stop_x_m=x_plane, stop_towards_negative_x=toward_robot
+        )
+        if path.outcome[0] == NET:  # it touches the net: follow it through with the full model
+            t_net = float(path.end_time_s[0])
+            through = propagate(ball, t_net + 0.03, self.model)
+            if any(e.surface is not Surface.NET for e in through.events):
+                return None
+            rest = self._meeting_point(through.state)
+            if rest is None:
+                return None
+            hit, v_hit, w_hit, bounce, t = rest
+            return (
+                hit,
+                v_hit,
+                w_hit,
+                replace(bounce, time_s=bounce.time_s + t_net + 0.03),
+                t + t_net + 0.03,
+            )
+        own = np.sign(path.bounce_position_world_m[0, :, 0]) == self._sign
+        if not np.any(own):
+            return None
+        j = int(np.argmax(own))
+        t_bounce = float(path.bounce_time_s[0, j])
+        if j + 1 < path.bounces[0]:  # it bounces again before the plane
+            t_end = float(path.bounce_time_s[0, j + 1]) - 0.02
+        else:
+            t_end = float(path.end_time_s[0])
+        after = BallState(
+            path.bounce_position_world_m[0, j],
+            path.bounce_velocity_out_world_mps[0, j],
+            path.bounce_spin_out_world_radps[0, j],
+        )
+        t_apex = max(float(after.velocity_world_mps[2]) / self.model.gravity_mps2, 0.0)
+        line = fly(
+            after,
+            self.model,
+            stop_x_m=self._sign * (ITTF_TABLE.half_length_m - 0.15),
+            stop_towards_negative_x=toward_robot,
+        )
+        t_line = float(line.end_time_s[0]) if line.outcome[0] == PLANE else 0.0
+        t_hit = min(max(t_apex, t_line), t_end - t_bounce)
+        if t_hit <= 0.0:
+            return None
+        meet = fly(after, self.model, max_time_s=t_hit).end
+        bounce = ContactEvent(
+            time_s=t_bounce,
+            surface=COURT[self.side],
+            position_world_m=after.position_world_m,
+            normal_world=np.array([0.0, 0.0, 1.0]),
+            velocity_in_world_mps=path.bounce_velocity_in_world_mps[0, j],
+            velocity_out_world_mps=after.velocity_world_mps,
+            spin_in_world_radps=path.bounce_spin_in_world_radps[0, j],
+            spin_out_world_radps=after.spin_world_radps,
+        )
+        return (
+            meet.position_world_m[0],
+            meet.velocity_world_mps[0],
+            meet.spin_world_radps[0],
+            bounce,
+            t_bounce + t_hit,
+        )
 
 
 # --- scripted policies ----------------------------------------------------------------

@@ -35,6 +35,7 @@ order.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -46,8 +47,6 @@ from robot_tt.ball import (
     DEFAULT_BALL_MODEL,
     BallModel,
     BallState,
-    aerodynamic_acceleration,
-    flight_acceleration,
     impact,
 )
 from robot_tt.contact import ContactEvent, Surface, classify_table_contact
@@ -486,13 +485,27 @@ class TableWorld:
 
         Evaluated at the step's midpoint velocity (estimated with the current
         acceleration), which keeps MuJoCo's first-order velocity update within
-        a millimetre of the model over a second of flight.
+        a millimetre of the model over a second of flight. The model's
+        ``-k_d |v| v + k_m (w x v)`` (:func:`robot_tt.ball.aerodynamic_acceleration`) on
+        plain floats, as this runs every step; the tests hold the two flights equal.
         """
         model = self.config.ball_model
-        v = self.data.qvel[self._qvel : self._qvel + 3]
-        w = self._spin_world()
-        v_mid = v + (0.5 * self.model.opt.timestep) * flight_acceleration(v, w, model)
-        return self._mass * aerodynamic_acceleration(v_mid, w, model)
+        kd, km = model.drag_k_per_m, model.magnus_k_per_rad
+        vx, vy, vz = self.data.qvel[self._qvel : self._qvel + 3].tolist()
+        wx, wy, wz = self._spin_world().tolist()
+
+        def aero(ux: float, uy: float, uz: float) -> tuple[float, float, float]:
+            s = math.sqrt(ux * ux + uy * uy + uz * uz)
+            return (
+                -kd * s * ux + km * (wy * uz - wz * uy),
+                -kd * s * uy + km * (wz * ux - wx * uz),
+                -kd * s * uz + km * (wx * uy - wy * ux),
+            )
+
+        ax, ay, az = aero(vx, vy, vz)
+        h = 0.5 * self.model.opt.timestep
+        fx, fy, fz = aero(vx + h * ax, vy + h * ay, vz + h * (az - model.gravity_mps2))
+        return np.array([self._mass * fx, self._mass * fy, self._mass * fz])
 
     def _advance_mocap(self, racket: _Racket, dt: float) -> None:
         d = self.data

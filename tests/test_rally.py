@@ -80,3 +80,21 @@ def test_strokes_are_recorded_in_the_strikers_view(four_rallies) -> None:  # typ
 def test_unknown_style_is_refused() -> None:
     with pytest.raises(SimError, match="unknown style"):
         scripted_policy("aggressive")
+
+
+@pytest.mark.parametrize(
+    ("y", "v", "goal"),
+    [(0.0, 0.0, 0.1), (0.0, 0.0, 1.5), (0.0, 2.5, 1.0), (0.0, -2.5, 1.0), (0.0, 3.0, 0.2)],
+)
+def test_time_to_reach_is_the_bodys_own(y: float, v: float, goal: float) -> None:
+    from sim.player import _Body
+
+    p = VirtualPlayer(Side.ROBOT, scripted_policy("nice"))
+    p.body = _Body(y, v, goal)
+    predicted = p._time_to_reach(goal)
+    dt, t = 5e-4, 0.0
+    while not (p.body.y_m == goal and p.body.v_mps == 0.0):
+        p._advance_body(dt)
+        t += dt
+        assert t < 5.0
+    assert abs(t - predicted) < 0.05 * predicted + 0.01

@@ -7,7 +7,12 @@ import pytest
 
 from robot_tt.ball import DEFAULT_BALL_MODEL as M
 from robot_tt.ball import BallState, fly_to_first_contact, impact
-from robot_tt.shooting import ShootingError, outgoing_velocity, racket_for
+from robot_tt.shooting import (
+    ShootingError,
+    direct_speed_band_mps,
+    outgoing_velocity,
+    racket_for,
+)
 
 HIT = np.array([-1.6, 0.1, 0.25])
 
@@ -71,3 +76,17 @@ def test_serve_bounces_on_own_court_then_on_target(target: tuple[float, float]) 
     full = propagate(BallState(hit, shot.velocity_world_mps), 1.5, M).events
     assert [e.surface.value for e in full[:2]] == ["robot_court", "opponent_court"]
     assert np.allclose(full[1].position_world_m[:2], target, atol=0.02)
+
+
+def test_shots_clear_the_net_by_the_margin() -> None:
+    from robot_tt.flight import fly
+
+    hit, target = np.array([-1.57, 0.49, 0.12]), np.array([0.94, -0.36])
+    shot = outgoing_velocity(hit, target, 6.5, net_clearance_m=0.03)
+    f = fly(BallState(hit, shot.velocity_world_mps, np.zeros(3)))
+    assert f.net_clearance_m[0] >= 0.03
+    slowest, fastest = direct_speed_band_mps(hit, target, 0.03)
+    with pytest.raises(ShootingError, match="clears the net"):
+        outgoing_velocity(hit, target, 1.1 * fastest, net_clearance_m=0.03)
+    with pytest.raises(ShootingError, match="clears the net"):
+        outgoing_velocity(hit, target, 0.8 * slowest, net_clearance_m=0.03)
