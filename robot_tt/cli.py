@@ -46,6 +46,23 @@ def _int_at_least(minimum: int) -> Callable[[str], int]:
     return parse
 
 
+def _odd_at_least_one(text: str) -> int:
+    value = _int_at_least(1)(text)
+    if value % 2 == 0:
+        raise argparse.ArgumentTypeError(f"must be odd (a match is best of N), got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (value > 0.0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
 def _cmd_balls(args: argparse.Namespace) -> int:
     from robot_tt.ball_data import load_real_ball_states
     from sim.landing import CATEGORIES, roll_out_landings
@@ -137,7 +154,12 @@ def _cmd_learn(args: argparse.Namespace) -> int:
 
 
 def _cmd_loso(args: argparse.Namespace) -> int:
-    from strategy.evaluation import format_tables, leave_one_subject_out
+    from strategy.evaluation import (
+        deficit_correlation,
+        format_tables,
+        leave_one_subject_out,
+        load_scores,
+    )
 
     result = leave_one_subject_out(
         _load_rallies(args.demos),
@@ -146,8 +168,9 @@ def _cmd_loso(args: argparse.Namespace) -> int:
         horizon=args.horizon,
         mms_norm=args.mms_norm,
     )
+    scores = load_scores(args.demos)
     if args.json:
-        doc = {
+        doc: dict[str, object] = {
             "expert": args.expert,
             "seed": args.seed,
             "held_out_expert_rallies": result.held_out_expert_rallies,
@@ -160,9 +183,14 @@ def _cmd_loso(args: argparse.Namespace) -> int:
                 for part, rows in result.table2.items()
             },
         }
+        if scores is not None:
+            doc["scores"] = {s: {c: list(p) for c, p in row.items()} for s, row in scores.items()}
+            doc["spearman_vs_competitive_deficit"] = {
+                m: round(v, 4) for m, v in deficit_correlation(result.table1, scores).items()
+            }
         print(json.dumps(doc))
     else:
-        print(format_tables(result))
+        print(format_tables(result, scores))
     return 0
 
 
@@ -201,6 +229,68 @@ def _cmd_synth_demos(args: argparse.Namespace) -> int:
     print(
         f"wrote {len(demos)} strokes of {len(players)} synthetic players to {file} (+ truth.json)"
     )
+    return 0
+
+
+def _cmd_demos(args: argparse.Namespace) -> int:
+    import time
+    from dataclasses import replace
+
+    from sim.experiment import (
+        EXPERT,
+        ExperimentConfig,
+        paper_subjects,
+        run_experiment,
+        scores_document,
+        write_experiment,
+    )
+
+    config = ExperimentConfig(
+        games=args.games, points_per_game=args.points, cooperative_s=args.cooperative_s
+    )
+    subjects = paper_subjects(args.seed)
+    started = time.perf_counter()
+
+    def progress(r) -> None:  # type: ignore[no-untyped-def]
+        elapsed = time.perf_counter() - started
+        print(
+            f"[{elapsed:6.0f} s] {r.subject:<10} {r.condition:<12} {r.points_subject:3d}:"
+            f"{r.points_opponent:<3d} in {r.rallies} rallies, {r.strokes} strokes recorded",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    results = run_experiment(subjects, args.seed, config, jobs=args.jobs, progress=progress)
+    swapped = []
+    if not args.no_swap:
+        expert = next(s for s in subjects if s.name == EXPERT)
+        others = [
+            expert.with_weights(s.weights, f"{EXPERT} with {s.name}'s weights")
+            for s in subjects
+            if s.name != EXPERT
+        ]
+        swap_config = replace(config, conditions=("competitive",))
+        swapped = run_experiment(
+            others, args.seed + 1, swap_config, jobs=args.jobs, progress=progress
+        )
+    write_experiment(args.out, results, subjects, args.seed, config)
+    if swapped:
+        from pathlib import Path
+
+        doc = scores_document(results, args.seed)
+        doc["swapped"] = scores_document(swapped, args.seed + 1)["subjects"]
+        doc["swapped_note"] = (
+            "the Expert's body and noise with each other subject's weights, competitive condition"
+        )
+        (Path(args.out) / "scores.json").write_text(json.dumps(doc, indent=2) + "\n")
+    elapsed = time.perf_counter() - started
+    print(f"{'subject':<36}{'nice':>10}{'competitive':>13}")
+    table = {}
+    for r in [*results, *swapped]:
+        table.setdefault(r.subject, {})[r.condition] = f"{r.points_subject}:{r.points_opponent}"
+    for name, row in table.items():
+        print(f"{name:<36}{row.get('nice', '-'):>10}{row.get('competitive', '-'):>13}")
+    print(f"wrote {args.out}/strokes.csv, scores.json, truth.json in {elapsed:.0f} s")
     return 0
 
 
@@ -263,7 +353,7 @@ def _cmd_rally(args: argparse.Namespace) -> int:
             f"  {st['time_s']:7.3f} s  {st['player']:<8} aims at {st['target_xy_m']} "
             f"({st['speed_mps']} m/s), landed {landed}  (own view)"
         )
-    winner = doc["winner"] or "nobody (let)"
+    winner = doc["winner"] or f"nobody ({result.reason})"
     print(
         f"point to {winner}: {result.reason} after {result.strokes} strokes, "
         f"{record.duration_s:.2f} s"
@@ -382,6 +472,38 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--strokes", type=_int_at_least(21), default=3000, help="about this many")
     synth.add_argument("--seed", type=_int_at_least(0), default=0)
     synth.set_defaults(func=_cmd_synth_demos)
+
+    demos = sub.add_parser(
+        "demos",
+        help="play the paper's experiment in simulation and write its demonstrations",
+        description="Seven virtual subjects (Naive 1-5, Skilled 1, Expert) play the fixed "
+        "opponent in MuJoCo: a cooperative session, then a best-of-five match with the "
+        "opponent playing nicely and one with both competitive. Writes strokes.csv, "
+        "scores.json and truth.json; then the Expert's body plays with each other subject's "
+        "weights (competitive), to show that its strategy wins.",
+    )
+    demos.add_argument("--out", required=True, help="folder to write")
+    demos.add_argument("--seed", type=_int_at_least(0), default=0)
+    demos.add_argument("--jobs", type=_int_at_least(1), default=1, help="processes to use")
+    demos.add_argument(
+        "--games", type=_odd_at_least_one, default=5, help="matches are best of N (default 5)"
+    )
+    demos.add_argument(
+        "--points",
+        type=_int_at_least(1),
+        default=11,
+        help="a game is won at N points, two clear (default 11; fewer for a quick check)",
+    )
+    demos.add_argument(
+        "--cooperative-s",
+        type=_positive_float,
+        default=120.0,
+        help="simulated seconds of the cooperative session (default 120)",
+    )
+    demos.add_argument(
+        "--no-swap", action="store_true", help="skip the weight-swap games of the Expert"
+    )
+    demos.set_defaults(func=_cmd_demos)
 
     rally = sub.add_parser(
         "rally",

@@ -31,16 +31,17 @@ from robot_tt.geometry import ITTF_TABLE, TableGeometry
 
 FloatArray = NDArray[np.float64]
 
-OUTCOMES = ("bounced", "plane", "net", "off_table", "time")
+OUTCOMES = ("bounced", "plane", "net", "off_table", "time", "apex")
 """How a flight of :func:`fly` ended, indexed by :attr:`Flight.outcome`:
 
 - ``bounced``: it made ``max_bounces`` bounces on the playing surface;
 - ``plane``: it crossed the stop plane;
 - ``net``: it did not clear the net (stopped at the net line);
 - ``off_table``: it came down to the table's height beside the table;
-- ``time``: ``max_time_s`` ran out.
+- ``time``: ``max_time_s`` ran out;
+- ``apex``: it reached the top of its flight (with ``stop_at_apex``).
 """
-BOUNCED, PLANE, NET, OFF_TABLE, TIME = range(5)
+BOUNCED, PLANE, NET, OFF_TABLE, TIME, APEX = range(6)
 
 
 @dataclass(frozen=True)
@@ -132,6 +133,7 @@ def fly(
     max_bounces: int = 1,
     stop_x_m: float | None = None,
     stop_towards_negative_x: bool = True,
+    stop_at_apex: bool = False,
     max_time_s: float = 3.0,
     dt_s: float = 0.01,
     table: TableGeometry = ITTF_TABLE,
@@ -144,6 +146,8 @@ def fly(
         max_bounces: Stop right after this many bounces on the playing surface.
         stop_x_m: If given, stop where the ball crosses ``x = stop_x_m`` moving
             towards -x (or +x if ``stop_towards_negative_x`` is False).
+        stop_at_apex: Stop where the ball stops rising (its vertical velocity
+            turns negative), whichever stop comes first.
         max_time_s: Longest flight, s.
         dt_s: Integration step, s.
         table: The table.
@@ -200,6 +204,17 @@ def fly(
                 s_plane[k] = _crossing(
                     d0[k], -direction * v0[k, 0] * hs[k], d1[k], -direction * v1[k, 0] * hs[k]
                 )
+        plane_kind = np.full(idx.size, PLANE)
+        if stop_at_apex:
+            top = (v0[:, 2] > 0.0) & (v1[:, 2] <= 0.0)
+            if np.any(top):
+                k = np.nonzero(top)[0]
+                a0 = _acceleration(v0[k], w0[k], kd, km, g)[:, 2]
+                a1 = _acceleration(v1[k], w0[k], kd, km, g)[:, 2]
+                s_top = _crossing(v0[k, 2], a0 * hs[k], v1[k, 2], a1 * hs[k])
+                earlier = s_top < s_plane[k]
+                s_plane[k[earlier]] = s_top[earlier]
+                plane_kind[k[earlier]] = APEX
         # The net line: judged where the ball crosses it, whatever else the step holds.
         net_first = np.isfinite(s_net) & (s_net <= np.minimum(s_table, s_plane))
         if np.any(net_first):
@@ -229,7 +244,7 @@ def fly(
             pe, ve = _rk4(p0[k], v0[k], w0[k], (s_plane[k] * hs[k])[:, None], kd, km, g)
             gi = idx[k]
             p[gi], v[gi], t[gi] = pe, ve, t[gi] + s_plane[k] * hs[k]
-            outcome[gi], active[gi] = PLANE, False
+            outcome[gi], active[gi] = plane_kind[k], False
         if np.any(table_first):
             k = np.nonzero(table_first)[0]
             pe, ve = _rk4(p0[k], v0[k], w0[k], (s_table[k] * hs[k])[:, None], kd, km, g)

@@ -405,3 +405,107 @@ def racket_for(
         aim = aim + miss
     assert racket is not None
     return racket
+
+
+def topspin_world_radps(velocity_out_world_mps: ArrayLike, topspin_radps: float) -> FloatArray:
+    """Spin of ``topspin_radps`` about the horizontal axis across the ball's direction of travel.
+
+    Positive is topspin (the ball's top turns forwards, and the Magnus force
+    pulls it down); negative is backspin.
+    """
+    v = np.asarray(velocity_out_world_mps, dtype=float)
+    across = np.cross(np.array([0.0, 0.0, 1.0]), v)
+    length = float(np.linalg.norm(across))
+    if length < 1e-9:
+        return np.zeros(3)
+    return topspin_radps * across / length
+
+
+def racket_with_spin(
+    velocity_in_world_mps: ArrayLike,
+    velocity_out_world_mps: ArrayLike,
+    spin_in_world_radps: ArrayLike,
+    spin_out_world_radps: ArrayLike,
+    model: BallModel = DEFAULT_BALL_MODEL,
+    iterations: int = 30,
+    tolerance_mps: float = 1e-4,
+) -> tuple[RacketState, bool]:
+    """Racket normal and velocity that send the ball out with a given velocity and, if it can, spin.
+
+    A racket that moves along its face as well as along its normal brushes the
+    ball: the friction impulse sets the outgoing spin across the normal,
+    within the friction cone (the spin about the normal itself cannot change).
+    Gauss-Newton on the normal (two angles) and the racket velocity (three
+    components) through :func:`robot_tt.ball.impact`, from the frictionless
+    inversion, matches the outgoing velocity and the spin across the normal
+    (scaled by the ball's radius, so both are in m/s). Where the rubber's grip
+    cannot give that spin, the velocity is matched and the spin brought as
+    near as friction allows.
+
+    Returns:
+        The racket, and whether the wanted spin was reached (if not, the
+        racket that matches the velocity with the spin nearest to it found).
+    """
+    v_in = np.asarray(velocity_in_world_mps, dtype=float)
+    v_want = np.asarray(velocity_out_world_mps, dtype=float)
+    w_in = np.asarray(spin_in_world_radps, dtype=float)
+    w_want = np.asarray(spin_out_world_radps, dtype=float)
+    r = model.ball.radius_m
+    start = racket_for(v_in, v_want, w_in, model)
+    n0 = start.normal_world
+    helper = np.array([0.0, 0.0, 1.0]) if abs(n0[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    e1 = np.cross(n0, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n0, e1)
+
+    def unpack(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        n = n0 + x[0] * e1 + x[1] * e2
+        return n / np.linalg.norm(n), x[2:]
+
+    def residual(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        n, vel = unpack(x)
+        v_out, w_out = impact(v_in, w_in, n, model.racket, model.ball, vel)
+        miss = w_out - w_want
+        return v_out - v_want, r * (miss - (miss @ n) * n)
+
+    def jacobians(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        jv, js = np.empty((3, 5)), np.empty((3, 5))
+        for j in range(5):
+            h = 1e-6 if j < 2 else 1e-5
+            dx = np.zeros(5)
+            dx[j] = h
+            (pv, ps), (mv, ms) = residual(x + dx), residual(x - dx)
+            jv[:, j], js[:, j] = (pv - mv) / (2 * h), (ps - ms) / (2 * h)
+        return jv, js
+
+    # Alternate: restore the outgoing velocity by Gauss-Newton, then take a step
+    # for the spin along the moves that keep the velocity (the Jacobian's null space).
+    x = np.concatenate([[0.0, 0.0], start.velocity_world_mps])
+    fv, fs = residual(x)
+    best, best_miss = x, float(np.linalg.norm(fs))  # the frictionless start matches v_out
+    for _ in range(iterations):
+        for _ in range(6):
+            if float(np.linalg.norm(fv)) < tolerance_mps:
+                break
+            x = x + np.linalg.lstsq(jacobians(x)[0], -fv, rcond=None)[0]
+            fv, fs = residual(x)
+        if float(np.linalg.norm(fv)) >= tolerance_mps:
+            break  # the spin step left the velocity behind: keep the best so far
+        miss = float(np.linalg.norm(fs))
+        if miss < best_miss:
+            best, best_miss = x, miss
+        if miss < tolerance_mps:
+            break
+        jv, js = jacobians(x)
+        null = np.linalg.svd(jv)[2][3:].T  # (5, 2): moves that keep the velocity
+        step = null @ np.linalg.lstsq(js @ null, -fs, rcond=None)[0]
+        step *= min(1.0, 0.1 / max(float(np.linalg.norm(step[:2])), 1e-12))  # <= 0.1 rad
+        for scale in 0.5 ** np.arange(8):  # the impact is not smooth where slip stops
+            trial = x + scale * step
+            tv, ts = residual(trial)
+            if float(np.linalg.norm(ts)) < miss:
+                x, fv, fs = trial, tv, ts
+                break
+        else:
+            break
+    return RacketState(*unpack(best)), best_miss < 10 * tolerance_mps

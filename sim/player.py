@@ -22,7 +22,9 @@ Parameters and their sources (fixed before any result was measured):
   racket's length;
 - aiming error 0.07 m (one standard deviation) with time to spare, plus
   0.02 m for every 0.1 s short of a 0.3 s margin, plus 0.1 m at the elbow;
-  speed error 0.5 m/s.
+  speed error 0.5 m/s;
+- topspin 100 rad/s (16 revolutions per second): a moderate drive; rallies of
+  club players carry 20 to 50 revolutions per second, smashes and loops more.
 """
 
 from __future__ import annotations
@@ -35,14 +37,16 @@ from numpy.typing import NDArray
 
 from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, BallState, impact, propagate
 from robot_tt.contact import ContactEvent, Surface
-from robot_tt.flight import NET, PLANE, fly
+from robot_tt.flight import APEX, NET, PLANE, fly
 from robot_tt.geometry import ITTF_TABLE, Side
 from robot_tt.shooting import (
+    RacketState,
     ShootingError,
     direct_speed_band_mps,
     outgoing_velocity,
-    racket_for,
+    racket_with_spin,
     serve_velocity,
+    topspin_world_radps,
 )
 from sim import SimError
 from sim.referee import COURT, RACKET
@@ -63,12 +67,17 @@ class PlayerParameters:
         reach_m: Largest lateral distance from its body's centre to the racket hand.
         comfortable_reach_m: Lateral reach it moves its body to keep the ball within.
         stance_depth_m: How far behind its end line its body stands.
-        hitting_depth_m: How far behind its end line it meets the ball.
-        aim_sigma_m: Aiming error (one standard deviation) with time to spare.
+        hitting_depth_m: Farthest behind its end line it meets the ball (it steps back
+            for a deep ball rather than play it low).
+        aim_sigma_m: Aiming error (one standard deviation) with time to spare, at
+            up to ``reference_speed_mps``; it grows in proportion to faster returns.
+        reference_speed_mps: Return speed up to which the aiming error does not grow.
+        backhand_sigma_factor: How much larger the aiming error is on the backhand.
         hurry_sigma_per_s_m: Extra aiming error per second short of ``comfortable_margin_s``.
         comfortable_margin_s: Time margin above which it is not hurried.
         elbow_sigma_m: Extra aiming error for a ball at its elbow.
         speed_sigma_mps: Error of the return's speed.
+        stroke_topspin_radps: Topspin its strokes give the ball (a drive).
     """
 
     reaction_time_s: float = 0.2
@@ -77,12 +86,15 @@ class PlayerParameters:
     reach_m: float = 0.7
     comfortable_reach_m: float = 0.45
     stance_depth_m: float = 0.5
-    hitting_depth_m: float = 0.2
+    hitting_depth_m: float = 0.6
     aim_sigma_m: float = 0.07
+    reference_speed_mps: float = 6.0
+    backhand_sigma_factor: float = 1.5
     hurry_sigma_per_s_m: float = 0.2
     comfortable_margin_s: float = 0.3
     elbow_sigma_m: float = 0.1
     speed_sigma_mps: float = 0.5
+    stroke_topspin_radps: float = 100.0
 
 
 HUMAN = PlayerParameters()
@@ -111,9 +123,13 @@ class StrokeRecord:
     state: States
     intended: Return
     time_s: float
+    hit_point_m: FloatArray | None = None
+    """Where it meant to strike the ball (own view), m."""
     realised_xy_m: FloatArray | None = None
     realised_speed_mps: float | None = None
     realised_angles_rad: tuple[float, float] | None = None
+    struck: bool = False
+    """Whether its racket met the ball (a planned stroke can miss)."""
 
 
 @dataclass
@@ -276,11 +292,76 @@ class VirtualPlayer:
             rally_state=[int(rally_state)],
         )
 
-    def _aim_sigma(self, margin_s: float, hit_y: float) -> float:
+    def _aim_sigma(self, margin_s: float, hit_y: float, speed_mps: float) -> float:
+        """Aiming error (one standard deviation, m) of a stroke.
+
+        It grows in proportion to the return's speed above the reference speed
+        (the speed-accuracy trade-off of aimed movements), on the backhand, as
+        the time margin shrinks, and at the elbow.
+        """
         p = self.params
+        pace = max(1.0, speed_mps / p.reference_speed_mps)
+        backhand = (hit_y - self.elbow_xy_m[1]) * self.forehand_sign < 0.0
+        hand = p.backhand_sigma_factor if backhand else 1.0
         hurry = max(0.0, p.comfortable_margin_s - margin_s) * p.hurry_sigma_per_s_m
         at_elbow = p.elbow_sigma_m * np.exp(-(((hit_y - self.elbow_xy_m[1]) / 0.12) ** 2))
-        return p.aim_sigma_m + hurry + at_elbow
+        return p.aim_sigma_m * pace * hand + hurry + at_elbow
+
+    def _racket(self, v_in: FloatArray, w_in: FloatArray, v_out: FloatArray) -> RacketState:
+        """The racket that sends the ball out at ``v_out`` with this player's topspin.
+
+        The racket brushes the ball for ``stroke_topspin_radps`` of topspin, as
+        near to it as the rubber's friction allows
+        (:func:`robot_tt.shooting.racket_with_spin`).
+        """
+        wanted = topspin_world_radps(v_out, self.params.stroke_topspin_radps)
+        return racket_with_spin(v_in, v_out, w_in, wanted, self.model)[0]
+
+    def _solve(
+        self,
+        hit_point: FloatArray,
+        v_in: FloatArray,
+        w_in: FloatArray,
+        target: FloatArray,
+        speed: float,
+        serve: bool,
+    ) -> tuple[FloatArray, float] | None:
+        """The outgoing velocity that sends the ball to ``target`` (world), and its flight time.
+
+        The shot is solved without spin first, then again with the spin the
+        ball will really leave the racket with, until that spin settles (it
+        changes the flight through the Magnus force, and the flight changes the
+        racket). None if no such shot exists.
+        """
+        spin = np.zeros(3)
+        guess = None
+        for _ in range(4):
+            try:
+                if serve:
+                    shot = serve_velocity(
+                        hit_point, target, 0.4, spin, self.model, initial_velocity_mps=guess
+                    )
+                else:
+                    shot = outgoing_velocity(
+                        hit_point, target, speed, spin, self.model, initial_velocity_mps=guess
+                    )
+            except ShootingError:
+                return None
+            guess = shot.velocity_world_mps
+            racket = self._racket(v_in, w_in, guess)
+            _, new_spin = impact(
+                v_in,
+                w_in,
+                racket.normal_world,
+                self.model.racket,
+                self.model.ball,
+                racket.velocity_world_mps,
+            )
+            settled = float(np.linalg.norm(new_spin - spin)) < 2.0
+            spin = new_spin
+            if settled:
+                break
+        return guess, shot.flight_time_s
 
     def _schedule(
         self,
@@ -293,54 +374,33 @@ class VirtualPlayer:
         margin_s: float,
         serve: bool,
     ) -> bool:
-        sigma = self._aim_sigma(margin_s, float(hit_point[1]))
-        aim_own = goal.target_xy_m + rng.normal(0.0, sigma, 2)
+        """Plan the stroke for ``goal`` and execute it with this player's error.
+
+        The shot is solved for the intended bounce point; the execution error
+        then deflects the ball leaving the racket by an aiming error drawn
+        from :meth:`_aim_sigma` (divided by the flight time, so that it moves
+        the bounce by about that much), and the racket is planned for that
+        deflected ball: an error can put the ball out or into the net.
+        """
+        sigma = self._aim_sigma(margin_s, float(hit_point[1]), goal.speed_mps)
+        error_own = rng.normal(0.0, sigma, 2)
         speed = max(2.0, goal.speed_mps + rng.normal(0.0, self.params.speed_sigma_mps))
-        target = self._world(aim_own)
-        spin = np.zeros(3)
-        guess = None
-        racket = None
-        # Shoot without spin, then again with the spin the racket's friction gives; if no
-        # shot at the wanted speed exists, try a few other speeds, and keep the last found.
-        ladder: tuple[float, ...] = (speed,)
+        target = self._world(goal.target_xy_m)
+        speeds: tuple[float, ...] = (speed,)
         if not serve:  # within the speeds that clear the net (drag lowers both bounds)
             slowest, fastest = direct_speed_band_mps(hit_point, target)
             lo, hi = 0.97 * slowest, 0.85 * fastest
-            ladder = (float(np.clip(speed, lo, max(lo, hi))), 0.5 * (lo + hi))
-        for speeds in (ladder, ladder):
-            shot = None
-            for v_bounce in speeds:
-                try:
-                    if serve:
-                        shot = serve_velocity(
-                            hit_point, target, 0.4, spin, self.model, initial_velocity_mps=guess
-                        )
-                    else:
-                        shot = outgoing_velocity(
-                            hit_point,
-                            target,
-                            v_bounce,
-                            spin,
-                            self.model,
-                            initial_velocity_mps=guess,
-                        )
-                    break
-                except ShootingError:
-                    shot = None
-            if shot is None:
+            speeds = (float(np.clip(speed, lo, max(lo, hi))), 0.5 * (lo + hi))
+        solved = None
+        for v in speeds:
+            solved = self._solve(hit_point, v_in, w_in, target, v, serve)
+            if solved is not None:
                 break
-            guess = shot.velocity_world_mps
-            racket = racket_for(v_in, shot.velocity_world_mps, w_in, self.model)
-            _, spin = impact(
-                v_in,
-                w_in,
-                racket.normal_world,
-                self.model.racket,
-                self.model.ball,
-                racket.velocity_world_mps,
-            )
-        if racket is None:
+        if solved is None:
             return False
+        v_out, flight_s = solved
+        deflection = self._world(error_own) / max(flight_s, 0.05)
+        racket = self._racket(v_in, w_in, v_out + np.array([*deflection, 0.0]))
         half = 0.5 * self.blade_thickness_m + self.model.ball.radius_m
         centre = hit_point - half * racket.normal_world
         lead = 0.04
@@ -373,9 +433,12 @@ class VirtualPlayer:
         v_in = at_strike.velocity_world_mps[0]
         state = self.state_for(opponent, RallyState.PLAYER_SERVE)
         goal = self.policy(state, self._own_view_point(hit), rng)
-        self.strokes.append(StrokeRecord(state, goal, t0 + t_strike))
-        if not self._schedule(hit, t0 + t_strike, v_in, np.zeros(3), goal, rng, 1.0, serve=True):
-            self.strokes.pop()
+        for attempt in (goal, SAFE_RETURN):  # if the wanted serve cannot be shot, play safe
+            if self._schedule(hit, t0 + t_strike, v_in, np.zeros(3), attempt, rng, 1.0, True):
+                self.strokes.append(
+                    StrokeRecord(state, goal, t0 + t_strike, self._own_view_point(hit))
+                )
+                return
 
     def _own_view_point(self, p: FloatArray) -> FloatArray:
         return np.array([*self._own_view(p[:2]), p[2]])
@@ -446,7 +509,7 @@ class VirtualPlayer:
             opponent, RallyState.OPPONENT_SERVE if returning_serve else RallyState.NOT_SERVED
         )
         goal = self.policy(state, self._own_view_point(hit), rng)
-        record = StrokeRecord(state, goal, impact_time)
+        record = StrokeRecord(state, goal, impact_time, self._own_view_point(hit))
         for attempt in (goal, SAFE_RETURN):  # if the wanted return cannot be shot, play safe
             if self._schedule(hit, impact_time, v_hit, w_hit, attempt, rng, margin, False):
                 self.strokes.append(record)
@@ -498,7 +561,8 @@ class VirtualPlayer:
             path.bounce_velocity_out_world_mps[0, j],
             path.bounce_spin_out_world_radps[0, j],
         )
-        t_apex = max(float(after.velocity_world_mps[2]) / self.model.gravity_mps2, 0.0)
+        top = fly(after, self.model, stop_at_apex=True)
+        t_apex = float(top.end_time_s[0]) if top.outcome[0] == APEX else 0.0
         line = fly(
             after,
             self.model,
@@ -536,7 +600,8 @@ def scripted_policy(style: str) -> Policy:
     """The fixed opponent's styles: ``cooperative``, ``nice`` or ``competitive``.
 
     - cooperative: plays to the other player, to the middle depth, slowly;
-    - nice: safe returns inside the court, away from the lines, medium pace;
+    - nice: towards the other player where it can (the paper's instruction),
+      away from the lines, at a medium pace;
     - competitive: aims deep and away from the other player, fast.
     """
     if style not in ("cooperative", "nice", "competitive"):
@@ -547,9 +612,8 @@ def scripted_policy(style: str) -> Policy:
         if style == "cooperative":
             return Return(np.array([0.8, float(np.clip(opp_y, -0.45, 0.45))]), 5.5)
         if style == "nice":
-            return Return(
-                np.array([rng.uniform(0.55, 1.0), rng.uniform(-0.4, 0.4)]), rng.uniform(6.0, 8.0)
-            )
+            y = float(np.clip(opp_y + rng.normal(0.0, 0.1), -0.5, 0.5))
+            return Return(np.array([rng.uniform(0.6, 1.0), y]), rng.uniform(6.0, 8.0))
         away = -np.sign(opp_y) if abs(opp_y) > 0.05 else rng.choice([-1.0, 1.0])
         return Return(
             np.array([rng.uniform(0.95, 1.15), away * rng.uniform(0.45, 0.6)]),

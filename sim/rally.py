@@ -12,9 +12,13 @@ import numpy as np
 
 from robot_tt.contact import ContactEvent, Surface
 from robot_tt.geometry import Side
+from sim import SimError
 from sim.player import StrokeRecord, VirtualPlayer
 from sim.referee import COURT, RACKET, PointResult, decide_rally
 from sim.world import TableWorld, WorldConfig
+
+UNFINISHED = "unfinished"
+"""The reason of a rally stopped by its time limit while the ball was in play."""
 
 
 @dataclass(frozen=True)
@@ -37,13 +41,14 @@ def play_rally(
     players: dict[Side, VirtualPlayer],
     server: Side,
     rng: np.random.Generator,
-    max_time_s: float = 20.0,
+    max_time_s: float = 60.0,
     settle_s: float = 1.5,
 ) -> RallyRecord:
     """Play one rally from the serve until the ball is dead; the referee decides it.
 
     The ball is dead once it touches the floor, or nothing has touched it for
-    ``settle_s`` seconds, or after ``max_time_s``.
+    ``settle_s`` seconds. A rally still going after ``max_time_s`` has no
+    winner: its reason is :data:`UNFINISHED` (a match replays it).
     """
     for side, player in players.items():
         player.reset(0.0)
@@ -61,14 +66,31 @@ def play_rally(
             last_event = world.time_s
         if any(e.surface is Surface.FLOOR for e in new) or world.time_s - last_event > settle_s:
             break
+    else:
+        _check_warnings(world)
+        events = world.events
+        strokes = decide_rally(events, server).strokes
+        result = PointResult(None, UNFINISHED, strokes, float("nan"))
+        return RallyRecord(result, events, _strokes(players), world.time_s - start)
+    _check_warnings(world)
     events = world.events
     _fill_realised(players, events)
     return RallyRecord(
         result=decide_rally(events, server),
         events=events,
-        strokes={side: tuple(p.strokes) for side, p in players.items()},
+        strokes=_strokes(players),
         duration_s=world.time_s - start,
     )
+
+
+def _check_warnings(world: TableWorld) -> None:
+    warned = world.warnings()
+    if warned:
+        raise SimError(f"MuJoCo warned during the rally: {warned}; the simulation is not sound")
+
+
+def _strokes(players: dict[Side, VirtualPlayer]) -> dict[Side, tuple[StrokeRecord, ...]]:
+    return {side: tuple(p.strokes) for side, p in players.items()}
 
 
 def _fill_realised(players: dict[Side, VirtualPlayer], events: tuple[ContactEvent, ...]) -> None:
@@ -85,6 +107,7 @@ def _fill_realised(players: dict[Side, VirtualPlayer], events: tuple[ContactEven
         strokes = players[side].strokes
         if k >= len(strokes):
             continue
+        strokes[k].struck = True
         for later in events[i + 1 :]:
             if later.surface in racket:
                 break

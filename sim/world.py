@@ -372,6 +372,14 @@ class TableWorld:
         """Simulation time, s."""
         return float(self.data.time)
 
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo's warnings raised so far (name: count); empty when all is well."""
+        return {
+            mujoco.mjtWarning(i).name: int(w.number)
+            for i, w in enumerate(self.data.warning)
+            if w.number
+        }
+
     @property
     def timestep_s(self) -> float:
         """Physics step, s."""

@@ -14,11 +14,15 @@ terminal (the last stroke for H = 2, the last two for H = 3).
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+from scipy.stats import spearmanr
 
+from strategy import StrategyError
 from strategy.demos import Rally
 from strategy.features import NON_TERMINAL
 from strategy.irl import (
@@ -152,8 +156,58 @@ def leave_one_subject_out(
     )
 
 
-def format_tables(result: LosoResult) -> str:
-    """Tables 1 and 2 as fixed-width text."""
+def load_scores(folder: Path | str) -> dict[str, dict[str, tuple[int, int]]] | None:
+    """Points per subject and condition from a demonstration folder's ``scores.json``.
+
+    Returns ``{subject: {condition: (subject's points, opponent's points)}}``,
+    or None if the folder has no ``scores.json`` (recorded data need not).
+
+    Raises:
+        StrategyError: if the file is not the expected JSON.
+    """
+    file = Path(folder) / "scores.json"
+    if not file.is_file():
+        return None
+    try:
+        doc = json.loads(file.read_text(encoding="utf-8"))
+        out: dict[str, dict[str, tuple[int, int]]] = {}
+        for subject, conditions in doc["subjects"].items():
+            for condition, c in conditions.items():
+                a, b = c["points_subject"], c["points_opponent"]
+                if not (type(a) is int and type(b) is int and a >= 0 and b >= 0):
+                    raise TypeError("points must be non-negative integers")
+                out.setdefault(str(subject), {})[str(condition)] = (a, b)
+    except (OSError, UnicodeDecodeError, ValueError, TypeError, KeyError, AttributeError) as exc:
+        raise StrategyError(f"{file}: not a scores file ({exc})") from exc
+    return out
+
+
+def deficit_correlation(
+    table1: dict[str, dict[str, float]],
+    scores: dict[str, dict[str, tuple[int, int]]],
+    condition: str = "competitive",
+) -> dict[str, float]:
+    """Spearman rank correlation, per method, of the subjects' reward difference to the
+    expert with their point deficit (opponent's points minus theirs) in ``condition``.
+
+    A reward that tells skill apart ranks the subjects as the scoreboard does.
+    Only subjects with a score in that condition count; NaN with fewer than 3.
+    """
+    out = {}
+    for method, row in table1.items():
+        units = [u for u in row if u in scores and condition in scores[u]]
+        if len(units) < 3:
+            out[method] = float("nan")
+            continue
+        deficit = [scores[u][condition][1] - scores[u][condition][0] for u in units]
+        out[method] = float(spearmanr([row[u] for u in units], deficit).statistic)
+    return out
+
+
+def format_tables(
+    result: LosoResult, scores: dict[str, dict[str, tuple[int, int]]] | None = None
+) -> str:
+    """Tables 1 and 2 as fixed-width text (with the scores under Table 1, as the paper's)."""
     units = result.units
     width = max(12, *(len(u) + 2 for u in units))
     head = " " * 22 + "".join(f"{u:>{width}}" for u in units)
@@ -166,6 +220,22 @@ def format_tables(result: LosoResult) -> str:
         lines.append(
             f"{method.upper():<22}" + "".join(f"{row.get(u, np.nan):>{width}.2f}" for u in units)
         )
+    if scores is not None:
+        for number, condition in ((2, "nice"), (3, "competitive")):
+            cells = [
+                "{}:{}".format(*scores[u][condition])
+                if u in scores and condition in scores[u]
+                else "-"
+                for u in units
+            ]
+            lines.append(
+                f"{f'Scores in condition {number}':<22}" + "".join(f"{c:>{width}}" for c in cells)
+            )
+        for method, rho in deficit_correlation(result.table1, scores).items():
+            lines.append(
+                f"Spearman ({method.upper()} reward difference vs competitive point deficit): "
+                f"{rho:.2f}"
+            )
     lines += ["", "Table 2: MMS by horizon", head]
     for h, row in result.table2["horizon"].items():
         lines.append(

@@ -236,26 +236,24 @@ def synthesise(
 
 
 def expert_weights() -> RewardWeights:
-    """True weights of a synthetic expert with the strategy the paper found.
+    """True weights of an expert with the strategy the paper found.
 
-    Cross to the backhand (the long and mid backhand cells), far from the
-    opponent in y, flat, against the opponent's movement, near the edges.
+    Far from the opponent's racket hand in y and against its movement (the
+    largest weights), to the backhand (the long and mid backhand cells), flat,
+    fast and near the end line. In the simulated experiment these weights win
+    against the fixed opponent, where the same player with other weights loses.
     """
     w = dict.fromkeys(FEATURE_NAMES, 0.0)
     w.update(
         {
-            "cell_long_backhand": 1.0,
-            "cell_mid_backhand": 0.6,
-            "cell_short_forehand": -0.4,
-            "cell_mid_middle": -0.5,
-            "bounce_angle_y": -0.6,
+            "cell_long_backhand": 0.6,
+            "cell_mid_backhand": 0.3,
             "bounce_angle_z": -1.0,
             "edge_x": 0.5,
-            "edge_y": 0.6,
-            "speed": 0.4,
-            "opponent_distance_y": 1.2,
-            "elbow": 0.3,
-            "opponent_movement": 0.8,
+            "edge_y": 0.3,
+            "speed": 1.0,
+            "opponent_distance_y": 3.0,
+            "opponent_movement": 1.5,
             "terminal": 1.0,
         }
     )

@@ -8,7 +8,7 @@ import numpy as np
 
 from robot_tt.ball import DEFAULT_BALL_MODEL, BallState, Plane, fly_to_plane, propagate
 from robot_tt.contact import Surface
-from robot_tt.flight import BOUNCED, NET, OFF_TABLE, PLANE, TIME, fly
+from robot_tt.flight import APEX, BOUNCED, NET, OFF_TABLE, PLANE, TIME, fly
 
 STOPS = frozenset(
     {Surface.ROBOT_COURT, Surface.OPPONENT_COURT, Surface.NET, Surface.FLOOR, Surface.TABLE_SIDE}
@@ -98,3 +98,16 @@ def test_net_clearance_is_the_height_over_the_net_top() -> None:
     assert abs(f.net_clearance_m[0] - (z_net - 0.1525 - 0.02)) < 1e-9
     into = fly(BallState([-0.5, 0.0, 0.1], [6.0, 0.0, 0.0], [0.0, 0.0, 0.0]))
     assert into.outcome[0] == NET and into.net_clearance_m[0] < 0.0
+
+
+def test_apex_is_where_the_ball_stops_rising() -> None:
+    vacuum = replace(DEFAULT_BALL_MODEL, drag_coefficient=0.0, magnus_coefficient=0.0)
+    f = fly(
+        BallState([-1.0, 0.0, 0.3], [3.0, 0.0, 2.0], [0.0, 0.0, 0.0]), vacuum, stop_at_apex=True
+    )
+    assert f.outcome[0] == APEX
+    assert abs(f.end_time_s[0] - 2.0 / 9.81) < 1e-9
+    assert abs(f.end.position_world_m[0, 2] - (0.3 + 2.0**2 / (2 * 9.81))) < 1e-9
+    # Topspin pulls the ball down: its apex comes earlier and lower.
+    spun = fly(BallState([-1.0, 0.0, 0.3], [3.0, 0.0, 2.0], [0.0, 150.0, 0.0]), stop_at_apex=True)
+    assert spun.end_time_s[0] < f.end_time_s[0]

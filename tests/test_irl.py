@@ -35,10 +35,10 @@ from strategy.weights import RewardWeights
 
 @pytest.fixture(scope="module")
 def ground_truth() -> tuple[list[Rally], np.ndarray, np.ndarray]:
-    """About 3000 strokes: a Boltzmann expert (T = 0.5) and six near-random players
+    """About 3000 strokes: a Boltzmann expert (T = 0.75) and six near-random players
     (random weights at T = 100); plus held-out state-action pairs and their true reward."""
     rng = np.random.default_rng(1)
-    expert = SyntheticPlayer("Expert", expert_weights(), 0.5)
+    expert = SyntheticPlayer("Expert", expert_weights(), 0.75)
     others = [
         SyntheticPlayer(f"N{i}", RewardWeights(rng.normal(0, 1, N_FEATURES)), 100.0)
         for i in range(6)

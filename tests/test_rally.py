@@ -98,3 +98,12 @@ def test_time_to_reach_is_the_bodys_own(y: float, v: float, goal: float) -> None
         t += dt
         assert t < 5.0
     assert abs(t - predicted) < 0.05 * predicted + 0.01
+
+
+def test_a_mujoco_warning_fails_the_rally() -> None:
+    import mujoco
+
+    world, ps = rally_world(), players()
+    world.data.warning[mujoco.mjtWarning.mjWARN_CONTACTFULL].number = 1
+    with pytest.raises(SimError, match="MuJoCo warned"):
+        play_rally(world, ps, Side.ROBOT, np.random.default_rng(0))

@@ -90,3 +90,46 @@ def test_shots_clear_the_net_by_the_margin() -> None:
         outgoing_velocity(hit, target, 1.1 * fastest, net_clearance_m=0.03)
     with pytest.raises(ShootingError, match="clears the net"):
         outgoing_velocity(hit, target, 0.8 * slowest, net_clearance_m=0.03)
+
+
+def test_topspin_pulls_the_ball_down() -> None:
+    from robot_tt.ball import aerodynamic_acceleration
+    from robot_tt.shooting import topspin_world_radps
+
+    for v in ([8.0, 1.0, 1.0], [-6.0, 2.0, 0.5]):
+        w = topspin_world_radps(v, 100.0)
+        assert abs(np.linalg.norm(w) - 100.0) < 1e-9 and abs(w[2]) < 1e-12
+        assert aerodynamic_acceleration(v, w)[2] < aerodynamic_acceleration(v, np.zeros(3))[2]
+
+
+def test_racket_with_spin_gives_the_velocity_and_the_spin_within_friction(
+    rng: np.random.Generator,
+) -> None:
+    from robot_tt.shooting import racket_with_spin, topspin_world_radps
+
+    reached = 0
+    for _ in range(40):
+        v_in = np.array([-rng.uniform(3, 7), rng.uniform(-1, 1), rng.uniform(-1.5, 0.8)])
+        w_in = rng.normal(0.0, 150.0, 3)
+        v_out = np.array([rng.uniform(5, 11), rng.uniform(-2, 2), rng.uniform(-1, 2.5)])
+        w_want = topspin_world_radps(v_out, rng.uniform(-50.0, 150.0))
+        racket, ok = racket_with_spin(v_in, v_out, w_in, w_want)
+        got_v, got_w = impact(
+            v_in, w_in, racket.normal_world, M.racket, M.ball, racket.velocity_world_mps
+        )
+        assert np.allclose(got_v, v_out, atol=1e-3)  # the velocity always
+        n = racket.normal_world
+        miss = got_w - w_want
+        across = miss - (miss @ n) * n
+        if ok:
+            reached += 1
+            assert np.linalg.norm(across) < 0.1
+        # Without brushing the spin would be what the frictionless face gives: never closer.
+        plain = racket_for(v_in, v_out, w_in)
+        _, w_plain = impact(
+            v_in, w_in, plain.normal_world, M.racket, M.ball, plain.velocity_world_mps
+        )
+        plain_miss = w_plain - w_want
+        plain_across = plain_miss - (plain_miss @ plain.normal_world) * plain.normal_world
+        assert np.linalg.norm(across) <= np.linalg.norm(plain_across) + 1e-6
+    assert reached >= 25

@@ -1,0 +1,138 @@
+"""Matches between two players: best of N games by the ITTF rules, or play for a fixed time.
+
+Seeded and deterministic: the same world, players and generator give the same
+points, bit for bit (every random draw of a rally comes from the one
+generator passed in).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from robot_tt.geometry import Side
+from robot_tt.rules import ITTF_RULES, Rules
+from sim import SimError
+from sim.player import VirtualPlayer
+from sim.rally import RallyRecord, play_rally
+from sim.referee import MatchScore
+from sim.world import TableWorld
+
+MAX_LETS_IN_A_ROW = 20
+"""A point replayed this many times in a row means the players cannot finish it."""
+
+
+@dataclass(frozen=True)
+class MatchRecord:
+    """A match or a timed session, point by point.
+
+    Attributes:
+        rallies: Every decided rally in order (lets and unfinished rallies are
+            replayed and not kept; a timed session keeps the rally the end of the
+            session cut short, reason ``unfinished``).
+        game_of_rally: The game (from 0) each rally belongs to (0 for a timed session).
+        games: Final point score of each game, (robot's end, opponent's end).
+        lets: How many rallies were replayed.
+        play_time_s: Simulated time of all rallies, s.
+    """
+
+    rallies: tuple[RallyRecord, ...]
+    game_of_rally: tuple[int, ...]
+    games: tuple[tuple[int, int], ...]
+    lets: int
+    play_time_s: float
+
+    def points_of(self, side: Side) -> int:
+        """Points a side won."""
+        return sum(1 for r in self.rallies if r.result.winner is side)
+
+    @property
+    def winner(self) -> Side | None:
+        """Who won more games (None for a tie or no games)."""
+        a = sum(1 for g in self.games if g[0] > g[1])
+        b = sum(1 for g in self.games if g[1] > g[0])
+        return None if a == b else (Side.ROBOT if a > b else Side.OPPONENT)
+
+
+Progress = Callable[[RallyRecord], None]
+
+
+def _decided(
+    world: TableWorld,
+    players: dict[Side, VirtualPlayer],
+    server: Side,
+    rng: np.random.Generator,
+) -> tuple[RallyRecord, int]:
+    for lets in range(MAX_LETS_IN_A_ROW):
+        record = play_rally(world, players, server, rng)
+        if record.result.winner is not None:
+            return record, lets
+    raise SimError(f"{MAX_LETS_IN_A_ROW} lets in a row: the players cannot finish a point")
+
+
+def play_match(
+    world: TableWorld,
+    players: dict[Side, VirtualPlayer],
+    rng: np.random.Generator,
+    *,
+    first_server: Side = Side.ROBOT,
+    games: int = 5,
+    rules: Rules = ITTF_RULES,
+    progress: Progress | None = None,
+) -> MatchRecord:
+    """Play a best-of-``games`` match (games to 11, two clear, serve every two points)."""
+    if games < 1 or games % 2 == 0:
+        raise SimError(f"a match is the best of an odd number of games, got {games}")
+    score = MatchScore(first_server=first_server, rules=replace(rules, games_per_match=games))
+    rallies: list[RallyRecord] = []
+    game_of: list[int] = []
+    lets, start = 0, world.time_s
+    while not score.over:
+        record, replayed = _decided(world, players, score.server, rng)
+        lets += replayed
+        rallies.append(record)
+        game_of.append(len(score.finished_games))
+        assert record.result.winner is not None
+        score = score.after(record.result.winner)
+        if progress is not None:
+            progress(record)
+    return MatchRecord(
+        tuple(rallies), tuple(game_of), score.finished_games, lets, world.time_s - start
+    )
+
+
+def play_for(
+    world: TableWorld,
+    players: dict[Side, VirtualPlayer],
+    rng: np.random.Generator,
+    duration_s: float,
+    *,
+    first_server: Side = Side.ROBOT,
+    rules: Rules = ITTF_RULES,
+    progress: Progress | None = None,
+) -> MatchRecord:
+    """Play rallies for ``duration_s`` of simulated time, the serve changing every two points.
+
+    The cooperative condition of the paper: no game is kept, only rallies.
+    """
+    if not duration_s > 0.0:
+        raise SimError(f"the duration must be positive, got {duration_s}")
+    rallies: list[RallyRecord] = []
+    lets, start = 0, world.time_s
+    while (left := duration_s - (world.time_s - start)) > 0.0:
+        turn = (len(rallies) // rules.serves_per_turn) % 2
+        server = first_server if turn == 0 else first_server.other
+        # A rally may last as long as the session has left (a long cooperative rally is the
+        # point of it); one still going when the time is up is kept, unfinished.
+        record = play_rally(world, players, server, rng, max_time_s=max(left, 1.0))
+        if record.result.let:
+            lets += 1
+            if lets > MAX_LETS_IN_A_ROW * max(1, len(rallies)):
+                raise SimError("the players cannot finish a point")
+            continue
+        rallies.append(record)
+        if progress is not None:
+            progress(record)
+    return MatchRecord(tuple(rallies), (0,) * len(rallies), (), lets, world.time_s - start)
