@@ -69,6 +69,7 @@ def play_rally(
     else:
         _check_warnings(world)
         events = world.events
+        _fill_realised(players, events)
         strokes = decide_rally(events, server).strokes
         result = PointResult(None, UNFINISHED, strokes, float("nan"))
         return RallyRecord(result, events, _strokes(players), world.time_s - start)

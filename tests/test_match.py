@@ -72,6 +72,9 @@ def test_a_timed_session_plays_for_its_duration() -> None:
     assert session.play_time_s >= 6.0
     assert session.play_time_s - session.rallies[-1].duration_s < 6.0  # no rally after the end
     assert session.games == () and set(session.game_of_rally) == {0}
+    last = session.rallies[-1]  # two cooperative players: the end of the session cuts a rally
+    assert last.result.reason == "unfinished" and last.result.winner is None
+    assert sum(s.struck for s in last.strokes[Side.ROBOT]) >= 2  # its strokes are kept
 
 
 def test_match_arguments_are_checked() -> None:
