@@ -1,0 +1,151 @@
+"""Time-optimal joint trajectories with Ruckig, checked: the one module that imports ruckig.
+
+Ruckig gives jerk-limited trajectories that respect velocity, acceleration and
+jerk limits, but two of its behaviours must be guarded (DESIGN, traps):
+
+- it ignores position limits: every plan's per-joint position extrema are
+  checked against the limits (less a margin);
+- asked to arrive at a time it cannot make, it silently arrives later: every
+  plan's duration is checked against the requested one.
+
+A plan that fails either check is refused with the reason, so the caller can
+fall back to another target or let the ball go.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
+
+from robot_tt import RobotTTError
+from robot_tt.kinematics import JointLimits
+
+FloatArray = NDArray[np.float64]
+
+
+class PlanningError(RobotTTError):
+    """Ruckig rejected the input (for example a target velocity beyond the limits)."""
+
+
+@dataclass(frozen=True)
+class JointState:
+    """Positions, velocities and accelerations of the joints (SI units, gantry first)."""
+
+    position: FloatArray
+    velocity: FloatArray
+    acceleration: FloatArray
+
+    @staticmethod
+    def at_rest(q: ArrayLike) -> JointState:
+        """Standing still at ``q``."""
+        q = np.asarray(q, dtype=float)
+        return JointState(q.copy(), np.zeros_like(q), np.zeros_like(q))
+
+
+class Plan:
+    """A checked joint trajectory from ``start_time_s`` for ``duration_s``."""
+
+    def __init__(self, trajectory: Trajectory, start_time_s: float) -> None:
+        self._trajectory = trajectory
+        self.start_time_s = start_time_s
+        self.duration_s = float(trajectory.duration)
+
+    @property
+    def end_time_s(self) -> float:
+        """When the plan arrives."""
+        return self.start_time_s + self.duration_s
+
+    def at(self, time_s: float) -> JointState:
+        """The planned state at an absolute time (held at the end after it)."""
+        t = min(max(time_s - self.start_time_s, 0.0), self.duration_s)
+        p, v, a = self._trajectory.at_time(t)
+        return JointState(np.array(p), np.array(v), np.array(a))
+
+    def position_extrema(self) -> tuple[FloatArray, FloatArray]:
+        """(lowest, highest) position of each joint over the whole plan."""
+        ext = self._trajectory.position_extrema
+        return np.array([e.min for e in ext]), np.array([e.max for e in ext])
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """Why no plan was made: ``late`` (cannot arrive in time) or ``position_limits``."""
+
+    reason: str
+    detail: str
+
+
+class JointPlanner:
+    """Plans jerk-limited moves to a target position and velocity, on time or not at all.
+
+    Args:
+        limits: The joint limits.
+        position_margin: Distance every plan keeps from the position limits (rad or m).
+        speed_fraction: Share of the velocity, acceleration and jerk limits plans use
+            (headroom for the feedback controller).
+    """
+
+    def __init__(
+        self, limits: JointLimits, position_margin: float = 0.02, speed_fraction: float = 0.95
+    ) -> None:
+        self.limits = limits
+        self.margin = position_margin
+        self.fraction = speed_fraction
+        self._dofs = int(limits.lower.shape[0])
+        self._otg = Ruckig(self._dofs)
+
+    def plan(
+        self,
+        start: JointState,
+        target_position: ArrayLike,
+        target_velocity: ArrayLike | None = None,
+        arrive_in_s: float | None = None,
+        start_time_s: float = 0.0,
+    ) -> Plan | Refusal:
+        """A move from ``start`` reaching the target (at rest by default).
+
+        With ``arrive_in_s`` the move takes exactly that long, or is refused as
+        ``late``; without, it is as fast as the limits allow.
+
+        Raises:
+            PlanningError: if Ruckig finds the input invalid.
+        """
+        lim, f = self.limits, self.fraction
+        inp = InputParameter(self._dofs)
+        inp.current_position = np.asarray(start.position, dtype=float).tolist()
+        inp.current_velocity = np.asarray(start.velocity, dtype=float).tolist()
+        inp.current_acceleration = np.asarray(start.acceleration, dtype=float).tolist()
+        inp.target_position = np.asarray(target_position, dtype=float).tolist()
+        target_v = np.zeros(self._dofs) if target_velocity is None else target_velocity
+        inp.target_velocity = np.asarray(target_v, dtype=float).tolist()
+        inp.target_acceleration = [0.0] * self._dofs
+        inp.max_velocity = (f * lim.velocity).tolist()
+        inp.max_acceleration = (f * lim.acceleration).tolist()
+        inp.max_jerk = (f * lim.jerk).tolist()
+        if arrive_in_s is not None:
+            inp.minimum_duration = float(arrive_in_s)
+        trajectory = Trajectory(self._dofs)
+        try:
+            result = self._otg.calculate(inp, trajectory)
+        except (RuckigError, RuntimeError) as exc:
+            message = " ".join(str(exc).split())
+            raise PlanningError(f"Ruckig refused the move: {message}") from exc
+        if result not in (Result.Working, Result.Finished):
+            raise PlanningError(f"Ruckig refused the move ({result.name})")
+        plan = Plan(trajectory, start_time_s)
+        if arrive_in_s is not None and plan.duration_s > arrive_in_s + 1e-6:
+            return Refusal("late", f"needs {plan.duration_s:.3f} s, {arrive_in_s:.3f} s available")
+        low, high = plan.position_extrema()
+        lo, hi = lim.lower + self.margin, lim.upper - self.margin
+        bad = np.nonzero((low < lo - 1e-9) | (high > hi + 1e-9))[0]
+        if bad.size:
+            j = int(bad[0])
+            return Refusal(
+                "position_limits",
+                f"joint {j} would reach [{low[j]:.3f}, {high[j]:.3f}], limits "
+                f"[{lo[j]:.3f}, {hi[j]:.3f}]",
+            )
+        return plan
