@@ -119,7 +119,7 @@ def build() -> ET.Element:
     panda = _panda_root()
     robot = ET.Element("robot", name="panda_gantry_racket")
     mj = ET.SubElement(robot, "mujoco")
-    ET.SubElement(mj, "compiler", fusestatic="false", discardvisual="false", balanceinertia="true")
+    ET.SubElement(mj, "compiler", fusestatic="false", discardvisual="true", balanceinertia="true")
 
     ET.SubElement(robot, "link", name="world")
     rail = ET.Element("box", size="0.12 1.9 0.08")

@@ -1,7 +1,7 @@
 <?xml version='1.0' encoding='utf-8'?>
 <robot name="panda_gantry_racket">
   <mujoco>
-    <compiler fusestatic="false" discardvisual="false" balanceinertia="true" />
+    <compiler fusestatic="false" discardvisual="true" balanceinertia="true" />
   </mujoco>
   <link name="world" />
   <link name="gantry_rail">
