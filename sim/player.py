@@ -516,7 +516,7 @@ class VirtualPlayer:
                 return
 
     def _meeting_point(
-        self, ball: BallState
+        self, ball: BallState, net_touches: int = 0
     ) -> tuple[FloatArray, FloatArray, FloatArray, ContactEvent, float] | None:
         """Where and when (from now) to strike an incoming ball, and its bounce on its court.
 
@@ -536,7 +536,9 @@ class VirtualPlayer:
             through = propagate(ball, t_net + 0.03, self.model)
             if any(e.surface is not Surface.NET for e in through.events):
                 return None
-            rest = self._meeting_point(through.state)
+            if net_touches >= 5:
+                return None  # it stays at the net (rolling on the cord, or dropping beside it)
+            rest = self._meeting_point(through.state, net_touches + 1)
             if rest is None:
                 return None
             hit, v_hit, w_hit, bounce, t = rest
