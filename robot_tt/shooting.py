@@ -104,41 +104,6 @@ def direct_speed_band_mps(
     return float(speeds.min()), fastest
 
 
-Measure = Callable[[Flight], FloatArray]
-"""Maps the flights of a batch to the three measured quantities per ball ((N, 3), NaN: failed)."""
-
-
-def fastest_direct_speed_mps(
-    hit_point_m: ArrayLike,
-    target_xy_m: ArrayLike,
-    net_clearance_m: float = 0.01,
-    model: BallModel = DEFAULT_BALL_MODEL,
-    table: TableGeometry = ITTF_TABLE,
-) -> float:
-    """Drag-free estimate of the fastest bounce speed of a direct shot that clears the net.
-
-    For fixed end points, a longer flight arcs higher: the vacuum parabola whose
-    centre passes ``net_clearance_m`` above the net top (plus a ball radius) at
-    ``x = 0`` is the flattest allowed one, and its bounce speed the fastest.
-    Infinite if the shot does not cross the net line. With drag the true bound
-    is within a few per cent of this one.
-    """
-    hit = np.asarray(hit_point_m, dtype=float)
-    target = np.asarray(target_xy_m, dtype=float)
-    if hit[0] * target[0] >= 0.0:
-        return float("inf")
-    g, r = model.gravity_mps2, model.ball.radius_m
-    s = -hit[0] / (target[0] - hit[0])  # fraction of the way at the net line
-    z0, z1 = hit[2], r
-    height = table.net_height_m + r + net_clearance_m
-    need = height - (z0 + (z1 - z0) * s)
-    t2 = max(2.0 * need / (g * s * (1.0 - s)), 1e-6)
-    t = float(np.sqrt(t2))
-    distance = float(np.linalg.norm(target - hit[:2]))
-    down = (z0 - z1) / t + 0.5 * g * t
-    return float(np.hypot(distance / t, down))
-
-
 def _newton(
     hit: FloatArray,
     spin: FloatArray,
