@@ -17,11 +17,9 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
+from robot_tt.description import URDF_PATH
 
 FloatArray = NDArray[np.float64]
-
-URDF_PATH = Path(__file__).resolve().parents[1] / "urdf" / "robot.urdf"
-"""The robot description (in the source tree: install the project with ``pip install -e``)."""
 
 RACKET_FRAME = "racket_blade"
 
