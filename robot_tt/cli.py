@@ -234,14 +234,12 @@ def _cmd_synth_demos(args: argparse.Namespace) -> int:
 
 def _cmd_demos(args: argparse.Namespace) -> int:
     import time
-    from dataclasses import replace
 
     from sim.experiment import (
-        EXPERT,
         ExperimentConfig,
         paper_subjects,
         run_experiment,
-        scores_document,
+        run_swaps,
         write_experiment,
     )
 
@@ -261,28 +259,12 @@ def _cmd_demos(args: argparse.Namespace) -> int:
         )
 
     results = run_experiment(subjects, args.seed, config, jobs=args.jobs, progress=progress)
-    swapped = []
-    if not args.no_swap:
-        expert = next(s for s in subjects if s.name == EXPERT)
-        others = [
-            expert.with_weights(s.weights, f"{EXPERT} with {s.name}'s weights")
-            for s in subjects
-            if s.name != EXPERT
-        ]
-        swap_config = replace(config, conditions=("competitive",))
-        swapped = run_experiment(
-            others, args.seed + 1, swap_config, jobs=args.jobs, progress=progress
-        )
-    write_experiment(args.out, results, subjects, args.seed, config)
-    if swapped:
-        from pathlib import Path
-
-        doc = scores_document(results, args.seed)
-        doc["swapped"] = scores_document(swapped, args.seed + 1)["subjects"]
-        doc["swapped_note"] = (
-            "the Expert's body and noise with each other subject's weights, competitive condition"
-        )
-        (Path(args.out) / "scores.json").write_text(json.dumps(doc, indent=2) + "\n")
+    swapped = (
+        []
+        if args.no_swap
+        else run_swaps(subjects, args.seed, config, jobs=args.jobs, progress=progress)
+    )
+    write_experiment(args.out, results, subjects, args.seed, config, swapped)
     elapsed = time.perf_counter() - started
     print(f"{'subject':<36}{'nice':>10}{'competitive':>13}")
     table = {}

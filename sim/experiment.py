@@ -212,10 +212,6 @@ def _policy_for(subject: Subject, condition: str):  # type: ignore[no-untyped-de
     return strategy_policy(weights, noise)
 
 
-def _opponent_style(condition: str) -> str:
-    return {"cooperative": "cooperative", "nice": "nice", "competitive": "competitive"}[condition]
-
-
 def play_condition(
     subject: Subject,
     condition: str,
@@ -232,7 +228,7 @@ def play_condition(
         ),
         Side.OPPONENT: VirtualPlayer(
             Side.OPPONENT,
-            scripted_policy(_opponent_style(condition)),
+            scripted_policy(condition),  # the opponent's style is named after the condition
             params=opponent,
             name="opponent",
         ),
@@ -380,8 +376,32 @@ def run_experiment(
     return results
 
 
-def scores_document(results: Sequence[ConditionResult], seed: int) -> dict[str, object]:
-    """``scores.json``: points per subject and condition, with games and how points ended."""
+SWAP_NOTE = "the Expert's body and noise with each other subject's weights, competitive condition"
+
+
+def run_swaps(
+    subjects: Sequence[Subject],
+    seed: int,
+    config: ExperimentConfig = ExperimentConfig(),
+    jobs: int = 1,
+    progress: Progress | None = None,
+) -> list[ConditionResult]:
+    """The Expert's body and noise with each other subject's weights, competitive condition.
+
+    If the Expert wins by its strategy, every one of these games is lost.
+    Seeded by ``seed + 1`` so that they do not replay the experiment's draws.
+    """
+    expert = next(s for s in subjects if s.name == EXPERT)
+    others = [
+        expert.with_weights(s.weights, f"{EXPERT} with {s.name}'s weights")
+        for s in subjects
+        if s.name != EXPERT
+    ]
+    swap_config = replace(config, conditions=("competitive",))
+    return run_experiment(others, seed + 1, swap_config, jobs=jobs, progress=progress)
+
+
+def _points(results: Sequence[ConditionResult]) -> dict[str, dict[str, object]]:
     subjects: dict[str, dict[str, object]] = {}
     for r in results:
         subjects.setdefault(r.subject, {})[r.condition] = {
@@ -393,7 +413,19 @@ def scores_document(results: Sequence[ConditionResult], seed: int) -> dict[str, 
             "play_time_s": round(r.play_time_s, 2),
             "reasons": r.reasons,
         }
-    return {"seed": seed, "expert": EXPERT, "subjects": subjects}
+    return subjects
+
+
+def scores_document(
+    results: Sequence[ConditionResult], seed: int, swapped: Sequence[ConditionResult] = ()
+) -> dict[str, object]:
+    """``scores.json``: points per subject and condition, with games and how points ended,
+    and the weight-swap games (:func:`run_swaps`) if any."""
+    doc: dict[str, object] = {"seed": seed, "expert": EXPERT, "subjects": _points(results)}
+    if swapped:
+        doc["swapped"] = _points(swapped)
+        doc["swapped_note"] = SWAP_NOTE
+    return doc
 
 
 def truth_document(subjects: Sequence[Subject], config: ExperimentConfig) -> dict[str, object]:
@@ -422,13 +454,14 @@ def write_experiment(
     subjects: Sequence[Subject],
     seed: int,
     config: ExperimentConfig,
+    swapped: Sequence[ConditionResult] = (),
 ) -> None:
-    """Write ``strokes.csv``, ``scores.json`` and ``truth.json`` into ``folder``."""
+    """Write ``strokes.csv``, ``scores.json`` (with the swap games) and ``truth.json``."""
     out = Path(folder)
     write_demonstrations(demonstrations(results), out)
     try:
         for name, doc in (
-            ("scores.json", scores_document(results, seed)),
+            ("scores.json", scores_document(results, seed, swapped)),
             ("truth.json", truth_document(subjects, config)),
         ):
             (out / name).write_text(json.dumps(doc, indent=2) + os.linesep, encoding="utf-8")
