@@ -28,8 +28,8 @@ class Gains:
     tracking error below 0.01 rad at a 0.5 ms step (DESIGN section 5).
     """
 
-    kp: FloatArray = field(default_factory=lambda: np.full(8, 400.0))
-    kd: FloatArray = field(default_factory=lambda: np.full(8, 40.0))
+    kp: FloatArray = field(default_factory=lambda: np.full(9, 400.0))
+    kd: FloatArray = field(default_factory=lambda: np.full(9, 40.0))
 
 
 class TorqueController:

@@ -1,7 +1,8 @@
 """Robot kinematics and dynamics from ``urdf/robot.urdf``: the one module that imports pinocchio.
 
-Configuration ``q`` (8,): the gantry's position along y (m), then the Panda's
-seven joint angles (rad); velocities and accelerations alike. Frames follow the
+Configuration ``q`` (9,): the gantry carriage's position along y (m), the
+slide's along x (m), then the Panda's seven joint angles (rad); velocities and
+accelerations alike. Frames follow the
 world frame of DESIGN section 3; ``T_world_racket`` is the blade centre's pose
 with its z axis along the blade normal (the forehand face).
 """
@@ -30,7 +31,7 @@ class KinematicsError(RobotTTError):
 
 @dataclass(frozen=True)
 class JointLimits:
-    """Limits per joint (arrays of 8, gantry first; SI units: m or rad per second^k).
+    """Limits per joint (arrays of 9, the gantry's two axes first; SI units: m or rad per second^k).
 
     Attributes:
         lower, upper: Position limits.
@@ -81,7 +82,7 @@ class RobotModel:
 
     @property
     def nq(self) -> int:
-        """Number of joints (8)."""
+        """Number of joints (9)."""
         return int(self._model.nq)
 
     def _q(self, q: ArrayLike) -> FloatArray:
@@ -97,7 +98,7 @@ class RobotModel:
         return T.translation.copy(), T.rotation.copy()
 
     def racket_jacobian(self, q: ArrayLike) -> FloatArray:
-        """(6, 8) Jacobian of the blade centre: linear velocity (m/s) then angular (rad/s),
+        """(6, 9) Jacobian of the blade centre: linear velocity (m/s) then angular (rad/s),
         both in world axes."""
         qq = self._q(q)
         pin.computeJointJacobians(self._model, self._data, qq)

@@ -3,8 +3,12 @@
 Ruckig gives jerk-limited trajectories that respect velocity, acceleration and
 jerk limits, but two of its behaviours must be guarded (DESIGN, traps):
 
-- it ignores position limits: every plan's per-joint position extrema are
-  checked against the limits (less a margin);
+- it ignores position limits: every plan is sampled every 2 ms and its
+  per-joint position extrema are taken as well, and both are checked against
+  the limits (less a margin). The sampling is not redundant: with a target
+  velocity and a stretched duration, the extrema Ruckig 0.19 reports were
+  seen to miss an overshoot by 7 mm (``tests/test_planner.py`` samples
+  accepted plans at 0.5 ms);
 - asked to arrive at a time it cannot make, it silently arrives later: every
   plan's duration is checked against the requested one.
 
@@ -64,10 +68,19 @@ class Plan:
         p, v, a = self._trajectory.at_time(t)
         return JointState(np.array(p), np.array(v), np.array(a))
 
-    def position_extrema(self) -> tuple[FloatArray, FloatArray]:
-        """(lowest, highest) position of each joint over the whole plan."""
+    def position_extrema(self, sample_step_s: float | None = None) -> tuple[FloatArray, FloatArray]:
+        """(lowest, highest) position of each joint over the whole plan.
+
+        Ruckig's own extrema, widened by samples every ``sample_step_s`` if given
+        (see the module's note on why).
+        """
         ext = self._trajectory.position_extrema
-        return np.array([e.min for e in ext]), np.array([e.max for e in ext])
+        low, high = np.array([e.min for e in ext]), np.array([e.max for e in ext])
+        if sample_step_s is not None:
+            times = np.append(np.arange(0.0, self.duration_s, sample_step_s), self.duration_s)
+            q = np.array([self._trajectory.at_time(float(t))[0] for t in times])
+            low, high = np.minimum(low, q.min(axis=0)), np.maximum(high, q.max(axis=0))
+        return low, high
 
 
 @dataclass(frozen=True)
@@ -86,14 +99,22 @@ class JointPlanner:
         position_margin: Distance every plan keeps from the position limits (rad or m).
         speed_fraction: Share of the velocity, acceleration and jerk limits plans use
             (headroom for the feedback controller).
+        check_step_s: Sampling step of the position check, s. Between samples a
+            joint can pass its sampled peak by at most ``a dt^2 / 8`` (10 um at
+            the fastest joint's acceleration), far inside the margin.
     """
 
     def __init__(
-        self, limits: JointLimits, position_margin: float = 0.02, speed_fraction: float = 0.95
+        self,
+        limits: JointLimits,
+        position_margin: float = 0.02,
+        speed_fraction: float = 0.95,
+        check_step_s: float = 0.002,
     ) -> None:
         self.limits = limits
         self.margin = position_margin
         self.fraction = speed_fraction
+        self.check_step_s = check_step_s
         self._dofs = int(limits.lower.shape[0])
         self._otg = Ruckig(self._dofs)
 
@@ -138,7 +159,7 @@ class JointPlanner:
         plan = Plan(trajectory, start_time_s)
         if arrive_in_s is not None and plan.duration_s > arrive_in_s + 1e-6:
             return Refusal("late", f"needs {plan.duration_s:.3f} s, {arrive_in_s:.3f} s available")
-        low, high = plan.position_extrema()
+        low, high = plan.position_extrema(self.check_step_s)
         lo, hi = lim.lower + self.margin, lim.upper - self.margin
         bad = np.nonzero((low < lo - 1e-9) | (high > hi + 1e-9))[0]
         if bad.size:

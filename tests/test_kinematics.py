@@ -38,20 +38,24 @@ def test_jacobian_matches_finite_differences(robot: RobotModel, rng: np.random.G
 
 def test_limits_are_realistic(robot: RobotModel) -> None:
     lim = robot.limits
-    assert robot.joint_names[0] == "gantry_y"
+    assert robot.joint_names[:2] == ("gantry_y", "gantry_x")
     assert np.all(lim.lower < lim.upper)
-    assert np.allclose(lim.velocity[1:], [2.175] * 4 + [2.61] * 3)  # Franka's datasheet
-    assert np.allclose(lim.effort[1:], [87.0] * 4 + [12.0] * 3)
+    assert np.allclose(lim.velocity[2:], [2.175] * 4 + [2.61] * 3)  # Franka's datasheet
+    assert np.allclose(lim.effort[2:], [87.0] * 4 + [12.0] * 3)
     assert np.all(lim.acceleration > 0.0) and np.all(lim.jerk > lim.acceleration)
 
 
 def test_gravity_torque_is_the_weight_on_the_gantry(robot: RobotModel) -> None:
     q = robot.neutral()
-    tau = robot.inverse_dynamics(q, np.zeros(8), np.zeros(8))
-    assert abs(tau[0]) < 1e-9  # the gantry moves horizontally: gravity does not load it
-    # Accelerating the gantry needs the mass it carries (everything but the rail).
-    push = robot.inverse_dynamics(q, np.zeros(8), np.eye(8)[0]) - tau
-    assert push[0] == pytest.approx(44.872 - 20.0, rel=1e-4)
+    tau = robot.inverse_dynamics(q, np.zeros(9), np.zeros(9))
+    assert np.all(np.abs(tau[:2]) < 1e-9)  # the axes are horizontal: gravity does not load them
+    # Accelerating an axis needs the mass it carries: all but the rail for the
+    # carriage (y), all but the rail and the carriage for the slide (x).
+    total, rail, carriage = 48.872, 20.0, 8.0
+    push_y = robot.inverse_dynamics(q, np.zeros(9), np.eye(9)[0]) - tau
+    push_x = robot.inverse_dynamics(q, np.zeros(9), np.eye(9)[1]) - tau
+    assert push_y[0] == pytest.approx(total - rail, rel=1e-4)
+    assert push_x[1] == pytest.approx(total - rail - carriage, rel=1e-4)
 
 
 def test_ik_reaches_reachable_targets_within_limits(
@@ -80,6 +84,6 @@ def test_bad_configurations_and_descriptions_are_refused(robot: RobotModel, tmp_
     with pytest.raises(KinematicsError):
         robot.racket_pose(np.zeros(3))
     with pytest.raises(KinematicsError):
-        robot.racket_pose(np.full(8, np.nan))
+        robot.racket_pose(np.full(9, np.nan))
     with pytest.raises(KinematicsError, match="cannot load"):
         RobotModel(tmp_path / "missing.urdf")

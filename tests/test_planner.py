@@ -15,7 +15,7 @@ def robot() -> RobotModel:
 
 
 def sample(plan: Plan, dt: float = 5e-4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    times = np.arange(plan.start_time_s, plan.end_time_s + dt, dt)
+    times = np.append(np.arange(plan.start_time_s, plan.end_time_s, dt), plan.end_time_s)
     states = [plan.at(t) for t in times]
     return (
         np.array([s.position for s in states]),
@@ -32,12 +32,12 @@ def test_every_accepted_plan_respects_every_limit(
     accepted = refused = 0
     for _ in range(80):
         start = JointState(
-            lim.lower + (lim.upper - lim.lower) * rng.uniform(0.15, 0.85, 8),
-            lim.velocity * rng.uniform(-0.3, 0.3, 8),
-            np.zeros(8),
+            lim.lower + (lim.upper - lim.lower) * rng.uniform(0.15, 0.85, robot.nq),
+            lim.velocity * rng.uniform(-0.3, 0.3, robot.nq),
+            np.zeros(robot.nq),
         )
-        target = lim.lower + (lim.upper - lim.lower) * rng.uniform(0.02, 0.98, 8)
-        velocity = lim.velocity * rng.uniform(-0.6, 0.6, 8)
+        target = lim.lower + (lim.upper - lim.lower) * rng.uniform(0.02, 0.98, robot.nq)
+        velocity = lim.velocity * rng.uniform(-0.6, 0.6, robot.nq)
         deadline = float(rng.uniform(0.4, 2.0))
         plan = planner.plan(start, target, velocity, arrive_in_s=deadline, start_time_s=1.0)
         if isinstance(plan, Refusal):
@@ -62,7 +62,7 @@ def test_every_accepted_plan_respects_every_limit(
 def test_an_impossible_deadline_is_refused_not_silently_late(robot: RobotModel) -> None:
     planner = JointPlanner(robot.limits)
     start = JointState.at_rest(robot.neutral())
-    target = robot.neutral() + np.r_[0.6, 0.8, 0.5, 0.8, 0.5, 0.8, 0.5, 0.8]
+    target = robot.neutral() + np.r_[0.6, 0.1, 0.8, 0.5, 0.8, 0.5, 0.8, 0.5, 0.8]
     quick = planner.plan(start, target)
     assert isinstance(quick, Plan)
     refused = planner.plan(start, target, arrive_in_s=0.5 * quick.duration_s)
@@ -75,10 +75,10 @@ def test_a_plan_that_overshoots_a_position_limit_is_refused(robot: RobotModel) -
     planner = JointPlanner(robot.limits)
     lim = robot.limits
     q = robot.neutral()
-    q[1] = lim.upper[1] - 0.05  # near joint 1's upper limit, arriving fast towards it
-    velocity = np.zeros(8)
-    velocity[1] = 0.9 * lim.velocity[1]
-    plan = planner.plan(JointState.at_rest(q - np.eye(8)[1] * 0.5), q, velocity)
+    q[2] = lim.upper[2] - 0.05  # near joint 1's upper limit, arriving fast towards it
+    velocity = np.zeros(robot.nq)
+    velocity[2] = 0.9 * lim.velocity[2]
+    plan = planner.plan(JointState.at_rest(q - np.eye(robot.nq)[2] * 0.5), q, velocity)
     # It cannot stop after the target: the move itself is fine, it ends inside ...
     assert isinstance(plan, Plan)
     # ... but from there, stopping overshoots the limit: Ruckig alone would allow it.

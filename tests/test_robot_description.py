@@ -13,7 +13,7 @@ import pytest
 
 URDF = Path(__file__).resolve().parents[1] / "urdf" / "robot.urdf"
 LIMITS = URDF.with_name("limits.json")
-JOINTS = ("gantry_y", *(f"panda_joint{k}" for k in range(1, 8)))
+JOINTS = ("gantry_y", "gantry_x", *(f"panda_joint{k}" for k in range(1, 8)))
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +25,7 @@ def test_both_read_the_same_joints_in_the_same_order(models) -> None:  # type: i
     p, m = models
     assert tuple(p.names[1:]) == JOINTS
     assert tuple(m.joint(i).name for i in range(m.njnt)) == JOINTS
-    assert p.nq == m.nq == 8
+    assert p.nq == m.nq == 9
     assert np.allclose(p.lowerPositionLimit, m.jnt_range[:, 0])
     assert np.allclose(p.upperPositionLimit, m.jnt_range[:, 1])
     assert sum(i.mass for i in p.inertias) == pytest.approx(float(m.body_mass.sum()))

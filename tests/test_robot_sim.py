@@ -38,7 +38,7 @@ def test_computed_torque_follows_a_fast_plan_within_every_limit(robot: RobotMode
     control, planner = TorqueController(robot), JointPlanner(robot.limits)
     q0 = robot.neutral()
     arm.set_configuration(q0)
-    target = q0 + np.array([0.5, 0.6, 0.4, 0.5, 0.5, 0.6, 0.4, 0.5])
+    target = q0 + np.array([0.5, 0.05, 0.6, 0.4, 0.5, 0.5, 0.6, 0.4, 0.5])
     plan = planner.plan(JointState.at_rest(q0), target, start_time_s=world.time_s)
     assert isinstance(plan, Plan)
     worst = 0.0
@@ -74,6 +74,6 @@ def test_bad_torque_commands_are_refused() -> None:
     with pytest.raises(SimError):
         arm.command(np.zeros(3))
     with pytest.raises(SimError):
-        arm.command(np.full(8, np.nan))
-    arm.command(np.full(8, 1e6))  # clipped, not refused
-    assert np.all(np.abs(arm.world.data.ctrl[-8:]) <= arm.effort_limit)
+        arm.command(np.full(9, np.nan))
+    arm.command(np.full(9, 1e6))  # clipped, not refused
+    assert np.all(np.abs(arm.world.data.ctrl[-9:]) <= arm.effort_limit)

@@ -14,8 +14,11 @@ element keeps MuJoCo from fusing the fixed links away (the racket frame must
 stay a body).
 
 The robot stands 0.5 m behind the robot's end line (x = -1.37 m) with its
-arm's base at the height of the playing surface, facing +x; the gantry moves
-it along y by up to 0.8 m either way. Joint limits beyond what URDF holds
+arm's base at the height of the playing surface, facing +x. A two-axis gantry
+carries it (DESIGN section 5): a carriage along y by up to 0.8 m either way,
+and on it a short slide along x that gives the stroke its pace (the Panda's
+joint speeds alone hold the blade to about 1 m/s along x at hitting height,
+and a return needs 2 to 4 m/s). Joint limits beyond what URDF holds
 (acceleration, jerk) are in ``limits.json`` beside it.
 """
 
@@ -34,8 +37,13 @@ OUT = HERE / "robot.urdf"
 MOUNT_XYZ = (-1.87, 0.0, 0.0)
 """Gantry rail centre in the world frame, m (0.5 m behind the end line, table height)."""
 
-GANTRY = {"lower": -0.8, "upper": 0.8, "velocity": 3.0, "effort": 600.0}
+GANTRY = {"lower": -0.8, "upper": 0.8, "velocity": 3.0, "effort": 800.0}
 """Gantry travel (m), speed (m/s) and force (N): a belt-driven linear axis."""
+
+SLIDE = {"lower": -0.3, "upper": 0.15, "velocity": 4.0, "effort": 1000.0}
+"""The x slide's travel from the mount (m), speed (m/s) and force (N): a short
+belt-driven axis (catalogue belt axes reach 5 m/s and 50 m/s^2); forward of
++0.15 m the arm would come within 0.35 m of the end line."""
 
 # Franka's published limits (Franka Control Interface documentation, "Robot and interface
 # specifications"): accelerations in rad/s^2 and jerks in rad/s^3 per joint.
@@ -43,6 +51,8 @@ PANDA_ACCELERATION = (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0)
 PANDA_JERK = (7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0)
 GANTRY_ACCELERATION = 20.0  # m/s^2
 GANTRY_JERK = 1000.0  # m/s^3
+SLIDE_ACCELERATION = 20.0  # m/s^2
+SLIDE_JERK = 1500.0  # m/s^3
 
 RACKET = {
     "handle_length_m": 0.10,
@@ -130,6 +140,11 @@ def build() -> ET.Element:
     j = _joint(robot, "gantry_y", "prismatic", "gantry_rail", "gantry_carriage")
     ET.SubElement(j, "axis", xyz="0 1 0")
     ET.SubElement(j, "limit", **{k: str(v) for k, v in GANTRY.items()})
+    slide = ET.Element("box", size="0.22 0.22 0.04")
+    _link(robot, "gantry_slide", 4.0, (0.22, 0.22, 0.04), "0 0 -0.005", slide)
+    j = _joint(robot, "gantry_x", "prismatic", "gantry_carriage", "gantry_slide")
+    ET.SubElement(j, "axis", xyz="1 0 0")
+    ET.SubElement(j, "limit", **{k: str(v) for k, v in SLIDE.items()})
 
     # The Panda without its hand: links 0 to 8 and joints 1 to 8, collision meshes only.
     for link in panda.findall("link"):
@@ -144,7 +159,7 @@ def build() -> ET.Element:
             for part in collision:
                 visual.append(part)
         robot.append(link)
-    _joint(robot, "arm_mount", "fixed", "gantry_carriage", "panda_link0")
+    _joint(robot, "arm_mount", "fixed", "gantry_slide", "panda_link0")
     for joint in panda.findall("joint"):
         name = joint.get("name", "")
         if not name.startswith("panda_joint"):
@@ -185,12 +200,15 @@ def build() -> ET.Element:
 
 def limits() -> dict[str, object]:
     """``limits.json``: acceleration and jerk limits (URDF has no place for them)."""
-    joints = {"gantry_y": {"acceleration": GANTRY_ACCELERATION, "jerk": GANTRY_JERK}}
+    joints = {
+        "gantry_y": {"acceleration": GANTRY_ACCELERATION, "jerk": GANTRY_JERK},
+        "gantry_x": {"acceleration": SLIDE_ACCELERATION, "jerk": SLIDE_JERK},
+    }
     for k, (a, j) in enumerate(zip(PANDA_ACCELERATION, PANDA_JERK, strict=True), start=1):
         joints[f"panda_joint{k}"] = {"acceleration": a, "jerk": j}
     return {
         "units": "rad/s^2 and rad/s^3 for revolute joints, m/s^2 and m/s^3 for the gantry",
-        "source": "Franka Control Interface specifications; the gantry: a belt-driven axis",
+        "source": "Franka Control Interface specifications; the gantry: belt-driven axes",
         "joints": joints,
     }
 

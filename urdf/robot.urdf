@@ -52,7 +52,33 @@
     <parent link="gantry_rail" />
     <child link="gantry_carriage" />
     <axis xyz="0 1 0" />
-    <limit lower="-0.8" upper="0.8" velocity="3.0" effort="600.0" />
+    <limit lower="-0.8" upper="0.8" velocity="3.0" effort="800.0" />
+  </joint>
+  <link name="gantry_slide">
+    <inertial>
+      <origin xyz="0 0 -0.005" rpy="0 0 0" />
+      <mass value="4.0" />
+      <inertia ixx="0.0166667" iyy="0.0166667" izz="0.0322667" ixy="0" ixz="0" iyz="0" />
+    </inertial>
+    <visual>
+      <origin xyz="0 0 -0.005" rpy="0 0 0" />
+      <geometry>
+        <box size="0.22 0.22 0.04" />
+      </geometry>
+    </visual>
+    <collision>
+      <origin xyz="0 0 -0.005" rpy="0 0 0" />
+      <geometry>
+        <box size="0.22 0.22 0.04" />
+      </geometry>
+    </collision>
+  </link>
+  <joint name="gantry_x" type="prismatic">
+    <origin xyz="0 0 0" rpy="0 0 0" />
+    <parent link="gantry_carriage" />
+    <child link="gantry_slide" />
+    <axis xyz="1 0 0" />
+    <limit lower="-0.3" upper="0.15" velocity="4.0" effort="1000.0" />
   </joint>
   <link name="panda_link0">
     <collision>
@@ -199,7 +225,7 @@
   </link>
   <joint name="arm_mount" type="fixed">
     <origin xyz="0 0 0" rpy="0 0 0" />
-    <parent link="gantry_carriage" />
+    <parent link="gantry_slide" />
     <child link="panda_link0" />
   </joint>
   <joint name="panda_joint1" type="revolute">
