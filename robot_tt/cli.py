@@ -343,6 +343,80 @@ def _cmd_rally(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_drill(args: argparse.Namespace) -> int:
+    import time
+
+    from sim.drill import drill_balls, run_drill, summarize
+    from strategy.synthetic import expert_weights
+
+    if args.weights:
+        from strategy.weights import load_weights
+
+        weights, weights_name = load_weights(args.weights), args.weights
+    else:
+        weights, weights_name = expert_weights(), "synthetic expert (default)"
+    balls = drill_balls(args.balls, np.random.default_rng(args.seed))
+    video = None
+    on_step = None
+    if args.video:
+        from sim.render import VideoWriter
+
+        holder: dict[str, VideoWriter] = {}
+
+        def on_step(world):  # type: ignore[no-untyped-def]
+            if "video" not in holder:
+                holder["video"] = VideoWriter(world, args.video, camera="behind_robot")
+            holder["video"].maybe_capture()
+
+    def progress(i: int, outcome: object) -> None:
+        if not args.json and sys.stderr.isatty():
+            print(f"\rball {i + 1}/{args.balls}", end="", file=sys.stderr, flush=True)
+
+    start = time.perf_counter()
+    try:
+        outcomes = run_drill(balls, weights, args.seed, progress=progress, on_step=on_step)
+    finally:
+        if args.video and "video" in holder:
+            video = holder["video"]
+            video.close()
+    if not args.json and sys.stderr.isatty():
+        print(file=sys.stderr)
+    doc = {
+        "seed": args.seed,
+        "weights": weights_name,
+        **summarize(outcomes),
+        "wall_s": round(time.perf_counter() - start, 1),
+    }
+    if video is not None:
+        doc["video"] = {"path": str(video.path), "frames": video.frames}
+    if args.json:
+        print(json.dumps(doc))
+        return 0
+    rate = doc["return_rate"]
+    print(
+        f"return drill (seed {args.seed}, weights: {weights_name}): {doc['balls']} real balls, "
+        f"{doc['legal_incoming']} bounced on the robot's court"
+    )
+    print(
+        f"  returned onto the opponent's court: {doc['returned']} "
+        f"({'n/a' if rate is None else f'{100 * rate:.1f} %'}); racket hits {doc['racket_hits']}, "
+        f"let go {doc['let_go']}"
+    )
+    for key, label in (
+        ("landing_error_m", "landing error from the target (m)"),
+        ("tracker_error_m", "tracker error of the impact point, RMS (m)"),
+        ("decision_ms", "decision time (ms)"),
+        ("limit_violations", "limit violations (control steps)"),
+    ):
+        print(f"  {label}: {doc[key]}")
+    print(f"  robot-table contacts: {doc['robot_table_contacts']}")
+    print(f"  refused candidate strokes: {doc['rejected_candidates']}")
+    if video is not None:
+        print(f"  video: {video.path} ({video.frames} frames)")
+    print(f"  wall time {doc['wall_s']} s")
+    return 0
+
+
 def _cmd_benchmark_irl(args: argparse.Namespace) -> int:
     import time
 
@@ -501,6 +575,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rally.add_argument("--json", action="store_true", help="print one JSON object")
     rally.set_defaults(func=_cmd_rally)
+
+    drill = sub.add_parser(
+        "drill",
+        help="the robot returns real incoming balls in MuJoCo",
+        description="Real post-hit ball states (D'Ambrosio et al. 2025, CC-BY 4.0), turned to "
+        "travel towards the robot, are launched in MuJoCo; the robot sees each through a noisy "
+        "camera, tracks it with a Kalman filter, picks a return with the reward weights, plans "
+        "it with IK and Ruckig and strikes under torque control. Prints the return rate, "
+        "landing and tracker errors, decision times and limit checks.",
+    )
+    drill.add_argument("--balls", type=_int_at_least(1), default=20, help="balls (default 20)")
+    drill.add_argument("--seed", type=_int_at_least(0), default=0)
+    drill.add_argument("--weights", help="reward weights (default: the synthetic expert's)")
+    drill.add_argument("--json", action="store_true", help="print one JSON object")
+    drill.add_argument("--video", metavar="MP4", help="also film the drill off-screen")
+    drill.set_defaults(func=_cmd_drill)
 
     bench = sub.add_parser("benchmark", help="speed benchmarks, run by hand")
     bsub = bench.add_subparsers(dest="benchmark_command", required=True, parser_class=_Parser)

@@ -119,8 +119,18 @@ class RacketIK:
         cols = [(i, j) for j in range(n) for i in range(j + 1)]
         self._order = np.array([i * n + j for i, j in cols])
 
-    def solve(self, position_m: ArrayLike, normal: ArrayLike, q_start: ArrayLike) -> IKResult:
-        """Iterate from ``q_start`` towards the blade centre ``position_m`` with ``normal``."""
+    def solve(
+        self,
+        position_m: ArrayLike,
+        normal: ArrayLike,
+        q_start: ArrayLike,
+        hold: tuple[int, ...] = (),
+    ) -> IKResult:
+        """Iterate from ``q_start`` towards the blade centre ``position_m`` with ``normal``.
+
+        Joints whose indices are in ``hold`` keep their start positions (for
+        example a gantry axis that must stay where it has room to move).
+        """
         c, robot = self.config, self.robot
         target_p = np.asarray(position_m, dtype=float)
         target_n = np.asarray(normal, dtype=float)
@@ -152,6 +162,8 @@ class RacketIK:
             gradient = -2.0 * (c.position_weight * j_p.T @ e_p + c.normal_weight * j_n.T @ e_n)
             lower = np.maximum(lo - q, -c.max_step)
             upper = np.minimum(hi - q, c.max_step)
+            if hold:
+                lower[list(hold)] = upper[list(hold)] = 0.0
             self._solver.update(Px=hessian.reshape(-1)[self._order], q=gradient, l=lower, u=upper)
             result = self._solver.solve(raise_error=False)
             status = str(result.info.status)

@@ -49,6 +49,20 @@ class Shot:
     bounce_velocity_world_mps: FloatArray
 
 
+def vacuum_velocity(
+    hit_point_m: ArrayLike, target_xy_m: ArrayLike, bounce_speed_mps: float, model: BallModel
+) -> FloatArray:
+    """The drag-free launch velocity (m/s) of the direct shot to ``target_xy_m`` at that
+    bounce speed: a quick estimate, and the start of :func:`outgoing_velocity`'s Newton."""
+    return _vacuum_guess(
+        np.asarray(hit_point_m, dtype=float),
+        np.asarray(target_xy_m, dtype=float),
+        float(bounce_speed_mps),
+        model.gravity_mps2,
+        model.ball.radius_m,
+    )
+
+
 def _vacuum_guess(
     hit: FloatArray, target_xy: FloatArray, speed: float, g: float, r: float
 ) -> FloatArray:
@@ -114,6 +128,7 @@ def _newton(
     max_bounces: int,
     tolerances: FloatArray,
     max_iterations: int,
+    dt_s: float = 0.01,
 ) -> tuple[FloatArray, Flight] | None:
     """Newton's method on the launch velocity with a finite-difference Jacobian.
 
@@ -133,6 +148,7 @@ def _newton(
             BallState(np.tile(hit, (7, 1)), probes, np.tile(spin, (7, 1))),
             model,
             max_bounces=max_bounces,
+            dt_s=dt_s,
         )
         values = measure(flights)
         f0 = values[0]
@@ -189,6 +205,7 @@ def outgoing_velocity(
     max_iterations: int = 12,
     initial_velocity_mps: ArrayLike | None = None,
     net_clearance_m: float = 0.01,
+    dt_s: float = 0.01,
 ) -> Shot:
     """The velocity off the racket that lands the ball at ``target_xy_m`` with ``bounce_speed_mps``.
 
@@ -197,6 +214,8 @@ def outgoing_velocity(
     ``initial_velocity_mps`` (for example the solution without spin) or the
     drag-free solution. The ball must pass at least ``net_clearance_m`` over
     the net, so that a small execution error does not put it into the net.
+    ``dt_s`` is the flights' RK4 step: a planner in a hurry can take 40 ms
+    and still land within a fraction of a millimetre (``tests/test_shooting.py``).
 
     Raises:
         ShootingError: if no such shot is found (for example, it would hit the net).
@@ -239,6 +258,7 @@ def outgoing_velocity(
         1,
         np.array([tolerance_m, tolerance_m, 0.05]),
         max_iterations,
+        dt_s,
     )
     if solved is None:
         raise ShootingError(

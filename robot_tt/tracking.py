@@ -11,7 +11,11 @@ distance before the update (a gross outlier is rejected, not averaged in); a
 non-finite one is rejected outright; gaps are bridged by prediction, and a
 track that keeps rejecting detections or has not seen one for too long
 starts over. :meth:`BallTracker.predict_crossing` flies the estimate and its
-uncertainty (by sigma points) to a hitting plane.
+uncertainty (by sigma points) to a hitting plane with the full model: the
+ball is taken to come in without spin, but a table bounce gives it spin (a
+fast ball leaves the table with about 100 rad/s of topspin), and that spin,
+once the track has gone through the bounce, flies on with it, Magnus force
+included. Real incoming spin stays unseen.
 
 This module is the only one that imports filterpy.
 """
@@ -52,7 +56,9 @@ class TrackerConfig:
             starts over (the ball was hit or the track is lost).
         max_gap_s: Longest time without a detection before the track starts over.
         init_detections: Detections fitted to start a track.
-        model: The flight model (without spin).
+        model: The filter's flight model (without spin).
+        prediction_model: The model of :meth:`BallTracker.predict_crossing`
+            (with spin: the spin of a bounce is predictable).
     """
 
     measurement_sigma_m: float = 0.003
@@ -63,6 +69,7 @@ class TrackerConfig:
     max_gap_s: float = 0.1
     init_detections: int = 3
     model: BallModel = field(default_factory=DEFAULT_BALL_MODEL.without_spin_effects)
+    prediction_model: BallModel = DEFAULT_BALL_MODEL
 
 
 @dataclass(frozen=True)
@@ -91,6 +98,9 @@ class Crossing:
         position_covariance: (3, 3) covariance of the crossing point, m^2.
         time_sigma_s: Standard deviation of the crossing time, s.
         bounces: Table bounces predicted before the plane.
+        spin_world_radps: The spin the ball would have there had it flown in
+            without spin (rad/s): the spin a table bounce gives it, the part of
+            its real spin that the camera's positions allow one to predict.
     """
 
     time_s: float
@@ -99,6 +109,7 @@ class Crossing:
     position_covariance: FloatArray
     time_sigma_s: float
     bounces: int
+    spin_world_radps: FloatArray
 
 
 class BallTracker:
@@ -124,6 +135,10 @@ class BallTracker:
         """Detections with a NaN or infinite coordinate, rejected."""
         self.restarts = 0
         """Times the track started over."""
+        self.bounces = 0
+        """Table bounces the track has gone through since the last :meth:`reset`."""
+        self.spin_world_radps = np.zeros(3)
+        """The spin its last bounce gave the ball (rad/s; zero before a bounce)."""
 
     # --- state -------------------------------------------------------------------------
 
@@ -134,6 +149,11 @@ class BallTracker:
 
     def reset(self) -> None:
         """Forget the ball (for example after it was struck)."""
+        self._forget()
+        self.bounces = 0
+        self.spin_world_radps = np.zeros(3)
+
+    def _forget(self) -> None:
         self._time = None
         self._seed.clear()
         self._rejections = 0
@@ -150,7 +170,7 @@ class BallTracker:
         p = self._kf.P.copy()
         t = self._time
         if time_s is not None and time_s > t:
-            x, p = self._propagate(x, p, time_s - t)
+            x, p, _ = self._propagate(x, p, time_s - t)
             t = time_s
         return BallEstimate(t, x[:3], x[3:], p)
 
@@ -176,7 +196,10 @@ class BallTracker:
         if dt > c.max_gap_s:
             self._restart()
             return self._seed_track(capture_time_s, z)
-        x, p = self._propagate(self._kf.x[:, 0], self._kf.P, dt)
+        x, p, bounced = self._propagate(self._kf.x[:, 0], self._kf.P, dt)
+        if bounced is not None:
+            self.bounces += 1
+            self.spin_world_radps = bounced
         innovation = z - x[:3]
         s = p[:3, :3] + self._kf.R
         d2 = float(innovation @ np.linalg.solve(s, innovation))
@@ -194,7 +217,7 @@ class BallTracker:
 
     def _restart(self) -> None:
         self.restarts += 1
-        self.reset()
+        self._forget()  # the same ball: its bounces so far still count
 
     def _seed_track(self, t: float, z: FloatArray) -> bool:
         """Collect detections and start a track from a fit of the last few."""
@@ -224,8 +247,11 @@ class BallTracker:
         self.accepted += c.init_detections
         return True
 
-    def _flight(self, states: FloatArray, dt: float) -> tuple[FloatArray, NDArray[np.bool_]]:
-        """Fly (N, 6) states for ``dt``; also whether each bounced on the table."""
+    def _flight(
+        self, states: FloatArray, dt: float
+    ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
+        """Fly (N, 6) states for ``dt``; also whether each bounced on the table, and
+        the spin of each after its bounce (zero without one)."""
         model = self.config.model
         ball = BallState(states[:, :3], states[:, 3:], np.zeros((states.shape[0], 3)))
         f = fly(ball, model, max_bounces=2, max_time_s=dt, dt_s=min(0.01, max(dt, 1e-4)))
@@ -236,22 +262,25 @@ class BallTracker:
             p, v = end[off, :3], end[off, 3:]
             p, v = rk4_step(p, v, np.zeros_like(p), left[:, None], model)
             end[off] = np.hstack([p, v])
-        return end, f.bounces > 0
+        return end, f.bounces > 0, f.end.spin_world_radps
 
-    def _propagate(self, x: FloatArray, p: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
-        """Mean and covariance after ``dt`` (Jacobian by central differences)."""
+    def _propagate(
+        self, x: FloatArray, p: FloatArray, dt: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+        """Mean and covariance after ``dt`` (Jacobian by central differences), and
+        the spin of the mean's table bounce (None if it did not bounce)."""
         if dt <= 0.0:
-            return x.copy(), p.copy()
+            return x.copy(), p.copy(), None
         eps = np.array([1e-4] * 3 + [1e-3] * 3)
         probes = np.vstack([x, x + np.diag(eps), x - np.diag(eps)])
-        out, bounced = self._flight(probes, dt)
+        out, bounced, spin = self._flight(probes, dt)
         jac = (out[1:7] - out[7:13]).T / (2.0 * eps)
         q = self.config.accel_sigma_mps2**2
         block = np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]]) * q
         big_q = np.kron(block, np.eye(3))
         if bounced[0]:
             big_q[3:, 3:] += np.eye(3) * self.config.bounce_velocity_sigma_mps**2
-        return out[0], jac @ p @ jac.T + big_q
+        return out[0], jac @ p @ jac.T + big_q, (spin[0].copy() if bounced[0] else None)
 
     # --- prediction --------------------------------------------------------------------
 
@@ -276,10 +305,12 @@ class BallTracker:
         points = np.vstack([x, x + root.T, x - root.T])
         weights = np.full(2 * n + 1, 0.5 / (n + kappa))
         weights[0] = kappa / (n + kappa)
-        ball = BallState(points[:, :3], points[:, 3:], np.zeros((2 * n + 1, 3)))
+        ball = BallState(
+            points[:, :3], points[:, 3:], np.tile(self.spin_world_radps, (2 * n + 1, 1))
+        )
         f = fly(
             ball,
-            self.config.model,
+            self.config.prediction_model,
             max_bounces=2,
             stop_x_m=x_plane_m,
             stop_towards_negative_x=towards_negative_x,
@@ -302,4 +333,5 @@ class BallTracker:
             position_covariance=cov,
             time_sigma_s=float(np.sqrt(max(float(w @ dt**2), 0.0))),
             bounces=int(f.bounces[0]),
+            spin_world_radps=f.end.spin_world_radps[0].copy(),
         )

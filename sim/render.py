@@ -58,3 +58,65 @@ class Snapshotter:
     def close(self) -> None:
         """Release the GL context."""
         self._renderer.close()
+
+
+class VideoWriter:
+    """Writes frames of a world to an H.264 MP4 file as the simulation runs.
+
+    Call :meth:`maybe_capture` after every physics step; it renders a frame
+    whenever another ``1 / fps`` of simulated time has passed, so the video
+    plays in real time. The encoder is the ffmpeg binary that ships with the
+    ``imageio-ffmpeg`` package.
+
+    Args:
+        world: The world to film.
+        path: The MP4 file to write.
+        fps: Frames per second of video (and of simulated time).
+        width_px, height_px: Frame size (even numbers, at most 1280 x 720).
+        camera: One of :data:`CAMERAS`.
+    """
+
+    def __init__(
+        self,
+        world: TableWorld,
+        path: Path | str,
+        fps: int = 30,
+        width_px: int = 960,
+        height_px: int = 540,
+        camera: str = "side",
+    ) -> None:
+        import imageio_ffmpeg
+
+        self.path = Path(path)
+        if self.path.suffix.lower() != ".mp4":
+            raise SimError(f"a video is written as .mp4, not {self.path.name!r}")
+        self.world = world
+        self._snap = Snapshotter(world, width_px, height_px, camera)
+        self._period = 1.0 / fps
+        self._next = world.time_s
+        self.frames = 0
+        try:
+            self._writer = imageio_ffmpeg.write_frames(
+                str(self.path), (width_px, height_px), fps=fps, macro_block_size=1, quality=7
+            )
+            self._writer.send(None)  # start ffmpeg
+        except (OSError, RuntimeError) as exc:
+            self._snap.close()
+            raise SimError(f"cannot write the video {self.path}: {exc}") from exc
+
+    def maybe_capture(self) -> None:
+        """Render a frame if one is due."""
+        if self.world.time_s + 1e-12 < self._next:
+            return
+        self._next += self._period
+        if self._next < self.world.time_s:  # the world jumped (a new ball): start afresh
+            self._next = self.world.time_s + self._period
+        self._writer.send(np.ascontiguousarray(self._snap.frame()))
+        self.frames += 1
+
+    def close(self) -> None:
+        """Finish the file and release the renderer."""
+        try:
+            self._writer.close()
+        finally:
+            self._snap.close()

@@ -29,7 +29,7 @@ from sim.world import FLOOR_GEOM, NET_GEOM, TABLE_GEOM, TableWorld, WorldConfig,
 FloatArray = NDArray[np.float64]
 
 PREFIX = "robot/"
-JOINTS = ("gantry_y", *(f"panda_joint{k}" for k in range(1, 8)))
+JOINTS = ("gantry_y", "gantry_x", *(f"panda_joint{k}" for k in range(1, 8)))
 BLADE_GEOM = PREFIX + "blade"
 
 

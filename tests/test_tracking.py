@@ -36,7 +36,7 @@ def incoming(rng: np.random.Generator) -> BallState:
             return ball
 
 
-def true_crossing(ball: BallState, model=SPIN_FREE) -> tuple[float, np.ndarray]:  # type: ignore[no-untyped-def]
+def true_crossing(ball: BallState, model=DEFAULT_BALL_MODEL) -> tuple[float, np.ndarray]:  # type: ignore[no-untyped-def]
     f = fly(ball, model, max_bounces=2, stop_x_m=HIT_PLANE_X)
     assert f.outcome[0] == PLANE and f.bounces[0] == 1
     return float(f.end_time_s[0]), f.end.position_world_m[0]
@@ -47,7 +47,7 @@ def track(
     camera: CameraConfig,
     rng: np.random.Generator,
     until_s: float,
-    model=SPIN_FREE,  # type: ignore[no-untyped-def]
+    model=DEFAULT_BALL_MODEL,  # type: ignore[no-untyped-def]
     tracker: BallTracker | None = None,
 ) -> BallTracker:
     tracker = tracker or BallTracker(
@@ -64,6 +64,8 @@ def track(
 
 
 def test_a_noise_free_camera_converges_to_the_truth(rng: np.random.Generator) -> None:
+    # A ball that comes in without spin, flown with the full model: the table
+    # bounce gives it topspin, whose Magnus force the prediction includes.
     for _ in range(3):
         ball = incoming(rng)
         t_cross, p_cross = true_crossing(ball)
@@ -72,6 +74,23 @@ def test_a_noise_free_camera_converges_to_the_truth(rng: np.random.Generator) ->
         assert pred is not None and pred.bounces == 1
         assert np.linalg.norm(pred.position_world_m - p_cross) < 2e-3
         assert abs(pred.time_s - t_cross) < 2e-3
+
+
+def test_the_track_goes_through_the_bounce_with_its_spin(rng: np.random.Generator) -> None:
+    ball = incoming(rng)
+    t_cross, p_cross = true_crossing(ball)
+    bounce = fly(ball, DEFAULT_BALL_MODEL, max_bounces=1)
+    t_bounce = float(bounce.bounce_time_s[0, 0])
+    tracker = track(ball, PERFECT_CAMERA, rng, 0.5 * (t_bounce + t_cross))
+    assert tracker.bounces == 1
+    true_spin = bounce.bounce_spin_out_world_radps[0, 0]
+    assert np.linalg.norm(true_spin) > 50.0  # a bounce gives a fast ball topspin
+    assert np.linalg.norm(tracker.spin_world_radps - true_spin) < 0.05 * np.linalg.norm(true_spin)
+    pred = tracker.predict_crossing(HIT_PLANE_X)
+    assert pred is not None and pred.bounces == 0  # the bounce is behind it now
+    assert np.linalg.norm(pred.position_world_m - p_cross) < 2e-3
+    tracker.reset()
+    assert tracker.bounces == 0 and not np.any(tracker.spin_world_radps)
 
 
 def test_noise_drops_and_outliers_do_not_derail_it(rng: np.random.Generator) -> None:

@@ -37,10 +37,10 @@ OUT = HERE / "robot.urdf"
 MOUNT_XYZ = (-1.87, 0.0, 0.0)
 """Gantry rail centre in the world frame, m (0.5 m behind the end line, table height)."""
 
-GANTRY = {"lower": -0.8, "upper": 0.8, "velocity": 3.0, "effort": 800.0}
+GANTRY = {"lower": -1.0, "upper": 1.0, "velocity": 3.0, "effort": 800.0}
 """Gantry travel (m), speed (m/s) and force (N): a belt-driven linear axis."""
 
-SLIDE = {"lower": -0.3, "upper": 0.15, "velocity": 4.0, "effort": 1000.0}
+SLIDE = {"lower": -0.75, "upper": 0.3, "velocity": 4.0, "effort": 1000.0}
 """The x slide's travel from the mount (m), speed (m/s) and force (N): a short
 belt-driven axis (catalogue belt axes reach 5 m/s and 50 m/s^2); forward of
 +0.15 m the arm would come within 0.35 m of the end line."""
@@ -52,7 +52,7 @@ PANDA_JERK = (7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0)
 GANTRY_ACCELERATION = 20.0  # m/s^2
 GANTRY_JERK = 1000.0  # m/s^3
 SLIDE_ACCELERATION = 20.0  # m/s^2
-SLIDE_JERK = 1500.0  # m/s^3
+SLIDE_JERK = 2000.0  # m/s^3
 
 RACKET = {
     "handle_length_m": 0.10,
