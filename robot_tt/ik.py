@@ -75,7 +75,8 @@ class IKResult:
     normal_error_rad: float
 
 
-def _rotation_onto(n: FloatArray, target: FloatArray) -> FloatArray:
+def rotation_onto(n: FloatArray, target: FloatArray) -> FloatArray:
+    """The rotation vector (axis times angle, rad) that turns unit vector ``n`` onto ``target``."""
     axis = np.cross(n, target)
     s, c = float(np.linalg.norm(axis)), float(n @ target)
     if s < 1e-12:
@@ -144,7 +145,7 @@ class RacketIK:
             p, rot = robot.racket_pose(q)
             n = rot[:, 2]
             e_p = target_p - p
-            e_n = _rotation_onto(n, target_n)
+            e_n = rotation_onto(n, target_n)
             if (
                 float(np.linalg.norm(e_p)) < c.position_tolerance_m
                 and float(np.linalg.norm(e_n)) < c.normal_tolerance_rad

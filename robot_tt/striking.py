@@ -35,14 +35,14 @@ the ball go if none passes.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
 from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, impact
-from robot_tt.ik import IKResult, RacketIK
+from robot_tt.ik import IKResult, RacketIK, rotation_onto
 from robot_tt.kinematics import RobotModel
 from robot_tt.planner import JointPlanner, JointState, Plan, Refusal
 from robot_tt.shooting import (
@@ -177,7 +177,7 @@ class Striker:
         self._weights2 = robot.limits.acceleration**2
         slide = robot.joint_names.index("gantry_x")
         self._slide = slide
-        self._held = (robot.joint_names.index("gantry_y"), slide)
+        self._wrist = np.array([robot.joint_names.index(f"panda_joint{k}") for k in (5, 6, 7)])
         seed = robot.neutral()
         seed[0], seed[slide] = config.nominal_hit_m[1], config.strike_slide_m
         facing = np.array([1.0, 0.0, 0.0])
@@ -315,11 +315,11 @@ class Striker:
             if not ik.success:
                 self._refuse("unreachable")
                 continue
-            held = self._held if same and previous is not None else ()
+            gantry = (0, self._slide) if same and previous is not None else ()
             qd = self.impact_velocity(
                 ik.q,
                 racket.velocity_world_mps,
-                {j: float(previous.qd_impact[j]) for j in held} if previous is not None else None,
+                {j: float(previous.qd_impact[j]) for j in gantry} if previous is not None else None,
             )
             if np.any(np.abs(qd) > c.velocity_fraction * lim.velocity):
                 self._refuse("too_fast")
@@ -349,6 +349,69 @@ class Striker:
                 follow_through=follow,
             )
         return None
+
+    def correct_stroke(
+        self,
+        previous: Stroke,
+        now: JointState,
+        now_s: float,
+        ball_position_m: ArrayLike,
+        ball_velocity_mps: ArrayLike,
+        ball_spin_radps: ArrayLike = (0.0, 0.0, 0.0),
+    ) -> Stroke | None:
+        """A late correction of ``previous``: only the wrist turns the blade.
+
+        Close to the impact a full re-plan is often too late for the gantry and
+        the shoulder, but the prediction is then at its sharpest, and what it
+        changes most is the direction the ball must leave in. This keeps every
+        joint's impact position and velocity and the impact time, re-solves the
+        shot and the blade normal for the new prediction, and turns the normal
+        with the three wrist joints (Gauss-Newton on the angular Jacobian).
+        Refused (None) if the turn is not reached or the move fails a check.
+        """
+        hit = np.asarray(ball_position_m, dtype=float)
+        v_in = np.asarray(ball_velocity_mps, dtype=float)
+        w_in = np.asarray(ball_spin_radps, dtype=float)
+        try:
+            shot, racket, spin_out = self._shot(hit, v_in, w_in, previous.target, previous)
+        except ShootingError:
+            return None
+        lim, margin = self.robot.limits, self.ik.config.limit_margin
+        wrist = self._wrist
+        q = previous.q_impact.copy()
+        for _ in range(4):
+            _, rot = self.robot.racket_pose(q)
+            n = rot[:, 2]
+            turn = rotation_onto(n, racket.normal_world)
+            if float(np.linalg.norm(turn)) < 2e-3:
+                break
+            across = np.eye(3) - np.outer(n, n)
+            jac = across @ self.robot.racket_jacobian(q)[3:, wrist]
+            q[wrist] += np.linalg.lstsq(jac, across @ turn, rcond=None)[0]
+            q[wrist] = np.clip(q[wrist], lim.lower[wrist] + margin, lim.upper[wrist] - margin)
+        else:
+            return None
+        plan = self.planner.plan(
+            now,
+            q,
+            previous.qd_impact,
+            arrive_in_s=previous.impact_time_s - now_s,
+            start_time_s=now_s,
+        )
+        if isinstance(plan, Refusal) or not self._torque_ok(plan):
+            return None
+        follow = self._follow_through(q, previous.qd_impact, previous.impact_time_s)
+        if isinstance(follow, str):
+            return None
+        return replace(
+            previous,
+            q_impact=q,
+            racket_normal_world=racket.normal_world,
+            ball_velocity_out_world_mps=shot.velocity_world_mps,
+            ball_spin_out_world_radps=spin_out,
+            plan=plan,
+            follow_through=follow,
+        )
 
     def _shot(
         self,

@@ -54,31 +54,37 @@ class DrillConfig:
         hitting_planes_x_m: Planes where the robot may meet the ball. Of those
             the ball is predicted to cross after one bounce on its court, it
             takes the one where the ball is nearest ``hitting_height_m`` (the
-            arm then barely changes its height, the slow part of a stroke), and
+            arm then barely changes its height, the slow part of a stroke) and
+            ``hitting_x_m`` (where the slide has room for its run-up and its
+            braking), a metre of height counting as much as 3 m along x, and
             keeps it while it re-plans.
         hitting_height_m: The height of the ball the robot prefers to meet, m.
+        hitting_x_m: Where along the table it prefers to meet it, m.
         decide_margin_s: Plan once the predicted impact is at most this far ahead, s.
         replan_every_s: Re-plan this often while the ball comes, s.
         freeze_before_s: Stop re-planning this long before the impact, s.
         max_time_s: Longest a ball is followed, s.
         max_checks: Candidate returns tried per decision, best first.
         grid: The robot's candidate returns (bounce speeds it can give).
-        noise: The robot's landing scatter, for the expected reward.
+        noise: The robot's landing scatter, for the expected reward (about what
+            the drill measures: it keeps the robot's aim off the lines).
         opponent_xy_m: Where the (absent) opponent is assumed to stand, m.
     """
 
     camera: CameraConfig = field(default_factory=CameraConfig)
     hitting_planes_x_m: tuple[float, ...] = (-1.65, -1.55, -1.45, -1.35)
     hitting_height_m: float = 0.25
+    hitting_x_m: float = -1.6
+    hitting_x_weight: float = 0.0
     decide_margin_s: float = 0.6
     replan_every_s: float = 0.02
     freeze_before_s: float = 0.08
     max_time_s: float = 2.5
     max_checks: int = 4
     grid: CandidateGrid = field(
-        default_factory=lambda: CandidateGrid(speeds_mps=(4.5, 5.0, 5.5, 6.0, 6.5))
+        default_factory=lambda: CandidateGrid(speeds_mps=(4.5, 5.0, 5.5, 6.0))
     )
-    noise: ExecutionNoise = field(default_factory=lambda: ExecutionNoise((0.1, 0.1), 0.5))
+    noise: ExecutionNoise = field(default_factory=lambda: ExecutionNoise((0.15, 0.15), 0.5))
     opponent_xy_m: tuple[float, float] = (1.9, 0.3)
 
 
@@ -306,6 +312,7 @@ class DrillRobot:
             if crossing is None:
                 continue
             miss = abs(float(crossing.position_world_m[2]) - c.hitting_height_m)
+            miss += abs(x - c.hitting_x_m) * c.hitting_x_weight
             if crossing.bounces + min(tracker.bounces, 1) != 1:
                 miss += 10.0  # not a legal ball (yet): only good enough to move across
             if best is None or miss < best[0]:
@@ -324,9 +331,12 @@ class DrillRobot:
         w_in = crossing.spin_world_radps
         striker = self.striker
         if stroke is not None:  # keep the return chosen first, from where the arm is now
-            return striker.plan_stroke(
+            again = striker.plan_stroke(
                 current, now, t_hit, hit, v_in, [stroke.target], stroke, ball_spin_radps=w_in
             )
+            if again is None:  # too late to move the gantry: let the wrist turn the blade
+                again = striker.correct_stroke(stroke, current, now, hit, v_in, w_in)
+            return again
         found: list[Stroke] = []
 
         def feasible(candidate: Actions) -> bool:
