@@ -157,14 +157,15 @@ def _cmd_loso(args: argparse.Namespace) -> int:
     from strategy.evaluation import (
         deficit_correlation,
         format_tables,
-        leave_one_subject_out,
         load_scores,
+        repeated_leave_one_subject_out,
     )
 
-    result = leave_one_subject_out(
+    result = repeated_leave_one_subject_out(
         _load_rallies(args.demos),
         args.expert,
         np.random.default_rng(args.seed),
+        draws=args.draws,
         horizon=args.horizon,
         mms_norm=args.mms_norm,
     )
@@ -174,9 +175,14 @@ def _cmd_loso(args: argparse.Namespace) -> int:
             "expert": args.expert,
             "seed": args.seed,
             "held_out_expert_rallies": result.held_out_expert_rallies,
+            "draws": result.draws,
             "skipped": result.skipped,
             "table1": {
                 m: {u: round(v, 4) for u, v in row.items()} for m, row in result.table1.items()
+            },
+            "table1_spread": {
+                m: {u: round(v, 4) for u, v in row.items()}
+                for m, row in (result.table1_spread or {}).items()
             },
             "table2": {
                 part: {str(h): {u: round(v, 4) for u, v in row.items()} for h, row in rows.items()}
@@ -506,6 +512,13 @@ def build_parser() -> argparse.ArgumentParser:
     loso.add_argument("--horizon", type=_int_at_least(1), default=3, help="MMS horizon of Table 1")
     loso.add_argument(
         "--seed", type=_int_at_least(0), default=0, help="draw of the held-out rallies"
+    )
+    loso.add_argument(
+        "--draws",
+        type=_int_at_least(1),
+        default=10,
+        help="average the tables over N draws of the held-out expert rallies (default 10; "
+        "the paper: 1)",
     )
     loso.add_argument("--json", action="store_true", help="print one JSON object")
     loso.add_argument(*MMS_NORM_ARGS, **MMS_NORM_OPTIONS)

@@ -68,6 +68,18 @@ class Plan:
         p, v, a = self._trajectory.at_time(t)
         return JointState(np.array(p), np.array(v), np.array(a))
 
+    def knot_times(self) -> FloatArray:
+        """Absolute times where some joint's jerk changes (its acceleration peaks
+        and turns there: a torque check must look at these), sorted, unique."""
+        times = [0.0, self.duration_s]
+        for section in self._trajectory.profiles:
+            for profile in section:
+                t0 = float(profile.brake.duration)
+                times.append(t0)
+                times.extend(t0 + np.cumsum(profile.t))
+        knots = np.unique(np.clip(np.array(times), 0.0, self.duration_s))
+        return self.start_time_s + knots
+
     def position_extrema(self, sample_step_s: float | None = None) -> tuple[FloatArray, FloatArray]:
         """(lowest, highest) position of each joint over the whole plan.
 

@@ -21,8 +21,10 @@ For one candidate return (bounce point and speed on the opponent's court),
    Jacobian's linear rows), refused if a joint would pass a share of its limit;
 5. asks Ruckig for a move that arrives exactly at the impact time, refused if
    late or past a position limit (:class:`robot_tt.planner.JointPlanner`);
-6. checks the move's torque by inverse dynamics every 10 ms against a share
-   of the effort limits (the feedback needs the rest);
+6. checks the move's torque by inverse dynamics against a share of the
+   effort limits (the feedback needs the rest), every 10 ms and at every
+   knot of the Ruckig profiles, where the accelerations peak (with the
+   Panda's jerk limits an acceleration can change by 20 rad/s^2 in 3 ms);
 7. plans the follow-through from the impact state back to the ready posture
    (gently where there is room: the arm carries the slide's deceleration),
    refused if the arm could not brake inside its position and torque limits.
@@ -208,8 +210,8 @@ class Striker:
     def _torque_ok(self, plan: Plan) -> bool:
         lim, step = self.robot.limits, self.config.torque_check_step_s
         allowed = self.config.torque_fraction * lim.effort
-        times = np.append(np.arange(plan.start_time_s, plan.end_time_s, step), plan.end_time_s)
-        for t in times:
+        grid = np.arange(plan.start_time_s, plan.end_time_s, step)
+        for t in np.union1d(grid, plan.knot_times()):
             s = plan.at(float(t))
             tau = self.robot.inverse_dynamics(s.position, s.velocity, s.acceleration)
             if np.any(np.abs(tau) > allowed):

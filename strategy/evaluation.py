@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +51,9 @@ class LosoResult:
         units: The left-out units in table order.
         held_out_expert_rallies: How many expert rallies were held out.
         skipped: Units left out of the tables, each with the reason.
+        draws: Over how many draws of the held-out rallies the tables are means.
+        table1_spread: ``{method: {unit: standard deviation over the draws}}``
+            (zero for a single draw).
     """
 
     table1: dict[str, dict[str, float]]
@@ -58,6 +61,8 @@ class LosoResult:
     units: tuple[str, ...]
     held_out_expert_rallies: int
     skipped: dict[str, str]
+    draws: int = 1
+    table1_spread: dict[str, dict[str, float]] | None = None
 
 
 def _mean_reward(rallies: Sequence[Rally], w: np.ndarray, last: int | None = None) -> float:
@@ -156,6 +161,44 @@ def leave_one_subject_out(
     )
 
 
+def repeated_leave_one_subject_out(
+    rallies: Sequence[Rally],
+    expert: str,
+    rng: np.random.Generator,
+    draws: int = 10,
+    **options: object,
+) -> LosoResult:
+    """:func:`leave_one_subject_out` over ``draws`` draws of the held-out expert
+    rallies (repeated random sub-sampling), its tables averaged.
+
+    The paper holds out one draw of 20 rallies. With a few hundred expert
+    strokes, which 20 rallies are held out moves a method's reward differences
+    by more than the subjects differ: on the shipped experiment the Spearman
+    correlation of MMS with the point deficits ranges from 0.54 to 0.94 over
+    single draws. The mean over draws is the steadier estimate; one draw gives
+    the paper's procedure exactly (``draws=1`` with the same ``rng`` is
+    :func:`leave_one_subject_out`).
+    """
+    if draws < 1:
+        raise IRLError(f"need at least one draw of held-out rallies, got {draws}")
+    runs = [leave_one_subject_out(rallies, expert, rng, **options) for _ in range(draws)]  # type: ignore[arg-type]
+    first = runs[0]
+
+    def mean(rows: list[dict[str, float]]) -> dict[str, float]:
+        return {u: float(np.mean([r[u] for r in rows])) for u in rows[0]}
+
+    table1 = {m: mean([r.table1[m] for r in runs]) for m in first.table1}
+    spread = {
+        m: {u: float(np.std([r.table1[m][u] for r in runs])) for u in first.table1[m]}
+        for m in first.table1
+    }
+    table2 = {
+        part: {h: mean([r.table2[part][h] for r in runs]) for h in rows}
+        for part, rows in first.table2.items()
+    }
+    return replace(first, table1=table1, table2=table2, draws=draws, table1_spread=spread)
+
+
 def load_scores(folder: Path | str) -> dict[str, dict[str, tuple[int, int]]] | None:
     """Points per subject and condition from a demonstration folder's ``scores.json``.
 
@@ -211,9 +254,15 @@ def format_tables(
     units = result.units
     width = max(12, *(len(u) + 2 for u in units))
     head = " " * 22 + "".join(f"{u:>{width}}" for u in units)
+    draws = (
+        ""
+        if result.draws == 1
+        else f"; means over {result.draws} draws of the {result.held_out_expert_rallies} "
+        "held-out expert rallies"
+    )
     lines = [
         "Table 1: average reward difference per state-action pair, held-out expert minus "
-        "subject (terminal feature excluded)",
+        f"subject (terminal feature excluded{draws})",
         head,
     ]
     for method, row in result.table1.items():

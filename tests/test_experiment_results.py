@@ -16,7 +16,12 @@ import robot_tt
 from robot_tt.cli import main
 from sim.experiment import EXPERT
 from strategy.demos import load_demonstrations, rallies_of
-from strategy.evaluation import deficit_correlation, leave_one_subject_out, load_scores
+from strategy.evaluation import (
+    deficit_correlation,
+    leave_one_subject_out,
+    load_scores,
+    repeated_leave_one_subject_out,
+)
 
 SHIPPED = Path(robot_tt.__file__).parent / "data" / "sim_experiment"
 
@@ -28,8 +33,9 @@ def scores() -> dict:  # type: ignore[type-arg]
 
 @pytest.fixture(scope="module")
 def loso():  # type: ignore[no-untyped-def]
+    # What ``robot-tt loso`` reports: the means over 10 draws of the held-out rallies.
     rallies = rallies_of(load_demonstrations(SHIPPED))
-    return leave_one_subject_out(rallies, EXPERT, np.random.default_rng(0))
+    return repeated_leave_one_subject_out(rallies, EXPERT, np.random.default_rng(0), draws=10)
 
 
 def test_only_the_expert_wins_its_competitive_game(scores) -> None:  # type: ignore[no-untyped-def]
@@ -66,14 +72,19 @@ def test_the_re_reward_ranks_the_subjects_as_the_scoreboard(loso) -> None:  # ty
     assert rho["re"] >= 0.7, rho
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known shortfall (issue 4): on the shipped run MMS gives Spearman 0.54 at loso "
-    "seed 0 (0.66 to 0.94 at seeds 1 to 3): Naive 2 to 5 all lose by about 30 points",
-)
 def test_the_mms_reward_ranks_the_subjects_as_the_scoreboard(loso) -> None:  # type: ignore[no-untyped-def]
     rho = deficit_correlation(loso.table1, load_scores(SHIPPED))
     assert rho["mms"] >= 0.7, rho
+
+
+def test_one_draw_is_the_papers_procedure_and_draws_differ() -> None:
+    rallies = rallies_of(load_demonstrations(SHIPPED))
+    one = repeated_leave_one_subject_out(rallies, EXPERT, np.random.default_rng(3), draws=1)
+    paper = leave_one_subject_out(rallies, EXPERT, np.random.default_rng(3))
+    assert one.table1 == paper.table1 and one.draws == 1
+    two = repeated_leave_one_subject_out(rallies, EXPERT, np.random.default_rng(3), draws=2)
+    spread = [v for row in (two.table1_spread or {}).values() for v in row.values()]
+    assert max(spread) > 0.0  # the held-out draw matters: that is why the mean is reported
 
 
 @pytest.mark.slow
