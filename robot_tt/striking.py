@@ -46,7 +46,7 @@ from robot_tt import RobotTTError
 from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, impact
 from robot_tt.ik import IKResult, RacketIK, rotation_onto
 from robot_tt.kinematics import RobotModel
-from robot_tt.planner import JointPlanner, JointState, Plan, Refusal
+from robot_tt.planner import JointPlanner, JointState, Plan, PlanningError, Refusal
 from robot_tt.shooting import (
     RacketState,
     ShootingError,
@@ -67,8 +67,18 @@ REASONS = (
     "position_limits",
     "no_follow_through",
     "torque",
+    "planner_error",
 )
 """Why a candidate stroke can be refused (see the module's steps)."""
+
+
+def _plan(planner: JointPlanner, *args: object, **kwargs: object) -> Plan | Refusal:
+    """``planner.plan``, with a Ruckig failure on one candidate taken as a refusal
+    (``planner_error``): the next candidate may well be fine."""
+    try:
+        return planner.plan(*args, **kwargs)  # type: ignore[arg-type]
+    except PlanningError as exc:
+        return Refusal("planner_error", str(exc))
 
 
 class StrikingError(RobotTTError):
@@ -104,6 +114,10 @@ class StrikerConfig:
         velocity_fraction: Share of each joint's speed limit allowed at impact.
         torque_fraction: Share of each effort limit the planned moves may need.
         torque_check_step_s: Sampling step of the torque check, s.
+        spin_passes, spin_tolerance_radps: The shot is solved again with the spin
+            the racket gives the ball until that spin changes by less than the
+            tolerance (rad/s) between passes; no settling in that many passes is
+            a refused shot.
         max_tilt_rad: The screen's largest angle between the blade normal and +x
             (the striking posture's normal): steeper strokes need postures far
             from the ready one, which Ruckig cannot reach in time.
@@ -117,6 +131,8 @@ class StrikerConfig:
     torque_fraction: float = 0.9
     torque_check_step_s: float = 0.01
     max_tilt_rad: float = 0.6
+    spin_passes: int = 6
+    spin_tolerance_radps: float = 3.0
 
 
 @dataclass(frozen=True)
@@ -326,7 +342,7 @@ class Striker:
             if np.any(np.abs(qd) > c.velocity_fraction * lim.velocity):
                 self._refuse("too_fast")
                 continue
-            plan = self.planner.plan(now, ik.q, qd, arrive_in_s=arrive_in, start_time_s=now_s)
+            plan = _plan(self.planner, now, ik.q, qd, arrive_in_s=arrive_in, start_time_s=now_s)
             if isinstance(plan, Refusal):
                 self._refuse(plan.reason)
                 continue
@@ -393,7 +409,8 @@ class Striker:
             q[wrist] = np.clip(q[wrist], lim.lower[wrist] + margin, lim.upper[wrist] - margin)
         else:
             return None
-        plan = self.planner.plan(
+        plan = _plan(
+            self.planner,
             now,
             q,
             previous.qd_impact,
@@ -425,11 +442,11 @@ class Striker:
     ) -> tuple[Shot, RacketState, FloatArray]:
         """The ball's velocity off the racket and the racket for it, with the spin the
         racket gives the ball: solve the shot, find the racket and the spin it
-        imparts, and solve the shot again with that spin (the second pass starts
-        from the first, so it is cheap)."""
+        imparts, and solve the shot again with that spin until the spin settles
+        (each pass starts from the last, so it is cheap)."""
         spin = np.zeros(3) if previous is None else previous.ball_spin_out_world_radps
         guess = None if previous is None else previous.ball_velocity_out_world_mps
-        for _ in range(2):
+        for _ in range(self.config.spin_passes):
             shot = outgoing_velocity(
                 hit,
                 target.target_xy_m,
@@ -440,7 +457,7 @@ class Striker:
                 dt_s=0.02,
             )
             racket = racket_for(v_in, shot.velocity_world_mps, w_in, model=self.model)
-            _, spin = impact(
+            _, spin_now = impact(
                 v_in,
                 w_in,
                 racket.normal_world,
@@ -448,7 +465,12 @@ class Striker:
                 self.model.ball,
                 racket.velocity_world_mps,
             )
-            guess = shot.velocity_world_mps
+            settled = float(np.linalg.norm(spin_now - spin)) < self.config.spin_tolerance_radps
+            spin, guess = spin_now, shot.velocity_world_mps
+            if settled:
+                break
+        else:
+            raise ShootingError("the shot and the spin the racket gives it do not settle")
         return shot, racket, spin
 
     def _follow_through(self, q: FloatArray, qd: FloatArray, impact_time_s: float) -> Plan | str:
@@ -457,7 +479,7 @@ class Striker:
         start, ready = JointState(q, qd, np.zeros_like(qd)), self.ready_posture(float(q[0]))
         reason = "no_follow_through"
         for planner in self._braking:
-            follow = planner.plan(start, ready, start_time_s=impact_time_s)
+            follow = _plan(planner, start, ready, start_time_s=impact_time_s)
             if isinstance(follow, Refusal):
                 continue
             if self._torque_ok(follow):
@@ -483,7 +505,7 @@ class Striker:
         and torques; None if no such move was found (keep the current plan)."""
         y = float(now.position[0]) if carriage_y_m is None else carriage_y_m
         for planner in self._braking:
-            plan = planner.plan(now, self.ready_posture(y), start_time_s=now_s)
+            plan = _plan(planner, now, self.ready_posture(y), start_time_s=now_s)
             if isinstance(plan, Plan) and self._torque_ok(plan):
                 return plan
         return None

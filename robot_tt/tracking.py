@@ -11,11 +11,14 @@ distance before the update (a gross outlier is rejected, not averaged in); a
 non-finite one is rejected outright; gaps are bridged by prediction, and a
 track that keeps rejecting detections or has not seen one for too long
 starts over. :meth:`BallTracker.predict_crossing` flies the estimate and its
-uncertainty (by sigma points) to a hitting plane with the full model: the
-ball is taken to come in without spin, but a table bounce gives it spin (a
-fast ball leaves the table with about 100 rad/s of topspin), and that spin,
-once the track has gone through the bounce, flies on with it, Magnus force
-included. Real incoming spin stays unseen.
+uncertainty (by sigma points) to a hitting plane with the full model. The
+camera cannot see spin, but two things about it are known: an incoming ball
+carries on average the topspin of real rally strokes
+(:attr:`TrackerConfig.prior_topspin_radps`), and the table bounce adds to it
+(a fast ball leaves the table with 100 rad/s or more of topspin). The filter
+bounces the ball with that spin, and once the track has gone through the
+bounce its spin flies on with it, Magnus force included. What a particular
+ball's spin differs from that stays unseen.
 
 This module is the only one that imports filterpy.
 """
@@ -59,6 +62,12 @@ class TrackerConfig:
         model: The filter's flight model (without spin).
         prediction_model: The model of :meth:`BallTracker.predict_crossing`
             (with spin: the spin of a bounce is predictable).
+        prior_topspin_radps: Topspin assumed for an incoming ball before its
+            bounce, rad/s, about the horizontal axis across its path: the mean
+            over the shipped real post-hit states (36 rad/s, standard deviation
+            38; their mean sidespin is under 2 rad/s). Against a zero prior it
+            cuts the error of the spin predicted at the hitting plane from 43
+            to 30 rad/s RMS and of the height there from 6 to 4 cm.
     """
 
     measurement_sigma_m: float = 0.003
@@ -70,6 +79,7 @@ class TrackerConfig:
     init_detections: int = 3
     model: BallModel = field(default_factory=DEFAULT_BALL_MODEL.without_spin_effects)
     prediction_model: BallModel = DEFAULT_BALL_MODEL
+    prior_topspin_radps: float = 36.0
 
 
 @dataclass(frozen=True)
@@ -247,13 +257,22 @@ class BallTracker:
         self.accepted += c.init_detections
         return True
 
+    def _spin_for(self, velocities: FloatArray) -> FloatArray:
+        """(N, 3) spins for balls at these velocities: the prior topspin before the
+        track's bounce, the bounce's spin after it."""
+        if self.bounces:
+            return np.tile(self.spin_world_radps, (velocities.shape[0], 1))
+        across = np.cross(np.array([0.0, 0.0, 1.0]), velocities)
+        length = np.linalg.norm(across, axis=1, keepdims=True)
+        return self.config.prior_topspin_radps * across / np.maximum(length, 1e-9)
+
     def _flight(
         self, states: FloatArray, dt: float
     ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
         """Fly (N, 6) states for ``dt``; also whether each bounced on the table, and
         the spin of each after its bounce (zero without one)."""
         model = self.config.model
-        ball = BallState(states[:, :3], states[:, 3:], np.zeros((states.shape[0], 3)))
+        ball = BallState(states[:, :3], states[:, 3:], self._spin_for(states[:, 3:]))
         f = fly(ball, model, max_bounces=2, max_time_s=dt, dt_s=min(0.01, max(dt, 1e-4)))
         end = np.hstack([f.end.position_world_m, f.end.velocity_world_mps])
         off = f.outcome != TIME  # beside the table or at the net: fly on without obstacles
@@ -305,9 +324,7 @@ class BallTracker:
         points = np.vstack([x, x + root.T, x - root.T])
         weights = np.full(2 * n + 1, 0.5 / (n + kappa))
         weights[0] = kappa / (n + kappa)
-        ball = BallState(
-            points[:, :3], points[:, 3:], np.tile(self.spin_world_radps, (2 * n + 1, 1))
-        )
+        ball = BallState(points[:, :3], points[:, 3:], self._spin_for(points[:, 3:]))
         f = fly(
             ball,
             self.config.prediction_model,

@@ -60,7 +60,15 @@ class DrillConfig:
             keeps it while it re-plans.
         hitting_height_m: The height of the ball the robot prefers to meet, m.
         hitting_x_m: Where along the table it prefers to meet it, m.
-        decide_margin_s: Plan once the predicted impact is at most this far ahead, s.
+        decide_margin_s: Plan once the predicted impact is at most this far ahead, s,
+            and the prediction is sharp (``decide_sigma_m``), or at the latest
+            ``commit_margin_s`` ahead.
+        decide_sigma_m: Largest uncertainty (square root of the trace of the
+            predicted impact point's covariance, m) to commit to a first plan.
+        commit_margin_s: Plan at this time ahead however uncertain, s.
+        moved_m: A re-plan whose ball has moved this far from the planned hitting
+            point, and whose return can no longer be re-planned, picks a new
+            return from scratch (m).
         replan_every_s: Re-plan this often while the ball comes, s.
         freeze_before_s: Stop re-planning this long before the impact, s.
         max_time_s: Longest a ball is followed, s.
@@ -77,6 +85,9 @@ class DrillConfig:
     hitting_x_m: float = -1.6
     hitting_x_weight: float = 0.0
     decide_margin_s: float = 0.6
+    decide_sigma_m: float = 0.04
+    commit_margin_s: float = 0.4
+    moved_m: float = 0.04
     replan_every_s: float = 0.02
     freeze_before_s: float = 0.08
     max_time_s: float = 2.5
@@ -249,7 +260,13 @@ class DrillRobot:
                     )
                     if across is not None:
                         reference.plan = across
-                if legal and crossing is not None and crossing.time_s - now <= c.decide_margin_s:
+                ahead = np.inf if crossing is None else crossing.time_s - now
+                sharp = crossing is not None and (
+                    stroke is not None
+                    or ahead <= c.commit_margin_s
+                    or float(np.sqrt(np.trace(crossing.position_covariance))) <= c.decide_sigma_m
+                )
+                if legal and sharp and ahead <= c.decide_margin_s:
                     t0 = time.perf_counter()
                     new = self._decide(now, reference.at(now), crossing, stroke)
                     out.decision_ms.append(1000.0 * (time.perf_counter() - t0))
@@ -336,7 +353,9 @@ class DrillRobot:
             )
             if again is None:  # too late to move the gantry: let the wrist turn the blade
                 again = striker.correct_stroke(stroke, current, now, hit, v_in, w_in)
-            return again
+            if again is not None or np.linalg.norm(hit - stroke.hit_point_m) < self.config.moved_m:
+                return again
+            # The ball is far from where the stroke meets it: another return may still fit.
         found: list[Stroke] = []
 
         def feasible(candidate: Actions) -> bool:

@@ -36,6 +36,14 @@ def incoming(rng: np.random.Generator) -> BallState:
             return ball
 
 
+def with_prior_topspin(ball: BallState) -> BallState:
+    """The ball with the topspin the tracker assumes for an incoming ball."""
+    v = np.asarray(ball.velocity_world_mps, dtype=float)
+    across = np.cross([0.0, 0.0, 1.0], v)
+    spin = TrackerConfig().prior_topspin_radps * across / np.linalg.norm(across)
+    return BallState(ball.position_world_m, v, spin)
+
+
 def true_crossing(ball: BallState, model=DEFAULT_BALL_MODEL) -> tuple[float, np.ndarray]:  # type: ignore[no-untyped-def]
     f = fly(ball, model, max_bounces=2, stop_x_m=HIT_PLANE_X)
     assert f.outcome[0] == PLANE and f.bounces[0] == 1
@@ -64,10 +72,10 @@ def track(
 
 
 def test_a_noise_free_camera_converges_to_the_truth(rng: np.random.Generator) -> None:
-    # A ball that comes in without spin, flown with the full model: the table
-    # bounce gives it topspin, whose Magnus force the prediction includes.
+    # A ball that comes in with the prior's topspin, flown with the full model: the
+    # table bounce adds topspin, whose Magnus force the prediction includes.
     for _ in range(3):
-        ball = incoming(rng)
+        ball = with_prior_topspin(incoming(rng))
         t_cross, p_cross = true_crossing(ball)
         tracker = track(ball, PERFECT_CAMERA, rng, 0.5 * t_cross)
         pred = tracker.predict_crossing(HIT_PLANE_X)
@@ -77,7 +85,7 @@ def test_a_noise_free_camera_converges_to_the_truth(rng: np.random.Generator) ->
 
 
 def test_the_track_goes_through_the_bounce_with_its_spin(rng: np.random.Generator) -> None:
-    ball = incoming(rng)
+    ball = with_prior_topspin(incoming(rng))
     t_cross, p_cross = true_crossing(ball)
     bounce = fly(ball, DEFAULT_BALL_MODEL, max_bounces=1)
     t_bounce = float(bounce.bounce_time_s[0, 0])

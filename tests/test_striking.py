@@ -1,0 +1,143 @@
+"""Stroke planning against the physics and the limits, and the return drill end to end."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot_tt.ball import DEFAULT_BALL_MODEL, BallState, impact
+from robot_tt.ball_data import load_real_ball_states
+from robot_tt.flight import BOUNCED, PLANE, fly
+from robot_tt.kinematics import RobotModel
+from robot_tt.planner import JointState, Plan
+from robot_tt.striking import REASONS, Striker, StrokeTarget
+from sim.drill import drill_balls, run_drill, summarize
+from strategy.synthetic import expert_weights
+
+CANDIDATES = [
+    StrokeTarget(np.array([x, y]), v)
+    for v in (6.0, 5.5, 5.0)
+    for x in (0.9, 0.7)
+    for y in (-0.3, 0.3)
+]
+
+
+@pytest.fixture(scope="module")
+def striker() -> Striker:
+    return Striker(RobotModel())
+
+
+def real_hits(n: int, plane_x_m: float = -1.55) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Where ``n`` real incoming balls cross the hitting plane after their bounce."""
+    balls = load_real_ball_states().mirrored_towards_robot().sample(4 * n, np.random.default_rng(7))
+    f = fly(balls.states, DEFAULT_BALL_MODEL, max_bounces=2, stop_x_m=plane_x_m)
+    ok = np.flatnonzero((f.outcome == PLANE) & (f.bounces == 1))[:n]
+    e = f.end
+    return [(e.position_world_m[i], e.velocity_world_mps[i], e.spin_world_radps[i]) for i in ok]
+
+
+def sample(plan: Plan, dt: float = 1e-3) -> list[JointState]:
+    times = np.append(np.arange(plan.start_time_s, plan.end_time_s, dt), plan.end_time_s)
+    return [plan.at(float(t)) for t in times]
+
+
+def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: Striker) -> None:
+    robot, lim = striker.robot, striker.robot.limits
+    accepted = 0
+    for hit, v_in, w_in in real_hits(12):
+        start = JointState.at_rest(striker.ready_posture(float(hit[1])))
+        stroke = striker.plan_stroke(start, 0.0, 0.5, hit, v_in, CANDIDATES, ball_spin_radps=w_in)
+        if stroke is None:
+            continue
+        accepted += 1
+        # The blade is where the ball will be, facing the planned normal, at the impact time.
+        end = stroke.plan.at(stroke.impact_time_s)
+        centre, rot = robot.racket_pose(end.position)
+        assert np.allclose(end.position, stroke.q_impact) and np.allclose(
+            end.velocity, stroke.qd_impact
+        )
+        offset = DEFAULT_BALL_MODEL.ball.radius_m + 0.5 * striker.config.blade_thickness_m
+        assert np.linalg.norm(centre + offset * rot[:, 2] - hit) < 2e-3
+        assert rot[:, 2] @ stroke.racket_normal_world > np.cos(2e-3)
+        blade_v = robot.racket_jacobian(stroke.q_impact)[:3] @ stroke.qd_impact
+        assert np.allclose(blade_v, stroke.racket_velocity_world_mps, atol=1e-6)
+        # The impact model then sends the ball where the shot was solved to go.
+        v_out, _ = impact(
+            v_in,
+            w_in,
+            stroke.racket_normal_world,
+            DEFAULT_BALL_MODEL.racket,
+            DEFAULT_BALL_MODEL.ball,
+            blade_v,
+        )
+        assert np.allclose(v_out, stroke.ball_velocity_out_world_mps, atol=0.02)
+        out = fly(BallState(hit, v_out, stroke.ball_spin_out_world_radps), DEFAULT_BALL_MODEL)
+        assert out.outcome[0] == BOUNCED
+        landing = out.bounce_position_world_m[0, 0, :2]
+        assert np.linalg.norm(landing - stroke.target.target_xy_m) < 0.03
+        # Both moves stay inside every limit, the torques included.
+        for plan in (stroke.plan, stroke.follow_through):
+            for s in sample(plan):
+                assert np.all(s.position >= lim.lower) and np.all(s.position <= lim.upper)
+                assert np.all(np.abs(s.velocity) <= lim.velocity + 1e-9)
+                tau = robot.inverse_dynamics(s.position, s.velocity, s.acceleration)
+                assert np.all(np.abs(tau) <= lim.effort)
+        assert stroke.follow_through.at(stroke.follow_through.end_time_s).velocity == pytest.approx(
+            np.zeros(robot.nq), abs=1e-9
+        )
+    assert accepted >= 8  # most real balls are playable half a second ahead
+
+
+def test_an_impossible_deadline_is_refused_with_reasons(striker: Striker) -> None:
+    hit, v_in, w_in = real_hits(1)[0]
+    before = dict(striker.rejections)
+    start = JointState.at_rest(striker.ready_posture(float(hit[1])))
+    stroke = striker.plan_stroke(
+        start, 0.0, 0.05, hit, v_in, CANDIDATES, ball_spin_radps=w_in, max_candidates=99
+    )
+    assert stroke is None
+    refused = {k: striker.rejections[k] - before[k] for k in REASONS}
+    assert sum(refused.values()) == len(CANDIDATES)
+    assert refused["late"] > 0
+
+
+def test_a_late_correction_only_turns_the_wrist(striker: Striker) -> None:
+    hit, v_in, w_in = real_hits(3)[2]
+    start = JointState.at_rest(striker.ready_posture(float(hit[1])))
+    stroke = striker.plan_stroke(start, 0.0, 0.5, hit, v_in, CANDIDATES, ball_spin_radps=w_in)
+    assert stroke is not None
+    now = 0.4
+    moved = hit + np.array([0.0, 0.01, 0.02])  # the prediction, sharper and a little different
+    fixed = striker.correct_stroke(stroke, stroke.plan.at(now), now, moved, v_in, w_in)
+    assert fixed is not None and fixed.impact_time_s == stroke.impact_time_s
+    assert np.array_equal(fixed.qd_impact, stroke.qd_impact)
+    assert np.allclose(fixed.q_impact[:6], stroke.q_impact[:6])  # gantry, joints 1-4
+    _, rot = striker.robot.racket_pose(fixed.q_impact)
+    assert rot[:, 2] @ fixed.racket_normal_world > np.cos(3e-3)
+
+
+def test_the_drill_returns_real_balls_within_the_limits() -> None:
+    balls = drill_balls(4, np.random.default_rng(5))
+    outcomes = run_drill(balls, expert_weights(), seed=5)
+    doc = summarize(outcomes)
+    for key in (
+        "balls",
+        "legal_incoming",
+        "returned",
+        "return_rate",
+        "racket_hits",
+        "landing_error_m",
+        "limit_violations",
+        "robot_table_contacts",
+        "tracker_error_m",
+        "decision_ms",
+    ):
+        assert key in doc
+    assert doc["balls"] == 4 and doc["returned"] >= 1
+    assert doc["limit_violations"]["total"] == 0 and doc["robot_table_contacts"] == 0
+    assert doc["returned"] <= doc["racket_hits"]
+    # The same seed plays the same drill.
+    again = summarize(run_drill(balls, expert_weights(), seed=5))
+    assert {k: v for k, v in again.items() if k != "decision_ms"} == {
+        k: v for k, v in doc.items() if k != "decision_ms"
+    }
