@@ -355,6 +355,10 @@ def _cmd_drill(args: argparse.Namespace) -> int:
     from sim.drill import drill_balls, run_drill, summarize
     from strategy.synthetic import expert_weights
 
+    if args.video and not args.video.lower().endswith(".mp4"):
+        raise _UsageError(
+            f"--video writes an MP4 file: give a name ending in .mp4, not {args.video!r}"
+        )
     if args.weights:
         from strategy.weights import load_weights
 

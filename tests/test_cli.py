@@ -46,6 +46,9 @@ def test_balls_table() -> None:
         ("balls", "--seed", "x"),
         ("balls", "--bogus"),
         ("nonsense",),
+        ("drill", "--balls", "0"),
+        ("drill", "--seed", "-1"),
+        ("drill", "--video", "drill.avi"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(args: tuple[str, ...]) -> None:
@@ -177,3 +180,33 @@ def test_rally_prints_strokes_and_the_decision() -> None:
     assert text.returncode == 0 and "point to" in text.stdout
     bad = run("rally", "--opponent", "bogus")
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_drill_json_has_every_figure(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    out = run("drill", "--balls", "2", "--seed", "3", "--json")
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    for key in (
+        "balls",
+        "legal_incoming",
+        "returned",
+        "return_rate",
+        "racket_hits",
+        "landing_error_m",
+        "limit_violations",
+        "robot_table_contacts",
+        "tracker_error_m",
+        "decision_ms",
+        "seed",
+    ):
+        assert key in doc, key
+    assert doc["balls"] == 2 and set(doc["decision_ms"]) >= {"p50", "p99"}
+    assert set(doc["tracker_error_m"]) == {"100ms", "300ms"}
+
+
+def test_drill_with_a_bad_weight_file_is_one_line(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    bad = tmp_path / "w.json"
+    bad.write_text('{"weights": {"speed": NaN}}')
+    out = run("drill", "--balls", "1", "--weights", str(bad))
+    assert out.returncode == 1 and "Traceback" not in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1
