@@ -17,8 +17,9 @@ For one candidate return (bounce point and speed on the opponent's court),
    (:class:`robot_tt.ik.RacketIK`), started from a striking posture whose
    slide sits where it has room to speed up and to brake;
 4. takes the joint velocity at impact as the least-norm one, weighted by the
-   joints' speed limits, that gives the blade centre its velocity (the
-   Jacobian's linear rows), refused if a joint would pass a share of its limit;
+   joints' acceleration limits, that gives the blade centre its velocity (the
+   Jacobian's linear rows), refused if a joint would pass a share of its
+   speed limit;
 5. asks Ruckig for a move that arrives exactly at the impact time, refused if
    late or past a position limit (:class:`robot_tt.planner.JointPlanner`);
 6. checks the move's torque by inverse dynamics against a share of the
@@ -242,10 +243,13 @@ class Striker:
     ) -> FloatArray:
         """The joint velocity giving the blade centre ``blade_velocity_mps`` at ``q``.
 
-        The least-norm solution in the metric of the speed limits (each joint
-        contributes in proportion to the square of its limit, so the slide and
-        the carriage carry the pace and the arm the rest). Joints in ``fixed``
-        (index: velocity) keep the given velocity and the others make up the rest.
+        The least-norm solution in a metric of the acceleration limits (each
+        joint contributes in proportion to the square of its acceleration
+        limit: a joint that speeds up slowly needs a long run-up for its
+        share, so the gantry's axes carry the pace and the shoulder little;
+        weighting by the speed limits instead left more strokes late). Joints
+        in ``fixed`` (index: velocity) keep the given velocity and the others
+        make up the rest.
         """
         jac = self.robot.racket_jacobian(q)[:3]
         w2 = self._weights2.copy()

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robot_tt.ball import BallState
+from robot_tt.ball_data import load_real_ball_states
 from robot_tt.contact import ContactEvent, Surface
 from robot_tt.controller import TorqueController
 from robot_tt.kinematics import RobotModel
@@ -54,12 +55,9 @@ class DrillConfig:
         hitting_planes_x_m: Planes where the robot may meet the ball. Of those
             the ball is predicted to cross after one bounce on its court, it
             takes the one where the ball is nearest ``hitting_height_m`` (the
-            arm then barely changes its height, the slow part of a stroke) and
-            ``hitting_x_m`` (where the slide has room for its run-up and its
-            braking), a metre of height counting as much as 3 m along x, and
+            arm then barely changes its height, the slow part of a stroke), and
             keeps it while it re-plans.
         hitting_height_m: The height of the ball the robot prefers to meet, m.
-        hitting_x_m: Where along the table it prefers to meet it, m.
         decide_margin_s: Plan once the predicted impact is at most this far ahead, s,
             and the prediction is sharp (``decide_sigma_m``), or at the latest
             ``commit_margin_s`` ahead.
@@ -82,8 +80,6 @@ class DrillConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     hitting_planes_x_m: tuple[float, ...] = (-1.65, -1.55, -1.45, -1.35)
     hitting_height_m: float = 0.25
-    hitting_x_m: float = -1.6
-    hitting_x_weight: float = 0.0
     decide_margin_s: float = 0.6
     decide_sigma_m: float = 0.04
     commit_margin_s: float = 0.4
@@ -329,7 +325,6 @@ class DrillRobot:
             if crossing is None:
                 continue
             miss = abs(float(crossing.position_world_m[2]) - c.hitting_height_m)
-            miss += abs(x - c.hitting_x_m) * c.hitting_x_weight
             if crossing.bounces + min(tracker.bounces, 1) != 1:
                 miss += 10.0  # not a legal ball (yet): only good enough to move across
             if best is None or miss < best[0]:
@@ -423,8 +418,6 @@ class DrillRobot:
 
 def drill_balls(n: int, rng: np.random.Generator) -> BallState:
     """``n`` real post-hit ball states, turned to travel towards the robot (a batch)."""
-    from robot_tt.ball_data import load_real_ball_states
-
     return load_real_ball_states().mirrored_towards_robot().sample(n, rng).states
 
 
