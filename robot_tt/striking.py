@@ -7,9 +7,9 @@ For one candidate return (bounce point and speed on the opponent's court),
    frictionless impact and the striking posture's Jacobian say whether the
    blade velocity is within reach and the blade tilt within a bound, so that
    the costly steps below run only for returns that may pass;
-1. finds the ball's velocity off the racket by inverse ballistics on the
-   spin-free model (:func:`robot_tt.shooting.outgoing_velocity`: the robot's
-   camera cannot see spin);
+1. finds the ball's velocity off the racket by inverse ballistics on the full
+   model (:func:`robot_tt.shooting.outgoing_velocity`), with the spin the
+   racket will give the ball (solved again until that spin settles);
 2. inverts the impact to the blade's normal and velocity
    (:func:`robot_tt.shooting.racket_for`, with the rubber's friction);
 3. puts the blade centre one ball radius plus half a blade behind the ball
@@ -45,7 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
 from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, impact
-from robot_tt.ik import IKResult, RacketIK, rotation_onto
+from robot_tt.ik import IKError, IKResult, RacketIK, rotation_onto
 from robot_tt.kinematics import RobotModel
 from robot_tt.planner import JointPlanner, JointState, Plan, PlanningError, Refusal
 from robot_tt.shooting import (
@@ -106,7 +106,8 @@ class StrikerConfig:
     Attributes:
         blade_thickness_m: Its blade's thickness (wood and two rubbers), m.
         nominal_hit_m: A typical hitting point (world, m): the striking posture
-            meets a ball there with the blade facing +x.
+            meets a ball there with the blade facing +x (its y is where the
+            carriage then stands; each stroke's carriage seed is the ball's y).
         strike_slide_m: The x slide's position in the striking posture, m (room
             to speed up before the impact and to brake after it); each stroke's
             IK starts from this posture.
@@ -198,11 +199,10 @@ class Striker:
         self._slide = slide
         self._wrist = np.array([robot.joint_names.index(f"panda_joint{k}") for k in (5, 6, 7)])
         seed = robot.neutral()
-        seed[0], seed[slide] = config.nominal_hit_m[1], config.strike_slide_m
+        seed[0], seed[slide] = 0.0, config.strike_slide_m
         facing = np.array([1.0, 0.0, 0.0])
-        strike = self.ik.solve(
-            np.array(config.nominal_hit_m) - self._offset * facing, facing, seed, hold=(0, slide)
-        )
+        nominal = np.array([config.nominal_hit_m[0], 0.0, config.nominal_hit_m[2]])
+        strike = self.ik.solve(nominal - self._offset * facing, facing, seed, hold=(0, slide))
         if not strike.success:
             raise StrikingError(
                 f"the striking posture (a ball at {config.nominal_hit_m}) is out of reach: "
@@ -275,7 +275,8 @@ class Striker:
         e = self.model.racket.restitution
         blade = n * (float(v_out @ n) + e * float(v_in @ n)) / (1.0 + e)
         seed = self._strike_seed.copy()
-        seed[0] = hit[1] - self.config.nominal_hit_m[1]
+        lim = self.robot.limits
+        seed[0] = float(np.clip(hit[1], lim.lower[0], lim.upper[0]))  # the posture meets y = q[0]
         qd = self.impact_velocity(seed, blade)
         return bool(
             np.all(np.abs(qd) <= self.config.velocity_fraction * self.robot.limits.velocity)
@@ -331,10 +332,13 @@ class Striker:
                 self._refuse("no_shot")
                 continue
             normal = racket.normal_world
-            ik = self._solve_ik(
-                hit - self._offset * normal, normal, hit, previous if same else None
-            )
-            if not ik.success:
+            try:
+                ik = self._solve_ik(
+                    hit - self._offset * normal, normal, hit, previous if same else None
+                )
+            except IKError:  # OSQP gave up on this target: the next candidate may be fine
+                ik = None
+            if ik is None or not ik.success:
                 self._refuse("unreachable")
                 continue
             gantry = (0, self._slide) if same and previous is not None else ()
@@ -498,7 +502,7 @@ class Striker:
             return self.ik.solve(centre, normal, previous.q_impact)
         seed = self._strike_seed.copy()
         lim = self.robot.limits
-        seed[0] = float(np.clip(hit[1] - self.config.nominal_hit_m[1], lim.lower[0], lim.upper[0]))
+        seed[0] = float(np.clip(hit[1], lim.lower[0], lim.upper[0]))
         return self.ik.solve(centre, normal, seed)
 
     def plan_return(

@@ -16,9 +16,10 @@ camera cannot see spin, but two things about it are known: an incoming ball
 carries on average the topspin of real rally strokes
 (:attr:`TrackerConfig.prior_topspin_radps`), and the table bounce adds to it
 (a fast ball leaves the table with 100 rad/s or more of topspin). The filter
-bounces the ball with that spin, and once the track has gone through the
-bounce its spin flies on with it, Magnus force included. What a particular
-ball's spin differs from that stays unseen.
+bounces the ball with that spin (its flight between detections stays
+without Magnus force: the process noise covers it), and the prediction flies
+that spin on to the plane with the Magnus force. What a particular ball's
+spin differs from that stays unseen.
 
 This module is the only one that imports filterpy.
 """
@@ -59,7 +60,8 @@ class TrackerConfig:
             starts over (the ball was hit or the track is lost).
         max_gap_s: Longest time without a detection before the track starts over.
         init_detections: Detections fitted to start a track.
-        model: The filter's flight model (without spin).
+        model: The filter's flight model between detections (without the Magnus
+            force; the spin still acts at a table bounce).
         prediction_model: The model of :meth:`BallTracker.predict_crossing`
             (with spin: the spin of a bounce is predictable).
         prior_topspin_radps: Topspin assumed for an incoming ball before its
@@ -108,9 +110,9 @@ class Crossing:
         position_covariance: (3, 3) covariance of the crossing point, m^2.
         time_sigma_s: Standard deviation of the crossing time, s.
         bounces: Table bounces predicted before the plane.
-        spin_world_radps: The spin the ball would have there had it flown in
-            without spin (rad/s): the spin a table bounce gives it, the part of
-            its real spin that the camera's positions allow one to predict.
+        spin_world_radps: The spin the ball is predicted to have there (rad/s):
+            the prior topspin carried through the table bounce, the part of its
+            real spin that can be predicted without seeing it.
     """
 
     time_s: float

@@ -36,6 +36,7 @@ from robot_tt.kinematics import RobotModel
 from robot_tt.planner import JointState, Plan
 from robot_tt.striking import Striker, Stroke, StrokeTarget
 from robot_tt.tracking import BallTracker, Crossing, TrackerConfig
+from sim import SimError
 from sim.camera import Camera, CameraConfig
 from sim.robot import RobotInterface, robot_world
 from sim.world import TableWorld
@@ -219,7 +220,8 @@ class DrillRobot:
         camera = Camera(c.camera, rng, start_time_s=start)
         tracker = BallTracker(TrackerConfig(measurement_sigma_m=max(c.camera.noise_sigma_m, 1e-4)))
         rest = self.striker.planner.plan(JointState.at_rest(ready), ready, start_time_s=start)
-        assert isinstance(rest, Plan)
+        if not isinstance(rest, Plan):
+            raise SimError(f"the robot cannot hold its ready posture ({rest.detail})")
         reference = _StrokePlayback(rest)
         stroke: Stroke | None = None
         last_plan_s = -np.inf

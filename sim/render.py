@@ -109,14 +109,19 @@ class VideoWriter:
         if self.world.time_s + 1e-12 < self._next:
             return
         self._next += self._period
-        if self._next < self.world.time_s:  # the world jumped (a new ball): start afresh
+        if self._next < self.world.time_s:  # fell behind (the world was stepped unfilmed)
             self._next = self.world.time_s + self._period
-        self._writer.send(np.ascontiguousarray(self._snap.frame()))
+        try:
+            self._writer.send(np.ascontiguousarray(self._snap.frame()))
+        except OSError as exc:
+            raise SimError(f"ffmpeg stopped writing {self.path}: {exc}") from exc
         self.frames += 1
 
     def close(self) -> None:
         """Finish the file and release the renderer."""
         try:
             self._writer.close()
+        except OSError as exc:
+            raise SimError(f"ffmpeg could not finish {self.path}: {exc}") from exc
         finally:
             self._snap.close()

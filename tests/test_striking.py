@@ -51,6 +51,7 @@ def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: S
             continue
         accepted += 1
         # The blade is where the ball will be, facing the planned normal, at the impact time.
+        assert stroke.plan.end_time_s == pytest.approx(stroke.impact_time_s, abs=1e-9)
         end = stroke.plan.at(stroke.impact_time_s)
         centre, rot = robot.racket_pose(end.position)
         assert np.allclose(end.position, stroke.q_impact) and np.allclose(
@@ -81,7 +82,7 @@ def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: S
                 assert np.all(s.position >= lim.lower) and np.all(s.position <= lim.upper)
                 assert np.all(np.abs(s.velocity) <= lim.velocity + 1e-9)
                 tau = robot.inverse_dynamics(s.position, s.velocity, s.acceleration)
-                assert np.all(np.abs(tau) <= lim.effort)
+                assert np.all(np.abs(tau) <= striker.config.torque_fraction * lim.effort + 1e-6)
         assert stroke.follow_through.at(stroke.follow_through.end_time_s).velocity == pytest.approx(
             np.zeros(robot.nq), abs=1e-9
         )
@@ -133,9 +134,9 @@ def test_the_drill_returns_real_balls_within_the_limits() -> None:
         "decision_ms",
     ):
         assert key in doc
-    assert doc["balls"] == 4 and doc["returned"] >= 1
+    assert doc["balls"] == 4 and doc["legal_incoming"] == 4
+    assert doc["return_rate"] >= 0.5  # 3 of 4 here; the 200-ball figure is in the README
     assert doc["limit_violations"]["total"] == 0 and doc["robot_table_contacts"] == 0
-    assert doc["returned"] <= doc["racket_hits"]
     # The same seed plays the same drill.
     again = summarize(run_drill(balls, expert_weights(), seed=5))
     assert {k: v for k, v in again.items() if k != "decision_ms"} == {

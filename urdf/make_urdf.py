@@ -15,7 +15,7 @@ stay a body).
 
 The robot stands 0.5 m behind the robot's end line (x = -1.37 m) with its
 arm's base at the height of the playing surface, facing +x. A two-axis gantry
-carries it (DESIGN section 5): a carriage along y by up to 0.8 m either way,
+carries it (DESIGN section 5): a carriage along y by up to 1 m either way,
 and on it a short slide along x that gives the stroke its pace (the Panda's
 joint speeds alone hold the blade to about 1 m/s along x at hitting height,
 and a return needs 2 to 4 m/s). Joint limits beyond what URDF holds
@@ -41,9 +41,10 @@ GANTRY = {"lower": -1.0, "upper": 1.0, "velocity": 3.0, "effort": 800.0}
 """Gantry travel (m), speed (m/s) and force (N): a belt-driven linear axis."""
 
 SLIDE = {"lower": -0.75, "upper": 0.3, "velocity": 4.0, "effort": 1000.0}
-"""The x slide's travel from the mount (m), speed (m/s) and force (N): a short
-belt-driven axis (catalogue belt axes reach 5 m/s and 50 m/s^2); forward of
-+0.15 m the arm would come within 0.35 m of the end line."""
+"""The x slide's travel from the mount (m), speed (m/s) and force (N): a belt-driven
+axis (catalogue belt axes reach 5 m/s and 50 m/s^2). The travel holds a run-up
+to 3.5 m/s and a gentle brake after it; at +0.3 m the arm's base stands 0.2 m
+behind the end line (the drill measures zero robot-table contacts)."""
 
 # Franka's published limits (Franka Control Interface documentation, "Robot and interface
 # specifications"): accelerations in rad/s^2 and jerks in rad/s^3 per joint.
