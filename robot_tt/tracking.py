@@ -1,32 +1,30 @@
 """Ball tracking from camera detections: an extended Kalman filter on filterpy.
 
-The state is the ball centre and velocity in the world frame, (x, y, z, vx,
-vy, vz) in m and m/s. Between detections it is flown with the shared ball
-model without spin (:meth:`robot_tt.ball.BallModel.without_spin_effects`: a
-camera does not see spin), through the table bounce; the spin the model
-leaves out is covered by white acceleration noise in flight and by extra
-velocity noise at a bounce. The transition's Jacobian is taken by central
-differences over one batch flight. Each detection is gated by its Mahalanobis
-distance before the update (a gross outlier is rejected, not averaged in); a
-non-finite one is rejected outright; gaps are bridged by prediction, and a
-track that keeps rejecting detections or has not seen one for too long
-starts over. :meth:`BallTracker.predict_crossing` flies the estimate and its
-uncertainty (by sigma points) to a hitting plane with the full model. The
-camera cannot see spin, but two things about it are known: an incoming ball
-carries on average the topspin of real rally strokes
-(:attr:`TrackerConfig.prior_topspin_radps`), and the table bounce adds to it
-(a fast ball leaves the table with 100 rad/s or more of topspin). The filter
-bounces the ball with that spin (its flight between detections stays
-without Magnus force: the process noise covers it), and the prediction flies
-that spin on to the plane with the Magnus force. What a particular ball's
-spin differs from that stays unseen.
+The state is the ball centre, velocity and spin in the world frame, (x, y, z,
+vx, vy, vz, wx, wy, wz) in m, m/s and rad/s. A camera does not see spin, but
+the filter does not need to: between detections the state is flown with the
+full shared ball model (gravity, drag and the Magnus force of its spin)
+through the table bounce, so the spin shows in the curvature of the flight
+(the Magnus force of 100 rad/s at 5 m/s is about 3 m/s^2) and in how the
+bounce turns the velocity (the table's friction acts on the spin). A new
+track starts from the mean spin of real rally strokes, with their spread
+(:attr:`TrackerConfig.prior_spin_radps`); the spin about the line of flight
+gives no Magnus force and stays near that prior. The transition's Jacobian
+is taken by central differences over one batch flight; small white
+acceleration and spin noise cover what the model leaves out, and extra noise
+at a bounce covers the table's contact. Each detection is gated by its
+Mahalanobis distance before the update (a gross outlier is rejected, not
+averaged in); a non-finite one is rejected outright; gaps are bridged by
+prediction, and a track that keeps rejecting detections or has not seen one
+for too long starts over. :meth:`BallTracker.predict_crossing` flies the
+estimate and its uncertainty (by sigma points) to a hitting plane.
 
 This module is the only one that imports filterpy.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
@@ -35,6 +33,9 @@ from numpy.typing import ArrayLike, NDArray
 from robot_tt import RobotTTError
 from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, BallState, rk4_step
 from robot_tt.flight import PLANE, TIME, fly
+from robot_tt.geometry import ITTF_TABLE
+
+_N = 9  # state: position, velocity, spin
 
 FloatArray = NDArray[np.float64]
 
@@ -49,39 +50,37 @@ class TrackerConfig:
 
     Attributes:
         measurement_sigma_m: Detection noise per axis (the camera's).
-        accel_sigma_mps2: White acceleration noise of the flight, for the
-            unmodelled Magnus force (chosen on simulated tracks: larger values
-            follow spinning balls no better and make the velocity noisier).
-        bounce_velocity_sigma_mps: Velocity noise added at a table bounce
-            (the unknown spin changes the bounce).
+        accel_sigma_mps2: White acceleration noise of the flight (what the
+            model leaves out: the sim's and the real air differ a little).
+        spin_sigma_radps: Random walk of the spin, rad/s per square root of s.
+        bounce_velocity_sigma_mps: Velocity noise added at a table bounce.
+        bounce_spin_sigma_radps: Spin noise added at a table bounce, rad/s.
         gate_chi2: Largest squared Mahalanobis distance of a detection that is
             accepted (16.3: 99.9 % of good detections, three degrees of freedom).
         max_rejections: Consecutive rejected detections after which the track
             starts over (the ball was hit or the track is lost).
         max_gap_s: Longest time without a detection before the track starts over.
         init_detections: Detections fitted to start a track.
-        model: The filter's flight model between detections (without the Magnus
-            force; the spin still acts at a table bounce).
-        prediction_model: The model of :meth:`BallTracker.predict_crossing`
-            (with spin: the spin of a bounce is predictable).
-        prior_topspin_radps: Topspin assumed for an incoming ball before its
-            bounce, rad/s, about the horizontal axis across its path: the mean
-            over the shipped real post-hit states (36 rad/s, standard deviation
-            38; their mean sidespin is under 2 rad/s). Against a zero prior it
-            cuts the error of the spin predicted at the hitting plane from 43
-            to 30 rad/s RMS and of the height there from 6 to 4 cm.
+        model: The ball model of the filter and of its predictions.
+        prior_spin_radps: Mean spin of a new track, rad/s, in the ball's path
+            frame: about the line of flight, about the horizontal axis across
+            it (positive: topspin), about the vertical. The mean over the
+            shipped real post-hit states.
+        prior_spin_sigma_radps: Their standard deviations, rad/s, same frame.
     """
 
     measurement_sigma_m: float = 0.003
-    accel_sigma_mps2: float = 1.0
-    bounce_velocity_sigma_mps: float = 0.3
+    accel_sigma_mps2: float = 0.3
+    spin_sigma_radps: float = 5.0
+    bounce_velocity_sigma_mps: float = 0.05
+    bounce_spin_sigma_radps: float = 10.0
     gate_chi2: float = 16.27
     max_rejections: int = 4
     max_gap_s: float = 0.1
     init_detections: int = 3
-    model: BallModel = field(default_factory=DEFAULT_BALL_MODEL.without_spin_effects)
-    prediction_model: BallModel = DEFAULT_BALL_MODEL
-    prior_topspin_radps: float = 36.0
+    model: BallModel = DEFAULT_BALL_MODEL
+    prior_spin_radps: tuple[float, float, float] = (-0.9, 36.2, -1.7)
+    prior_spin_sigma_radps: tuple[float, float, float] = (26.1, 38.1, 25.7)
 
 
 @dataclass(frozen=True)
@@ -90,13 +89,14 @@ class BallEstimate:
 
     Attributes:
         time_s: Time of the estimate, s.
-        position_world_m, velocity_world_mps: Mean state.
-        covariance: (6, 6) covariance of (position, velocity).
+        position_world_m, velocity_world_mps, spin_world_radps: Mean state.
+        covariance: (9, 9) covariance of (position, velocity, spin).
     """
 
     time_s: float
     position_world_m: FloatArray
     velocity_world_mps: FloatArray
+    spin_world_radps: FloatArray
     covariance: FloatArray
 
 
@@ -110,9 +110,8 @@ class Crossing:
         position_covariance: (3, 3) covariance of the crossing point, m^2.
         time_sigma_s: Standard deviation of the crossing time, s.
         bounces: Table bounces predicted before the plane.
-        spin_world_radps: The spin the ball is predicted to have there (rad/s):
-            the prior topspin carried through the table bounce, the part of its
-            real spin that can be predicted without seeing it.
+        spin_world_radps: The spin the ball is predicted to have there (rad/s),
+            the estimate carried through the table bounce.
     """
 
     time_s: float
@@ -133,8 +132,8 @@ class BallTracker:
 
     def __init__(self, config: TrackerConfig = TrackerConfig()) -> None:
         self.config = config
-        self._kf = KalmanFilter(dim_x=6, dim_z=3)
-        self._kf.H = np.hstack([np.eye(3), np.zeros((3, 3))])
+        self._kf = KalmanFilter(dim_x=_N, dim_z=3)
+        self._kf.H = np.hstack([np.eye(3), np.zeros((3, _N - 3))])
         self._kf.R = np.eye(3) * config.measurement_sigma_m**2
         self._time: float | None = None
         self._seed: list[tuple[float, FloatArray]] = []
@@ -149,8 +148,6 @@ class BallTracker:
         """Times the track started over."""
         self.bounces = 0
         """Table bounces the track has gone through since the last :meth:`reset`."""
-        self.spin_world_radps = np.zeros(3)
-        """The spin its last bounce gave the ball (rad/s; zero before a bounce)."""
 
     # --- state -------------------------------------------------------------------------
 
@@ -159,11 +156,15 @@ class BallTracker:
         """Whether a track is running (enough detections have been fitted)."""
         return self._time is not None
 
+    @property
+    def spin_world_radps(self) -> FloatArray:
+        """The estimated spin at the last detection, rad/s (zero without a track)."""
+        return np.zeros(3) if self._time is None else self._kf.x[6:, 0].copy()
+
     def reset(self) -> None:
         """Forget the ball (for example after it was struck)."""
         self._forget()
         self.bounces = 0
-        self.spin_world_radps = np.zeros(3)
 
     def _forget(self) -> None:
         self._time = None
@@ -184,7 +185,7 @@ class BallTracker:
         if time_s is not None and time_s > t:
             x, p, _ = self._propagate(x, p, time_s - t)
             t = time_s
-        return BallEstimate(t, x[:3], x[3:], p)
+        return BallEstimate(t, x[:3], x[3:6], x[6:], p)
 
     # --- filtering ---------------------------------------------------------------------
 
@@ -209,9 +210,7 @@ class BallTracker:
             self._restart()
             return self._seed_track(capture_time_s, z)
         x, p, bounced = self._propagate(self._kf.x[:, 0], self._kf.P, dt)
-        if bounced is not None:
-            self.bounces += 1
-            self.spin_world_radps = bounced
+        self.bounces += bounced
         innovation = z - x[:3]
         s = p[:3, :3] + self._kf.R
         d2 = float(innovation @ np.linalg.solve(s, innovation))
@@ -251,57 +250,72 @@ class BallTracker:
             return False
         span = float(times.max() - times.min())
         var_p = c.measurement_sigma_m**2
-        var_v = 2.0 * var_p / max(span, 1e-3) ** 2 + (c.accel_sigma_mps2 * span) ** 2
-        self._kf.x = np.concatenate([coef[0], coef[1]])[:, None]
-        self._kf.P = np.diag([var_p] * 3 + [var_v] * 3)
+        # The fit leaves out drag and the Magnus force (up to about 5 m/s^2 over the span).
+        var_v = 2.0 * var_p / max(span, 1e-3) ** 2 + (5.0 * span) ** 2
+        spin, spin_cov = self._spin_prior(coef[1])
+        self._kf.x = np.concatenate([coef[0], coef[1], spin])[:, None]
+        p0 = np.zeros((_N, _N))
+        p0[:6, :6] = np.diag([var_p] * 3 + [var_v] * 3)
+        p0[6:, 6:] = spin_cov
+        self._kf.P = p0
         self._time = t
         self._seed.clear()
         self.accepted += c.init_detections
         return True
 
-    def _spin_for(self, velocities: FloatArray) -> FloatArray:
-        """(N, 3) spins for balls at these velocities: the prior topspin before the
-        track's bounce, the bounce's spin after it."""
-        if self.bounces:
-            return np.tile(self.spin_world_radps, (velocities.shape[0], 1))
-        across = np.cross(np.array([0.0, 0.0, 1.0]), velocities)
-        length = np.linalg.norm(across, axis=1, keepdims=True)
-        return self.config.prior_topspin_radps * across / np.maximum(length, 1e-9)
+    def _spin_prior(self, velocity_world_mps: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Mean and covariance of a new track's spin, from the prior in the path
+        frame of a ball with this velocity (rad/s)."""
+        c = self.config
+        along = np.array([velocity_world_mps[0], velocity_world_mps[1], 0.0])
+        length = float(np.linalg.norm(along))
+        along = along / length if length > 1e-9 else np.array([1.0, 0.0, 0.0])
+        up = np.array([0.0, 0.0, 1.0])
+        frame = np.column_stack([along, np.cross(up, along), up])  # path frame to world
+        mean = frame @ np.asarray(c.prior_spin_radps, dtype=float)
+        cov = frame @ np.diag(np.asarray(c.prior_spin_sigma_radps, dtype=float) ** 2) @ frame.T
+        return mean, cov
 
-    def _flight(
-        self, states: FloatArray, dt: float
-    ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
-        """Fly (N, 6) states for ``dt``; also whether each bounced on the table, and
-        the spin of each after its bounce (zero without one)."""
+    def _flight(self, states: FloatArray, dt: float) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """Fly (N, 9) states for ``dt``; also whether each bounced on the table."""
         model = self.config.model
-        ball = BallState(states[:, :3], states[:, 3:], self._spin_for(states[:, 3:]))
+        states = states.copy()
+        # An update can pull the estimate of a ball that is bouncing down to the table's
+        # surface or into it; the flight would then miss the bounce (it looks for the
+        # surface being crossed), so such a state starts just above the surface.
+        r = model.ball.radius_m
+        into = (states[:, 2] < r + 1e-6) & (states[:, 5] < 0.0) & ITTF_TABLE.on_surface(states)
+        states[into, 2] = r + 1e-6
+        ball = BallState(states[:, :3], states[:, 3:6], states[:, 6:])
         f = fly(ball, model, max_bounces=2, max_time_s=dt, dt_s=min(0.01, max(dt, 1e-4)))
-        end = np.hstack([f.end.position_world_m, f.end.velocity_world_mps])
+        end = np.hstack([f.end.position_world_m, f.end.velocity_world_mps, f.end.spin_world_radps])
         off = f.outcome != TIME  # beside the table or at the net: fly on without obstacles
         if np.any(off):
             left = dt - f.end_time_s[off]
-            p, v = end[off, :3], end[off, 3:]
-            p, v = rk4_step(p, v, np.zeros_like(p), left[:, None], model)
-            end[off] = np.hstack([p, v])
-        return end, f.bounces > 0, f.end.spin_world_radps
+            p, v = rk4_step(end[off, :3], end[off, 3:6], end[off, 6:], left[:, None], model)
+            end[off, :6] = np.hstack([p, v])
+        return end, f.bounces > 0
 
     def _propagate(
         self, x: FloatArray, p: FloatArray, dt: float
-    ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    ) -> tuple[FloatArray, FloatArray, bool]:
         """Mean and covariance after ``dt`` (Jacobian by central differences), and
-        the spin of the mean's table bounce (None if it did not bounce)."""
+        whether the mean bounced on the table."""
         if dt <= 0.0:
-            return x.copy(), p.copy(), None
-        eps = np.array([1e-4] * 3 + [1e-3] * 3)
+            return x.copy(), p.copy(), False
+        c = self.config
+        eps = np.array([1e-4] * 3 + [1e-3] * 3 + [0.1] * 3)
         probes = np.vstack([x, x + np.diag(eps), x - np.diag(eps)])
-        out, bounced, spin = self._flight(probes, dt)
-        jac = (out[1:7] - out[7:13]).T / (2.0 * eps)
-        q = self.config.accel_sigma_mps2**2
-        block = np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]]) * q
-        big_q = np.kron(block, np.eye(3))
+        out, bounced = self._flight(probes, dt)
+        jac = (out[1 : _N + 1] - out[_N + 1 :]).T / (2.0 * eps)
+        q = np.zeros((_N, _N))
+        block = np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]]) * c.accel_sigma_mps2**2
+        q[:6, :6] = np.kron(block, np.eye(3))
+        q[6:, 6:] = np.eye(3) * c.spin_sigma_radps**2 * dt
         if bounced[0]:
-            big_q[3:, 3:] += np.eye(3) * self.config.bounce_velocity_sigma_mps**2
-        return out[0], jac @ p @ jac.T + big_q, (spin[0].copy() if bounced[0] else None)
+            q[3:6, 3:6] += np.eye(3) * c.bounce_velocity_sigma_mps**2
+            q[6:, 6:] += np.eye(3) * c.bounce_spin_sigma_radps**2
+        return out[0], jac @ p @ jac.T + q, bool(bounced[0])
 
     # --- prediction --------------------------------------------------------------------
 
@@ -313,23 +327,23 @@ class BallTracker:
     ) -> Crossing | None:
         """Where the ball will cross ``x = x_plane_m``, from the latest estimate.
 
-        The mean and covariance are carried by 13 sigma points (the unscented
-        transform) through the flight, table bounces included. None if no
-        track is running or the mean does not reach the plane.
+        The mean and covariance are carried by 19 sigma points (the unscented
+        transform, spin included) through the flight, table bounces included.
+        None if no track is running or the mean does not reach the plane.
         """
         if self._time is None:
             return None
         x = self._kf.x[:, 0]
-        n = 6
-        kappa = 3.0 - n
+        n = _N
+        kappa = 1.0
         root = np.linalg.cholesky((n + kappa) * (self._kf.P + 1e-12 * np.eye(n)))
         points = np.vstack([x, x + root.T, x - root.T])
         weights = np.full(2 * n + 1, 0.5 / (n + kappa))
         weights[0] = kappa / (n + kappa)
-        ball = BallState(points[:, :3], points[:, 3:], self._spin_for(points[:, 3:]))
+        ball = BallState(points[:, :3], points[:, 3:6], points[:, 6:])
         f = fly(
             ball,
-            self.config.prediction_model,
+            self.config.model,
             max_bounces=2,
             stop_x_m=x_plane_m,
             stop_towards_negative_x=towards_negative_x,

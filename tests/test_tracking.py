@@ -36,12 +36,27 @@ def incoming(rng: np.random.Generator) -> BallState:
             return ball
 
 
-def with_prior_topspin(ball: BallState) -> BallState:
-    """The ball with the topspin the tracker assumes for an incoming ball."""
+def with_spin_from_the_prior(ball: BallState, rng: np.random.Generator) -> BallState:
+    """The ball with a spin drawn from the tracker's prior (real strokes' spread)."""
+    c = TrackerConfig()
     v = np.asarray(ball.velocity_world_mps, dtype=float)
-    across = np.cross([0.0, 0.0, 1.0], v)
-    spin = TrackerConfig().prior_topspin_radps * across / np.linalg.norm(across)
+    along = np.array([v[0], v[1], 0.0]) / np.hypot(v[0], v[1])
+    up = np.array([0.0, 0.0, 1.0])
+    frame = np.column_stack([along, np.cross(up, along), up])
+    spin = frame @ (
+        np.array(c.prior_spin_radps) + np.array(c.prior_spin_sigma_radps) * rng.normal(size=3)
+    )
     return BallState(ball.position_world_m, v, spin)
+
+
+def spun_incoming(rng: np.random.Generator) -> tuple[BallState, float]:
+    """An incoming ball with prior spin that bounces once, then reaches the plane;
+    and the time of its bounce."""
+    while True:
+        ball = with_spin_from_the_prior(incoming(rng), rng)
+        f = fly(ball, DEFAULT_BALL_MODEL, max_bounces=2, stop_x_m=HIT_PLANE_X)
+        if f.outcome[0] == PLANE and f.bounces[0] == 1:
+            return ball, float(f.bounce_time_s[0, 0])
 
 
 def true_crossing(ball: BallState, model=DEFAULT_BALL_MODEL) -> tuple[float, np.ndarray]:  # type: ignore[no-untyped-def]
@@ -72,33 +87,45 @@ def track(
 
 
 def test_a_noise_free_camera_converges_to_the_truth(rng: np.random.Generator) -> None:
-    # A ball that comes in with the prior's topspin, flown with the full model: the
-    # table bounce adds topspin, whose Magnus force the prediction includes.
-    for _ in range(3):
-        ball = with_prior_topspin(incoming(rng))
+    # Spinning balls flown with the full model: once the filter has seen the bounce,
+    # the prediction of the crossing and of the spin there converge to the truth.
+    for _ in range(4):
+        ball, t_bounce = spun_incoming(rng)
         t_cross, p_cross = true_crossing(ball)
-        tracker = track(ball, PERFECT_CAMERA, rng, 0.5 * t_cross)
+        tracker = track(ball, PERFECT_CAMERA, rng, 0.5 * (t_bounce + t_cross))
+        assert tracker.bounces == 1
         pred = tracker.predict_crossing(HIT_PLANE_X)
-        assert pred is not None and pred.bounces == 1
-        assert np.linalg.norm(pred.position_world_m - p_cross) < 2e-3
-        assert abs(pred.time_s - t_cross) < 2e-3
-
-
-def test_the_track_goes_through_the_bounce_with_its_spin(rng: np.random.Generator) -> None:
-    ball = with_prior_topspin(incoming(rng))
-    t_cross, p_cross = true_crossing(ball)
-    bounce = fly(ball, DEFAULT_BALL_MODEL, max_bounces=1)
-    t_bounce = float(bounce.bounce_time_s[0, 0])
-    tracker = track(ball, PERFECT_CAMERA, rng, 0.5 * (t_bounce + t_cross))
-    assert tracker.bounces == 1
-    true_spin = bounce.bounce_spin_out_world_radps[0, 0]
-    assert np.linalg.norm(true_spin) > 50.0  # a bounce gives a fast ball topspin
-    assert np.linalg.norm(tracker.spin_world_radps - true_spin) < 0.05 * np.linalg.norm(true_spin)
-    pred = tracker.predict_crossing(HIT_PLANE_X)
-    assert pred is not None and pred.bounces == 0  # the bounce is behind it now
-    assert np.linalg.norm(pred.position_world_m - p_cross) < 2e-3
+        assert pred is not None and pred.bounces == 0  # the bounce is behind it now
+        assert np.linalg.norm(pred.position_world_m - p_cross) < 4e-3
+        assert abs(pred.time_s - t_cross) < 1e-3
+        spin = fly(ball, max_bounces=2, stop_x_m=HIT_PLANE_X).end.spin_world_radps[0]
+        assert np.linalg.norm(pred.spin_world_radps - spin) < 15.0
     tracker.reset()
     assert tracker.bounces == 0 and not np.any(tracker.spin_world_radps)
+
+
+def test_the_spin_is_estimated_from_the_flight(rng: np.random.Generator) -> None:
+    # A camera sees no spin, but the Magnus force bends the flight and the table's
+    # friction turns the bounce: with the default camera the spin predicted at the
+    # plane is far closer to the truth than the prior's guess.
+    errors, prior_errors = [], []
+    c = TrackerConfig()
+    for _ in range(8):
+        ball, _ = spun_incoming(rng)
+        t_cross, _ = true_crossing(ball)
+        tracker = track(ball, CameraConfig(), rng, t_cross - 0.1)
+        pred = tracker.predict_crossing(HIT_PLANE_X)
+        assert pred is not None
+        truth = fly(ball, max_bounces=2, stop_x_m=HIT_PLANE_X).end.spin_world_radps[0]
+        v = np.asarray(ball.velocity_world_mps)
+        along = np.array([v[0], v[1], 0.0]) / np.hypot(v[0], v[1])
+        frame = np.column_stack([along, np.cross([0.0, 0.0, 1.0], along), [0.0, 0.0, 1.0]])
+        guess = BallState(ball.position_world_m, v, frame @ np.array(c.prior_spin_radps))
+        prior = fly(guess, max_bounces=2, stop_x_m=HIT_PLANE_X).end.spin_world_radps[0]
+        errors.append(float(np.linalg.norm(pred.spin_world_radps - truth)))
+        prior_errors.append(float(np.linalg.norm(prior - truth)))
+    rms, prior_rms = (float(np.sqrt(np.mean(np.square(e)))) for e in (errors, prior_errors))
+    assert rms < 20.0 and rms < 0.5 * prior_rms
 
 
 def test_noise_drops_and_outliers_do_not_derail_it(rng: np.random.Generator) -> None:
@@ -118,7 +145,7 @@ def test_noise_drops_and_outliers_do_not_derail_it(rng: np.random.Generator) -> 
     assert float(np.sqrt(np.mean(np.square(errors)))) < 0.025
 
 
-def test_a_spinning_ball_seen_by_a_spin_blind_tracker_is_still_tracked(
+def test_a_ball_with_a_spin_far_from_the_prior_is_still_tracked(
     rng: np.random.Generator,
 ) -> None:
     errors = []
@@ -130,7 +157,7 @@ def test_a_spinning_ball_seen_by_a_spin_blind_tracker_is_still_tracked(
         pred = tracker.predict_crossing(HIT_PLANE_X)
         assert pred is not None
         errors.append(float(np.linalg.norm(pred.position_world_m - p_cross)))
-    assert max(errors) < 0.05
+    assert max(errors) < 0.03
 
 
 def test_nan_detections_are_rejected_not_propagated(rng: np.random.Generator) -> None:
