@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
 
 from robot_tt import RobotTTError
 from robot_tt.kinematics import JointLimits
@@ -114,6 +114,11 @@ class JointPlanner:
         check_step_s: Sampling step of the position check, s. Between samples a
             joint can pass its sampled peak by at most ``a dt^2 / 8`` (10 um at
             the fastest joint's acceleration), far inside the margin.
+        synchronize: Whether all joints arrive together (Ruckig's time
+            synchronization, the default). Without, each joint arrives as soon
+            as it can: a move whose end time does not matter (getting ready)
+            then does not hold the fast axes back to the pace of the slowest
+            joint. Moves that must arrive on time are always synchronized.
     """
 
     def __init__(
@@ -122,11 +127,13 @@ class JointPlanner:
         position_margin: float = 0.02,
         speed_fraction: float = 0.95,
         check_step_s: float = 0.002,
+        synchronize: bool = True,
     ) -> None:
         self.limits = limits
         self.margin = position_margin
         self.fraction = speed_fraction
         self.check_step_s = check_step_s
+        self.synchronize = synchronize
         self._dofs = int(limits.lower.shape[0])
         self._otg = Ruckig(self._dofs)
 
@@ -160,6 +167,8 @@ class JointPlanner:
         inp.max_jerk = (f * lim.jerk).tolist()
         if arrive_in_s is not None:
             inp.minimum_duration = float(arrive_in_s)
+        elif not self.synchronize:
+            inp.synchronization = Synchronization.No
         trajectory = Trajectory(self._dofs)
         try:
             result = self._otg.calculate(inp, trajectory)

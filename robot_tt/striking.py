@@ -120,6 +120,13 @@ class StrikerConfig:
             the racket gives the ball until that spin changes by less than the
             tolerance (rad/s) between passes; no settling in that many passes is
             a refused shot.
+        ready_fractions: Shares of the limits a hurried move to a ready posture
+            tries, fastest first, until one passes the torque check; each joint
+            then moves on its own (the carriage does not wait for the arm).
+        correction_tolerance_m, correction_tolerance_mps: How far a late wrist
+            correction (:meth:`Striker.correct_stroke`) may leave the blade
+            centre from where the new prediction needs it (m), and its
+            velocity from the new shot's (m/s).
         max_tilt_rad: The screen's largest angle between the blade normal and +x
             (the striking posture's normal): steeper strokes need postures far
             from the ready one, which Ruckig cannot reach in time.
@@ -135,6 +142,9 @@ class StrikerConfig:
     max_tilt_rad: float = 0.6
     spin_passes: int = 6
     spin_tolerance_radps: float = 3.0
+    ready_fractions: tuple[float, ...] = (0.9, 0.7, 0.5)
+    correction_tolerance_m: float = 0.015
+    correction_tolerance_mps: float = 0.2
 
 
 @dataclass(frozen=True)
@@ -192,6 +202,10 @@ class Striker:
         self.planner = JointPlanner(robot.limits)
         self._braking = tuple(
             JointPlanner(robot.limits, speed_fraction=f) for f in (0.45, 0.6, 0.8)
+        )
+        self._hurry = tuple(
+            JointPlanner(robot.limits, speed_fraction=f, synchronize=False)
+            for f in config.ready_fractions
         )
         self._offset = self.model.ball.radius_m + 0.5 * config.blade_thickness_m
         self._weights2 = robot.limits.acceleration**2
@@ -390,14 +404,21 @@ class Striker:
         Close to the impact a full re-plan is often too late for the gantry and
         the shoulder, but the prediction is then at its sharpest, and what it
         changes most is the direction the ball must leave in. This keeps every
-        joint's impact position and velocity and the impact time, re-solves the
-        shot and the blade normal for the new prediction, and turns the normal
-        with the three wrist joints (Gauss-Newton on the angular Jacobian).
-        Refused (None) if the turn is not reached or the move fails a check.
+        other joint's impact position and velocity and the impact time,
+        re-solves the shot and the blade normal for the new prediction, and
+        turns the normal with the three wrist joints (Gauss-Newton on the
+        angular Jacobian). Refused (None) if the turn is not reached, if the
+        blade centre then misses the new hitting point or its velocity the new
+        shot's by more than ``correction_tolerance_m`` and
+        ``correction_tolerance_mps`` (the wrist cannot carry the blade to a
+        ball that has moved), or if the move fails a check.
         """
         hit = np.asarray(ball_position_m, dtype=float)
         v_in = np.asarray(ball_velocity_mps, dtype=float)
         w_in = np.asarray(ball_spin_radps, dtype=float)
+        c = self.config
+        if np.linalg.norm(hit - previous.hit_point_m) > 2.0 * c.correction_tolerance_m:
+            return None  # far beyond what turning the blade can make up
         try:
             shot, racket, spin_out = self._shot(hit, v_in, w_in, previous.target, previous)
         except ShootingError:
@@ -417,6 +438,15 @@ class Striker:
             q[wrist] = np.clip(q[wrist], lim.lower[wrist] + margin, lim.upper[wrist] - margin)
         else:
             return None
+        centre, _ = self.robot.racket_pose(q)
+        blade_velocity = self.robot.racket_jacobian(q)[:3] @ previous.qd_impact
+        if (
+            np.linalg.norm(centre - (hit - self._offset * racket.normal_world))
+            > c.correction_tolerance_m
+            or np.linalg.norm(blade_velocity - racket.velocity_world_mps)
+            > c.correction_tolerance_mps
+        ):
+            return None
         plan = _plan(
             self.planner,
             now,
@@ -432,8 +462,10 @@ class Striker:
             return None
         return replace(
             previous,
+            hit_point_m=hit,
             q_impact=q,
             racket_normal_world=racket.normal_world,
+            racket_velocity_world_mps=blade_velocity,
             ball_velocity_out_world_mps=shot.velocity_world_mps,
             ball_spin_out_world_radps=spin_out,
             plan=plan,
@@ -506,13 +538,19 @@ class Striker:
         return self.ik.solve(centre, normal, seed)
 
     def plan_return(
-        self, now: JointState, now_s: float, carriage_y_m: float | None = None
+        self,
+        now: JointState,
+        now_s: float,
+        carriage_y_m: float | None = None,
+        hurry: bool = False,
     ) -> Plan | None:
         """The move to the ready posture with the carriage at ``carriage_y_m``
         (default: where it is), as gently as it can be made within the limits
-        and torques; None if no such move was found (keep the current plan)."""
+        and torques; with ``hurry``, as fast (each joint on its own, so that
+        the carriage does not wait for the arm: see ``ready_fractions``). None
+        if no such move was found (keep the current plan)."""
         y = float(now.position[0]) if carriage_y_m is None else carriage_y_m
-        for planner in self._braking:
+        for planner in self._hurry if hurry else self._braking:
             plan = _plan(planner, now, self.ready_posture(y), start_time_s=now_s)
             if isinstance(plan, Plan) and self._torque_ok(plan):
                 return plan

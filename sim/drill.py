@@ -56,8 +56,9 @@ class DrillConfig:
         hitting_planes_x_m: Planes where the robot may meet the ball. Of those
             the ball is predicted to cross after one bounce on its court, it
             takes the one where the ball is nearest ``hitting_height_m`` (the
-            arm then barely changes its height, the slow part of a stroke), and
-            keeps it while it re-plans.
+            arm then barely changes its height, the slow part of a stroke), or
+            if no stroke fits there the next best, and keeps it while it
+            re-plans.
         hitting_height_m: The height of the ball the robot prefers to meet, m.
         decide_margin_s: Plan once the predicted impact is at most this far ahead, s,
             and the prediction is sharp (``decide_sigma_m``), or at the latest
@@ -81,14 +82,14 @@ class DrillConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     hitting_planes_x_m: tuple[float, ...] = (-1.65, -1.55, -1.45, -1.35)
     hitting_height_m: float = 0.25
-    decide_margin_s: float = 0.6
+    decide_margin_s: float = 0.7
     decide_sigma_m: float = 0.04
-    commit_margin_s: float = 0.4
+    commit_margin_s: float = 0.55
     moved_m: float = 0.04
     replan_every_s: float = 0.02
     freeze_before_s: float = 0.08
     max_time_s: float = 2.5
-    max_checks: int = 4
+    max_checks: int = 40
     grid: CandidateGrid = field(
         default_factory=lambda: CandidateGrid(speeds_mps=(4.5, 5.0, 5.5, 6.0))
     )
@@ -247,14 +248,15 @@ class DrillRobot:
                 and (stroke is None or stroke.impact_time_s - now > c.freeze_before_s)
             ):
                 last_plan_s = now
-                predicted = self._predict(
-                    tracker, predictions, now, None if stroke is None else plane
-                )
-                crossing = None if predicted is None else predicted[1]
-                legal = predicted is not None and predicted[2]
-                if crossing is not None and stroke is None:  # meanwhile, go across to the ball
+                ranked = self._predict(tracker, predictions, now, None if stroke is None else plane)
+                crossing = ranked[0][1] if ranked else None
+                legal = bool(ranked) and ranked[0][2]
+                if crossing is not None and stroke is None:  # meanwhile, get ready for the ball
                     across = self.striker.plan_return(
-                        reference.at(now), now, float(crossing.position_world_m[1])
+                        reference.at(now),
+                        now,
+                        float(crossing.position_world_m[1]),
+                        hurry=True,
                     )
                     if across is not None:
                         reference.plan = across
@@ -266,12 +268,17 @@ class DrillRobot:
                 )
                 if legal and sharp and ahead <= c.decide_margin_s:
                     t0 = time.perf_counter()
-                    new = self._decide(now, reference.at(now), crossing, stroke)
+                    # A first decision falls back to the other planes the ball crosses legally.
+                    for x, option, ok in ranked if stroke is None else ranked[:1]:
+                        if not ok or option.time_s - now > c.decide_margin_s:
+                            continue
+                        new = self._decide(now, reference.at(now), option, stroke)
+                        if new is not None:
+                            stroke, plane = new, x
+                            reference.set_stroke(new)
+                            out.target_xy_m = new.target.target_xy_m
+                            break
                     out.decision_ms.append(1000.0 * (time.perf_counter() - t0))
-                    if new is not None:
-                        stroke, plane = new, predicted[0]
-                        reference.set_stroke(new)
-                        out.target_xy_m = new.target.target_xy_m
             o = self.arm.observe()
             out.limit_violations["position"] += bool(np.any((o.q < lim.lower) | (o.q > lim.upper)))
             out.limit_violations["velocity"] += bool(np.any(np.abs(o.qd) > lim.velocity))
@@ -315,27 +322,26 @@ class DrillRobot:
         predictions: dict[float, list[tuple[float, FloatArray]]],
         now: float,
         plane_x_m: float | None,
-    ) -> tuple[float, Crossing, bool] | None:
-        """The predicted crossing of the hitting plane (``plane_x_m``, or the best
-        one), and whether the ball is predicted to bounce on the robot's court
-        first (only then is it played; before, the carriage just moves across)."""
+    ) -> list[tuple[float, Crossing, bool]]:
+        """The predicted crossings of the hitting planes (``plane_x_m`` only, or all
+        of them), best first, each with whether the ball is predicted to bounce
+        on the robot's court first (only then is it played; before, the
+        carriage just moves across). The best is the legal one whose ball is
+        nearest the preferred height."""
         c = self.config
         planes = c.hitting_planes_x_m if plane_x_m is None else (plane_x_m,)
-        best: tuple[float, float, Crossing] | None = None
+        ranked: list[tuple[float, float, Crossing, bool]] = []
         for x in planes:
             crossing = tracker.predict_crossing(x)
             if crossing is None:
                 continue
             miss = abs(float(crossing.position_world_m[2]) - c.hitting_height_m)
-            if crossing.bounces + min(tracker.bounces, 1) != 1:
-                miss += 10.0  # not a legal ball (yet): only good enough to move across
-            if best is None or miss < best[0]:
-                best = (miss, x, crossing)
-        if best is None:
-            return None
-        if best[0] < 10.0:
-            predictions[best[1]].append((now, best[2].position_world_m))
-        return best[1], best[2], best[0] < 10.0
+            legal = crossing.bounces + min(tracker.bounces, 1) == 1
+            if legal:
+                predictions[x].append((now, crossing.position_world_m))
+            ranked.append((miss + (0.0 if legal else 10.0), x, crossing, legal))
+        ranked.sort(key=lambda r: r[0])
+        return [(x, crossing, legal) for _, x, crossing, legal in ranked]
 
     def _decide(
         self, now: float, current: JointState, crossing: Crossing, stroke: Stroke | None

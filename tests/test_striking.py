@@ -108,13 +108,22 @@ def test_a_late_correction_only_turns_the_wrist(striker: Striker) -> None:
     stroke = striker.plan_stroke(start, 0.0, 0.5, hit, v_in, CANDIDATES, ball_spin_radps=w_in)
     assert stroke is not None
     now = 0.4
-    moved = hit + np.array([0.0, 0.01, 0.02])  # the prediction, sharper and a little different
-    fixed = striker.correct_stroke(stroke, stroke.plan.at(now), now, moved, v_in, w_in)
+    # The prediction, sharper: the ball a little elsewhere, coming in a little differently.
+    moved, v_new = hit + np.array([0.0, 0.003, 0.003]), v_in + np.array([0.0, 0.3, 0.2])
+    fixed = striker.correct_stroke(stroke, stroke.plan.at(now), now, moved, v_new, w_in)
     assert fixed is not None and fixed.impact_time_s == stroke.impact_time_s
     assert np.array_equal(fixed.qd_impact, stroke.qd_impact)
     assert np.allclose(fixed.q_impact[:6], stroke.q_impact[:6])  # gantry, joints 1-4
-    _, rot = striker.robot.racket_pose(fixed.q_impact)
+    centre, rot = striker.robot.racket_pose(fixed.q_impact)
     assert rot[:, 2] @ fixed.racket_normal_world > np.cos(3e-3)
+    assert rot[:, 2] @ stroke.racket_normal_world < np.cos(0.01)  # it did turn
+    offset = striker.model.ball.radius_m + 0.5 * striker.config.blade_thickness_m
+    wanted = moved - offset * fixed.racket_normal_world
+    assert np.linalg.norm(centre - wanted) <= striker.config.correction_tolerance_m
+    assert np.array_equal(fixed.hit_point_m, moved)
+    # A ball that has moved away cannot be met by turning the wrist: refused.
+    far = hit + np.array([0.0, 0.1, 0.0])
+    assert striker.correct_stroke(stroke, stroke.plan.at(now), now, far, v_in, w_in) is None
 
 
 def test_the_drill_returns_real_balls_within_the_limits() -> None:
