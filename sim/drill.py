@@ -437,13 +437,17 @@ def run_drill(
     progress: Callable[[int, BallOutcome], None] | None = None,
     on_step: Callable[[TableWorld], None] | None = None,
 ) -> list[BallOutcome]:
-    """Play every ball of ``balls`` (a batch) in one world; one outcome per ball."""
+    """Play every ball of ``balls`` (a batch) in one world; one outcome per ball.
+
+    Ball ``i``'s camera draws from its own generator, seeded ``[seed, i]``, so a
+    ball's trial does not depend on how many balls came before it.
+    """
     world, arm = robot_world()
     player = DrillRobot(RobotModel(), arm, weights, config)
-    rng = np.random.default_rng(seed)
     outcomes = []
     step_hook = None if on_step is None else (lambda: on_step(world))
     for i in range(balls.batch_size or 1):
+        rng = np.random.default_rng([seed, i])  # each ball's camera on its own stream
         outcome = player.play(world, balls[i], rng, step_hook)
         outcomes.append(outcome)
         if progress is not None:
