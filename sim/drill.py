@@ -22,7 +22,7 @@ world's contact events, as the referee would see them.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,7 +37,7 @@ from robot_tt.planner import JointState, Plan
 from robot_tt.striking import Striker, Stroke, StrokeTarget
 from robot_tt.tracking import BallTracker, Crossing, TrackerConfig
 from sim import SimError
-from sim.camera import Camera, CameraConfig
+from sim.camera import BallObservation, Camera, CameraConfig
 from sim.robot import RobotInterface, robot_world
 from sim.world import TableWorld
 from strategy.mdp import Actions, RallyState, States
@@ -176,6 +176,29 @@ class _StrokePlayback:
         return self.plan.at(time_s)
 
 
+@dataclass
+class Incoming:
+    """What the robot knows and has planned about the ball coming to it.
+
+    Attributes:
+        tracker: Its track of the ball.
+        reference: The arm's reference (a hold, a move across, a stroke).
+        plane: The hitting plane of the stroke (once there is one), m.
+        stroke: The stroke planned for the ball, if any.
+        last_plan_s: When it last planned, s.
+        predictions: Every prediction of each plane's crossing, (time, point).
+        decision_ms: Wall time of every decision, ms.
+    """
+
+    tracker: BallTracker
+    reference: _StrokePlayback
+    plane: float
+    stroke: Stroke | None = None
+    last_plan_s: float = -np.inf
+    predictions: dict[float, list[tuple[float, FloatArray]]] = field(default_factory=dict)
+    decision_ms: list[float] = field(default_factory=list)
+
+
 class DrillRobot:
     """The robot's side of the drill: from camera detections to joint torques.
 
@@ -212,77 +235,25 @@ class DrillRobot:
             rng: The camera's generator.
             on_step: Called after every physics step (to record a video).
         """
-        c, lim = self.config, self.robot.limits
+        c = self.config
         out = BallOutcome()
         ready = self.striker.ready_posture(0.0)
         self.arm.set_configuration(ready)
         start = world.time_s
         world.launch_ball(ball)
         camera = Camera(c.camera, rng, start_time_s=start)
-        tracker = BallTracker(TrackerConfig(measurement_sigma_m=max(c.camera.noise_sigma_m, 1e-4)))
-        rest = self.striker.planner.plan(JointState.at_rest(ready), ready, start_time_s=start)
-        if not isinstance(rest, Plan):
-            raise SimError(f"the robot cannot hold its ready posture ({rest.detail})")
-        reference = _StrokePlayback(rest)
-        stroke: Stroke | None = None
-        last_plan_s = -np.inf
+        incoming = self.incoming(JointState.at_rest(ready), start)
         saturated = self.control.saturated
-        predictions: dict[float, list[tuple[float, FloatArray]]] = {
-            x: [] for x in c.hitting_planes_x_m
-        }
         crossed: dict[float, tuple[float, FloatArray]] = {}
         rejections_before = dict(self.striker.rejections)
         previous_ball = world.ball_state().position_world_m
         steps = 0
-        plane = c.hitting_planes_x_m[0]
         done_at: float | None = None
         while world.time_s - start < c.max_time_s:
             now = world.time_s
             camera.sample(now, world.ball_state().position_world_m)
-            for obs in camera.deliver(now):
-                tracker.update(obs.capture_time_s, obs.position_world_m)
-            if (
-                not out.racket_hit
-                and tracker.tracking
-                and now - last_plan_s >= c.replan_every_s - 1e-9
-                and (stroke is None or stroke.impact_time_s - now > c.freeze_before_s)
-            ):
-                last_plan_s = now
-                ranked = self._predict(tracker, predictions, now, None if stroke is None else plane)
-                crossing = ranked[0][1] if ranked else None
-                legal = bool(ranked) and ranked[0][2]
-                if crossing is not None and stroke is None:  # meanwhile, get ready for the ball
-                    across = self.striker.plan_return(
-                        reference.at(now),
-                        now,
-                        float(crossing.position_world_m[1]),
-                        hurry=True,
-                    )
-                    if across is not None:
-                        reference.plan = across
-                ahead = np.inf if crossing is None else crossing.time_s - now
-                sharp = crossing is not None and (
-                    stroke is not None
-                    or ahead <= c.commit_margin_s
-                    or float(np.sqrt(np.trace(crossing.position_covariance))) <= c.decide_sigma_m
-                )
-                if legal and sharp and ahead <= c.decide_margin_s:
-                    t0 = time.perf_counter()
-                    # A first decision falls back to the other planes the ball crosses legally.
-                    for x, option, ok in ranked if stroke is None else ranked[:1]:
-                        if not ok or option.time_s - now > c.decide_margin_s:
-                            continue
-                        new = self._decide(now, reference.at(now), option, stroke)
-                        if new is not None:
-                            stroke, plane = new, x
-                            reference.set_stroke(new)
-                            out.target_xy_m = new.target.target_xy_m
-                            break
-                    out.decision_ms.append(1000.0 * (time.perf_counter() - t0))
-            o = self.arm.observe()
-            out.limit_violations["position"] += bool(np.any((o.q < lim.lower) | (o.q > lim.upper)))
-            out.limit_violations["velocity"] += bool(np.any(np.abs(o.qd) > lim.velocity))
-            self.arm.command(self.control.torque(o.q, o.qd, reference.at(now)))
+            self.react(now, incoming, camera.deliver(now), out.racket_hit)
+            self.command(now, incoming.reference, out.limit_violations)
             events = world.step()
             steps += 1
             if on_step is not None:
@@ -313,8 +284,93 @@ class DrillRobot:
             for k, v in self.striker.rejections.items()
             if v - rejections_before.get(k, 0)
         }
-        self._score(out, list(world.events), stroke, plane, predictions, crossed)
+        out.decision_ms = incoming.decision_ms
+        if incoming.stroke is not None:
+            out.target_xy_m = incoming.stroke.target.target_xy_m
+        self._score(out, list(world.events), incoming, crossed)
         return out
+
+    def incoming(self, now: JointState, now_s: float) -> Incoming:
+        """A fresh track and a hold of the arm's ``now`` posture, for a new ball.
+
+        Raises:
+            SimError: if the arm cannot hold it.
+        """
+        c = self.config
+        tracker = BallTracker(TrackerConfig(measurement_sigma_m=max(c.camera.noise_sigma_m, 1e-4)))
+        rest = self.striker.planner.plan(now, now.position, start_time_s=now_s)
+        if not isinstance(rest, Plan):
+            raise SimError(f"the robot cannot hold its posture ({rest.detail})")
+        return Incoming(
+            tracker,
+            _StrokePlayback(rest),
+            c.hitting_planes_x_m[0],
+            predictions={x: [] for x in c.hitting_planes_x_m},
+        )
+
+    def react(
+        self,
+        now: float,
+        incoming: Incoming,
+        detections: Iterable[BallObservation],
+        struck: bool,
+    ) -> None:
+        """Take new camera detections and, while the ball comes (not yet ``struck``),
+        move across, plan, or re-plan: every ``replan_every_s`` until
+        ``freeze_before_s`` before the impact."""
+        c = self.config
+        tracker = incoming.tracker
+        for obs in detections:
+            tracker.update(obs.capture_time_s, obs.position_world_m)
+        stroke = incoming.stroke
+        if (
+            struck
+            or not tracker.tracking
+            or now - incoming.last_plan_s < c.replan_every_s - 1e-9
+            or (stroke is not None and stroke.impact_time_s - now <= c.freeze_before_s)
+        ):
+            return
+        incoming.last_plan_s = now
+        reference = incoming.reference
+        ranked = self._predict(
+            tracker, incoming.predictions, now, None if stroke is None else incoming.plane
+        )
+        crossing = ranked[0][1] if ranked else None
+        legal = bool(ranked) and ranked[0][2]
+        if crossing is not None and stroke is None:  # meanwhile, get ready for the ball
+            across = self.striker.plan_return(
+                reference.at(now), now, float(crossing.position_world_m[1]), hurry=True
+            )
+            if across is not None:
+                reference.plan = across
+        ahead = np.inf if crossing is None else crossing.time_s - now
+        sharp = crossing is not None and (
+            stroke is not None
+            or ahead <= c.commit_margin_s
+            or float(np.sqrt(np.trace(crossing.position_covariance))) <= c.decide_sigma_m
+        )
+        if not (legal and sharp and ahead <= c.decide_margin_s):
+            return
+        t0 = time.perf_counter()
+        # A first decision falls back to the other planes the ball crosses legally.
+        for x, option, ok in ranked if stroke is None else ranked[:1]:
+            if not ok or option.time_s - now > c.decide_margin_s:
+                continue
+            new = self._decide(now, reference.at(now), option, stroke)
+            if new is not None:
+                incoming.stroke, incoming.plane = new, x
+                reference.set_stroke(new)
+                break
+        incoming.decision_ms.append(1000.0 * (time.perf_counter() - t0))
+
+    def command(self, now: float, reference: _StrokePlayback, violations: dict[str, int]) -> None:
+        """Read the arm, count any joint past its position or velocity limit, and
+        command the torques that follow ``reference``."""
+        lim = self.robot.limits
+        o = self.arm.observe()
+        violations["position"] += bool(np.any((o.q < lim.lower) | (o.q > lim.upper)))
+        violations["velocity"] += bool(np.any(np.abs(o.qd) > lim.velocity))
+        self.arm.command(self.control.torque(o.q, o.qd, reference.at(now)))
 
     def _predict(
         self,
@@ -394,11 +450,10 @@ class DrillRobot:
         self,
         out: BallOutcome,
         events: list[ContactEvent],
-        stroke: Stroke | None,
-        plane: float,
-        predictions: dict[float, list[tuple[float, FloatArray]]],
+        incoming: Incoming,
         crossed: dict[float, tuple[float, FloatArray]],
     ) -> None:
+        stroke, plane, predictions = incoming.stroke, incoming.plane, incoming.predictions
         racket = next((i for i, e in enumerate(events) if e.surface is Surface.ROBOT_RACKET), None)
         before = events if racket is None else events[:racket]
         out.legal_incoming = bool(before) and before[0].surface is Surface.ROBOT_COURT
