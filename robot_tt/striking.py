@@ -28,7 +28,10 @@ For one candidate return (bounce point and speed on the opponent's court),
    Panda's jerk limits an acceleration can change by 20 rad/s^2 in 3 ms);
 7. plans the follow-through from the impact state back to the ready posture
    (gently where there is room: the arm carries the slide's deceleration),
-   refused if the arm could not brake inside its position and torque limits.
+   refused if the arm could not brake inside its position and torque limits;
+8. keeps the racket clear of the table through both moves: its blade rim
+   and handle, sampled along the moves, stay ``table_clearance_m`` out of
+   the table top.
 
 A candidate that fails a check is refused with the reason (counted in
 :attr:`Striker.rejections`); the caller falls back to the next one, and lets
@@ -45,6 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
 from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, impact
+from robot_tt.geometry import ITTF_TABLE
 from robot_tt.ik import IKError, IKResult, RacketIK, rotation_onto
 from robot_tt.kinematics import RobotModel
 from robot_tt.planner import JointPlanner, JointState, Plan, PlanningError, Refusal
@@ -54,6 +58,7 @@ from robot_tt.shooting import (
     Shot,
     outgoing_velocity,
     racket_for,
+    serve_velocity,
     vacuum_velocity,
 )
 
@@ -68,6 +73,7 @@ REASONS = (
     "position_limits",
     "no_follow_through",
     "torque",
+    "table",
     "planner_error",
 )
 """Why a candidate stroke can be refused (see the module's steps)."""
@@ -92,11 +98,16 @@ class StrokeTarget:
 
     Attributes:
         target_xy_m: Bounce point on the opponent's court (x > 0), m.
-        speed_mps: Ball speed at the bounce, m/s.
+        speed_mps: Ball speed at the bounce, m/s (for a serve, the speed follows
+            from the two bounces and this is not used).
+        serve: A serve: the ball bounces first on the robot's own court,
+            ``serve_bounce_depth_m`` in front of the hitting point, then at the
+            target (:func:`robot_tt.shooting.serve_velocity`).
     """
 
     target_xy_m: FloatArray
     speed_mps: float
+    serve: bool = False
 
 
 @dataclass(frozen=True)
@@ -123,6 +134,12 @@ class StrikerConfig:
         ready_fractions: Shares of the limits a hurried move to a ready posture
             tries, fastest first, until one passes the torque check; each joint
             then moves on its own (the carriage does not wait for the arm).
+        table_clearance_m: Least distance kept between the racket (its blade rim
+            and handle) and the table top, m.
+        blade_radius_m, handle_length_m: The racket's blade and handle (as in
+            the robot description), m.
+        serve_bounce_depth_m: How far in front of the hitting point a serve's
+            first bounce is, m.
         correction_tolerance_m, correction_tolerance_mps: How far a late wrist
             correction (:meth:`Striker.correct_stroke`) may leave the blade
             centre from where the new prediction needs it (m), and its
@@ -143,6 +160,10 @@ class StrikerConfig:
     spin_passes: int = 6
     spin_tolerance_radps: float = 3.0
     ready_fractions: tuple[float, ...] = (0.9, 0.7, 0.5)
+    serve_bounce_depth_m: float = 0.9
+    table_clearance_m: float = 0.02
+    blade_radius_m: float = 0.076
+    handle_length_m: float = 0.10
     correction_tolerance_m: float = 0.015
     correction_tolerance_mps: float = 0.2
 
@@ -208,6 +229,17 @@ class Striker:
             for f in config.ready_fractions
         )
         self._offset = self.model.ball.radius_m + 0.5 * config.blade_thickness_m
+        # The racket in its blade frame (z: the normal; the handle runs along +x):
+        # both faces of the blade rim, its centre, and the handle to the flange.
+        angles = np.linspace(0.0, 2.0 * np.pi, 16, endpoint=False)
+        rim = config.blade_radius_m * np.column_stack([np.cos(angles), np.sin(angles)])
+        half = 0.5 * config.blade_thickness_m
+        faces = [np.column_stack([rim, np.full(len(rim), z)]) for z in (-half, half)]
+        handle = np.outer(
+            np.linspace(config.blade_radius_m, config.blade_radius_m + config.handle_length_m, 4),
+            [1.0, 0.0, 0.0],
+        )
+        self._racket_points = np.vstack([*faces, np.zeros((1, 3)), handle])
         self._weights2 = robot.limits.acceleration**2
         slide = robot.joint_names.index("gantry_x")
         self._slide = slide
@@ -246,6 +278,25 @@ class Striker:
             s = plan.at(float(t))
             tau = self.robot.inverse_dynamics(s.position, s.velocity, s.acceleration)
             if np.any(np.abs(tau) > allowed):
+                return False
+        return True
+
+    def _clear_of_table(self, plan: Plan) -> bool:
+        """Whether the racket stays clear of the table top along ``plan`` (sampled
+        like the torque check, at the profile knots and every step)."""
+        c, table = self.config, ITTF_TABLE
+        grid = np.arange(plan.start_time_s, plan.end_time_s, c.torque_check_step_s)
+        m = c.table_clearance_m
+        for t in np.union1d(grid, [plan.end_time_s]):
+            centre, rot = self.robot.racket_pose(plan.at(float(t)).position)
+            points = centre + self._racket_points @ rot.T
+            inside = (
+                (np.abs(points[:, 0]) <= table.half_length_m + m)
+                & (np.abs(points[:, 1]) <= table.half_width_m + m)
+                & (points[:, 2] <= m)
+                & (points[:, 2] >= -table.thickness_m - m)
+            )
+            if np.any(inside):
                 return False
         return True
 
@@ -332,7 +383,7 @@ class Striker:
         for k, target in enumerate(candidates):
             if k >= max_candidates:
                 break
-            if previous is None and not self.screen(hit, v_in, target):
+            if previous is None and not target.serve and not self.screen(hit, v_in, target):
                 self._refuse("screened")
                 continue
             same = previous is not None and np.array_equal(
@@ -374,6 +425,9 @@ class Striker:
             follow = self._follow_through(ik.q, qd, impact_time_s)
             if isinstance(follow, str):
                 self._refuse(follow)
+                continue
+            if not (self._clear_of_table(plan) and self._clear_of_table(follow)):
+                self._refuse("table")
                 continue
             return Stroke(
                 target=target,
@@ -460,6 +514,8 @@ class Striker:
         follow = self._follow_through(q, previous.qd_impact, previous.impact_time_s)
         if isinstance(follow, str):
             return None
+        if not (self._clear_of_table(plan) and self._clear_of_table(follow)):
+            return None
         return replace(
             previous,
             hit_point_m=hit,
@@ -487,15 +543,25 @@ class Striker:
         spin = np.zeros(3) if previous is None else previous.ball_spin_out_world_radps
         guess = None if previous is None else previous.ball_velocity_out_world_mps
         for _ in range(self.config.spin_passes):
-            shot = outgoing_velocity(
-                hit,
-                target.target_xy_m,
-                target.speed_mps,
-                spin,
-                model=self.model,
-                initial_velocity_mps=guess,
-                dt_s=0.02,
-            )
+            if target.serve:
+                shot = serve_velocity(
+                    hit,
+                    target.target_xy_m,
+                    self.config.serve_bounce_depth_m,
+                    spin,
+                    model=self.model,
+                    initial_velocity_mps=guess,
+                )
+            else:
+                shot = outgoing_velocity(
+                    hit,
+                    target.target_xy_m,
+                    target.speed_mps,
+                    spin,
+                    model=self.model,
+                    initial_velocity_mps=guess,
+                    dt_s=0.02,
+                )
             racket = racket_for(v_in, shot.velocity_world_mps, w_in, model=self.model)
             _, spin_now = impact(
                 v_in,

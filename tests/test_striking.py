@@ -8,6 +8,7 @@ import pytest
 from robot_tt.ball import DEFAULT_BALL_MODEL, BallState, impact
 from robot_tt.ball_data import load_real_ball_states
 from robot_tt.flight import BOUNCED, PLANE, fly
+from robot_tt.geometry import ITTF_TABLE
 from robot_tt.kinematics import RobotModel
 from robot_tt.planner import JointState, Plan
 from robot_tt.striking import REASONS, Striker, StrokeTarget
@@ -76,9 +77,15 @@ def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: S
         assert out.outcome[0] == BOUNCED
         landing = out.bounce_position_world_m[0, 0, :2]
         assert np.linalg.norm(landing - stroke.target.target_xy_m) < 0.03
-        # Both moves stay inside every limit, the torques included.
+        # Both moves stay inside every limit, the torques included, and the blade off
+        # the table (its lowest rim point over the table top stays above the surface).
+        radius = striker.config.blade_radius_m
         for plan in (stroke.plan, stroke.follow_through):
             for s in sample(plan):
+                c, r = robot.racket_pose(s.position)
+                if abs(c[0]) <= ITTF_TABLE.half_length_m + radius:
+                    lowest = c[2] - radius * np.sqrt(max(0.0, 1.0 - r[2, 2] ** 2))
+                    assert lowest > 0.0
                 assert np.all(s.position >= lim.lower) and np.all(s.position <= lim.upper)
                 assert np.all(np.abs(s.velocity) <= lim.velocity + 1e-9)
                 tau = robot.inverse_dynamics(s.position, s.velocity, s.acceleration)
@@ -87,6 +94,32 @@ def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: S
             np.zeros(robot.nq), abs=1e-9
         )
     assert accepted >= 8  # most real balls are playable half a second ahead
+
+
+def test_a_served_ball_bounces_on_the_own_court_then_on_the_target(striker: Striker) -> None:
+    g = DEFAULT_BALL_MODEL.gravity_mps2
+    up = float(np.sqrt(2.0 * g * 0.4))  # tossed from 0.1 m to rise 0.4 m, struck at 0.3 m
+    t_hit = up / g + float(np.sqrt(2.0 * 0.2 / g))
+    hit, v_in = np.array([-1.55, 0.2, 0.3]), np.array([0.0, 0.0, up - g * t_hit])
+    targets = [
+        StrokeTarget(np.array([x, y]), 0.0, serve=True) for x in (0.5, 0.8) for y in (-0.3, 0.3)
+    ]
+    start = JointState.at_rest(striker.ready_posture(0.2))
+    stroke = striker.plan_stroke(start, 0.0, t_hit, hit, v_in, targets, max_candidates=4)
+    assert stroke is not None
+    v_out, w_out = impact(
+        v_in,
+        np.zeros(3),
+        stroke.racket_normal_world,
+        DEFAULT_BALL_MODEL.racket,
+        DEFAULT_BALL_MODEL.ball,
+        stroke.racket_velocity_world_mps,
+    )
+    f = fly(BallState(hit, v_out, w_out), DEFAULT_BALL_MODEL, max_bounces=2)
+    assert f.outcome[0] == BOUNCED
+    first, second = f.bounce_position_world_m[0, 0], f.bounce_position_world_m[0, 1]
+    assert first[0] < 0.0 < second[0]  # own court, then the opponent's
+    assert np.linalg.norm(second[:2] - stroke.target.target_xy_m) < 0.03
 
 
 def test_an_impossible_deadline_is_refused_with_reasons(striker: Striker) -> None:
