@@ -427,6 +427,143 @@ def _cmd_drill(args: argparse.Namespace) -> int:
     return 0
 
 
+def _weights_arg(text: str | None) -> tuple[object, str]:
+    """Shipped weights by name or a weight file by path (default: the shipped default);
+    a bad file is a usage error (exit 2)."""
+    from strategy.weights import DEFAULT, WeightsError, resolve_weights
+
+    try:
+        return resolve_weights(text or DEFAULT)
+    except WeightsError as exc:
+        raise _UsageError(str(exc)) from exc
+
+
+def _cmd_match(args: argparse.Namespace) -> int:
+    import time
+    from dataclasses import replace
+
+    from robot_tt.geometry import Side
+    from robot_tt.kinematics import RobotModel
+    from robot_tt.rules import ITTF_RULES
+    from sim.match import play_match, summarize_match
+    from sim.player import VirtualPlayer, scripted_policy
+    from sim.robot import robot_world
+    from sim.robot_player import RobotPlayer
+
+    if args.video and not args.video.lower().endswith(".mp4"):
+        raise _UsageError(
+            f"--video writes an MP4 file: give a name ending in .mp4, not {args.video!r}"
+        )
+    weights, weights_name = _weights_arg(args.weights)
+    world, arm = robot_world()
+    robot = RobotPlayer(RobotModel(), arm, weights)  # type: ignore[arg-type]
+    opponent = VirtualPlayer(Side.OPPONENT, scripted_policy(args.opponent), name="opponent")
+    hooks = []
+    video = viewer = None
+    if args.viewer:
+        from sim.render import LiveViewer
+
+        viewer = LiveViewer(world)
+        hooks.append(viewer.sync)
+    if args.video:
+        from sim.render import VideoWriter
+
+        video = VideoWriter(world, args.video, camera="side")
+        hooks.append(video.maybe_capture)
+
+    def on_step() -> None:
+        for hook in hooks:
+            hook()
+
+    def progress(record: object) -> None:
+        if not args.json and sys.stderr.isatty():
+            print(f"\rpoints played: {progress.n}", end="", file=sys.stderr, flush=True)
+            progress.n += 1
+
+    progress.n = 1  # type: ignore[attr-defined]
+    rules = replace(ITTF_RULES, points_to_win_game=args.points)
+    start = time.perf_counter()
+    try:
+        record = play_match(
+            world,
+            {Side.ROBOT: robot, Side.OPPONENT: opponent},  # type: ignore[dict-item]
+            np.random.default_rng(args.seed),
+            games=args.games,
+            rules=rules,
+            progress=progress,
+            on_step=on_step if hooks else None,
+        )
+    finally:
+        if video is not None:
+            video.close()
+        if viewer is not None:
+            viewer.close()
+    if not args.json and sys.stderr.isatty():
+        print(file=sys.stderr)
+    wall = time.perf_counter() - start
+    doc = {
+        "seed": args.seed,
+        "weights": weights_name,
+        "opponent": args.opponent,
+        **summarize_match(record),
+        "limit_violations": {
+            **robot.limit_violations,
+            "torque": robot.brain.control.saturated,
+        },
+        "decision_ms": {
+            f"p{q}": (
+                round(float(np.percentile(robot.decision_ms, q)), 3) if robot.decision_ms else None
+            )
+            for q in (50, 99)
+        },
+        "wall_s": round(wall, 1),
+        "real_time_factor": round(record.play_time_s / wall, 3) if wall > 0 else None,
+    }
+    if video is not None:
+        doc["video"] = {"path": str(video.path), "frames": video.frames}
+    if args.json:
+        print(json.dumps(doc))
+        return 0
+    summary = summarize_match(record)
+    games: list[list[int]] = summary["games"]  # type: ignore[assignment]
+    robot_games = sum(1 for a, b in games if a > b)
+    print(
+        f"match (seed {args.seed}): the robot with weights {weights_name} against a "
+        f"{args.opponent} opponent, best of {args.games}"
+    )
+    for k, (a, b) in enumerate(games, start=1):
+        print(f"  game {k}: robot {a} : {b} opponent")
+    other_games = len(games) - robot_games
+    winner = "the robot" if robot_games > other_games else "the opponent"
+    print(
+        f"  {winner} wins, {max(robot_games, other_games)} games to {min(robot_games, other_games)}"
+    )
+    rate, share = summary["return_rate"], summary["win_rate"]
+    print(
+        f"  points: robot {summary['points_robot']}, opponent {summary['points_opponent']} "
+        f"(the robot won {'n/a' if share is None else f'{100 * share:.1f} %'})"  # type: ignore[operator]
+    )
+    print(
+        f"  robot's returns: {summary['returned']} of {summary['balls_to_return']} balls "
+        f"({'n/a' if rate is None else f'{100 * rate:.1f} %'})"  # type: ignore[operator]
+    )
+    for side in ("robot", "opponent"):
+        lost: dict[str, int] = summary["end_reasons"][side]  # type: ignore[index]
+        text = ", ".join(f"{k} {v}" for k, v in lost.items()) or "none"
+        print(f"  points the {side} lost: {text}")
+    print(
+        f"  limit violations: {doc['limit_violations']}; decision time p50 "
+        f"{doc['decision_ms']['p50']} ms, p99 {doc['decision_ms']['p99']} ms"  # type: ignore[index]
+    )
+    if video is not None:
+        print(f"  video: {video.path} ({video.frames} frames)")
+    print(
+        f"  {doc['play_time_s']} s of play in {doc['wall_s']} s "
+        f"(real-time factor {doc['real_time_factor']})"
+    )
+    return 0
+
+
 def _cmd_benchmark_irl(args: argparse.Namespace) -> int:
     import time
 
@@ -608,6 +745,38 @@ def build_parser() -> argparse.ArgumentParser:
     drill.add_argument("--json", action="store_true", help="print one JSON object")
     drill.add_argument("--video", metavar="MP4", help="also film the drill off-screen")
     drill.set_defaults(func=_cmd_drill)
+
+    match = sub.add_parser(
+        "match",
+        help="a simulated match: the robot against the scripted opponent",
+        description="The robot (camera, Kalman tracker, IK and Ruckig strokes under torque "
+        "control) plays a match against the scripted opponent in MuJoCo, serving and "
+        "receiving; its reward weights choose every return and serve, and the referee "
+        "scores it by the ITTF rules. Prints the score game by game, the points, the "
+        "robot's return rate and how the points ended.",
+    )
+    match.add_argument(
+        "--weights",
+        help="reward weights: a shipped name (mms, mmg, re, centre, random) or a weight "
+        "file (default: mms)",
+    )
+    match.add_argument("--opponent", choices=("cooperative", "nice", "competitive"), default="nice")
+    match.add_argument(
+        "--games", type=_odd_at_least_one, default=5, help="best of N games (default 5)"
+    )
+    match.add_argument(
+        "--points",
+        type=_int_at_least(1),
+        default=11,
+        help="a game is won at N points, two clear (default 11; fewer for a quick match)",
+    )
+    match.add_argument("--seed", type=_int_at_least(0), default=0)
+    match.add_argument("--json", action="store_true", help="print one JSON object")
+    match.add_argument("--video", metavar="MP4", help="also film the match off-screen")
+    match.add_argument(
+        "--viewer", action="store_true", help="watch it in MuJoCo's viewer (needs a display)"
+    )
+    match.set_defaults(func=_cmd_match)
 
     bench = sub.add_parser("benchmark", help="speed benchmarks, run by hand")
     bsub = bench.add_subparsers(dest="benchmark_command", required=True, parser_class=_Parser)

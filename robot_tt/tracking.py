@@ -110,6 +110,7 @@ class Crossing:
         position_covariance: (3, 3) covariance of the crossing point, m^2.
         time_sigma_s: Standard deviation of the crossing time, s.
         bounces: Table bounces predicted before the plane.
+        bounce_x_m: Where along x each of them is predicted, m (the sign says whose court).
         spin_world_radps: The spin the ball is predicted to have there (rad/s),
             the estimate carried through the table bounce.
     """
@@ -121,6 +122,7 @@ class Crossing:
     time_sigma_s: float
     bounces: int
     spin_world_radps: FloatArray
+    bounce_x_m: tuple[float, ...] = ()
 
 
 class BallTracker:
@@ -148,6 +150,8 @@ class BallTracker:
         """Times the track started over."""
         self.bounces = 0
         """Table bounces the track has gone through since the last :meth:`reset`."""
+        self.bounce_x_m: list[float] = []
+        """Where along x each of those bounces was, about (m; the sign says whose court)."""
 
     # --- state -------------------------------------------------------------------------
 
@@ -165,6 +169,7 @@ class BallTracker:
         """Forget the ball (for example after it was struck)."""
         self._forget()
         self.bounces = 0
+        self.bounce_x_m = []
 
     def _forget(self) -> None:
         self._time = None
@@ -210,7 +215,9 @@ class BallTracker:
             self._restart()
             return self._seed_track(capture_time_s, z)
         x, p, bounced = self._propagate(self._kf.x[:, 0], self._kf.P, dt)
-        self.bounces += bounced
+        if bounced:
+            self.bounces += 1
+            self.bounce_x_m.append(float(x[0]))
         innovation = z - x[:3]
         s = p[:3, :3] + self._kf.R
         d2 = float(innovation @ np.linalg.solve(s, innovation))
@@ -367,4 +374,5 @@ class BallTracker:
             time_sigma_s=float(np.sqrt(max(float(w @ dt**2), 0.0))),
             bounces=int(f.bounces[0]),
             spin_world_radps=f.end.spin_world_radps[0].copy(),
+            bounce_x_m=tuple(float(b) for b in f.bounce_position_world_m[0, : f.bounces[0], 0]),
         )

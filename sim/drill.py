@@ -32,6 +32,7 @@ from robot_tt.ball import BallState
 from robot_tt.ball_data import load_real_ball_states
 from robot_tt.contact import ContactEvent, Surface
 from robot_tt.controller import TorqueController
+from robot_tt.geometry import ITTF_TABLE
 from robot_tt.kinematics import RobotModel
 from robot_tt.planner import JointState, Plan
 from robot_tt.striking import Striker, Stroke, StrokeTarget
@@ -175,6 +176,12 @@ class _StrokePlayback:
             return s.follow_through.at(time_s)
         return self.plan.at(time_s)
 
+    def released(self, time_s: float) -> _StrokePlayback:
+        """What the arm is following at ``time_s``, without the stroke (for a new ball)."""
+        s = self.stroke
+        active = s.follow_through if s is not None and time_s >= s.impact_time_s else self.plan
+        return _StrokePlayback(active)
+
 
 @dataclass
 class Incoming:
@@ -188,6 +195,8 @@ class Incoming:
         last_plan_s: When it last planned, s.
         predictions: Every prediction of each plane's crossing, (time, point).
         decision_ms: Wall time of every decision, ms.
+        bounced: The camera has seen the ball at the table's surface over the
+            robot's court (a track started after the bounce cannot count it).
     """
 
     tracker: BallTracker
@@ -197,6 +206,7 @@ class Incoming:
     last_plan_s: float = -np.inf
     predictions: dict[float, list[tuple[float, FloatArray]]] = field(default_factory=dict)
     decision_ms: list[float] = field(default_factory=list)
+    bounced: bool = False
 
 
 class DrillRobot:
@@ -219,6 +229,16 @@ class DrillRobot:
         self.robot, self.arm, self.weights, self.config = robot, arm, weights, config
         self.striker = Striker(robot)
         self.control = TorqueController(robot)
+        self.view: Callable[[JointState, FloatArray], States] | None = None
+        """The strategy's state for a return met at a hitting point, from the arm's
+        state (None: the drill's nominal opponent, :func:`robot_state`)."""
+        self.rng: np.random.Generator | None = None
+        """Breaks ties between equally rewarded returns at random (None: grid order)."""
+        # A detection this low over the robot's court is the ball at its bounce
+        # (its centre a radius above the surface, plus the camera's noise).
+        self._bounce_height_m = (
+            self.striker.model.ball.radius_m + 3.0 * config.camera.noise_sigma_m + 0.005
+        )
 
     def play(
         self,
@@ -322,6 +342,13 @@ class DrillRobot:
         tracker = incoming.tracker
         for obs in detections:
             tracker.update(obs.capture_time_s, obs.position_world_m)
+            p = obs.position_world_m
+            if (
+                p[2] < self._bounce_height_m
+                and -ITTF_TABLE.half_length_m <= p[0] < 0.0
+                and abs(p[1]) <= ITTF_TABLE.half_width_m
+            ):
+                incoming.bounced = True
         stroke = incoming.stroke
         if (
             struck
@@ -333,7 +360,11 @@ class DrillRobot:
         incoming.last_plan_s = now
         reference = incoming.reference
         ranked = self._predict(
-            tracker, incoming.predictions, now, None if stroke is None else incoming.plane
+            tracker,
+            incoming.predictions,
+            now,
+            None if stroke is None else incoming.plane,
+            incoming.bounced,
         )
         crossing = ranked[0][1] if ranked else None
         legal = bool(ranked) and ranked[0][2]
@@ -378,12 +409,14 @@ class DrillRobot:
         predictions: dict[float, list[tuple[float, FloatArray]]],
         now: float,
         plane_x_m: float | None,
+        bounced: bool = False,
     ) -> list[tuple[float, Crossing, bool]]:
         """The predicted crossings of the hitting planes (``plane_x_m`` only, or all
         of them), best first, each with whether the ball is predicted to bounce
         on the robot's court first (only then is it played; before, the
         carriage just moves across). The best is the legal one whose ball is
-        nearest the preferred height."""
+        nearest the preferred height. ``bounced``: the ball was seen bounce on
+        the robot's court (whether or not the track went through it)."""
         c = self.config
         planes = c.hitting_planes_x_m if plane_x_m is None else (plane_x_m,)
         ranked: list[tuple[float, float, Crossing, bool]] = []
@@ -392,7 +425,12 @@ class DrillRobot:
             if crossing is None:
                 continue
             miss = abs(float(crossing.position_world_m[2]) - c.hitting_height_m)
-            legal = crossing.bounces + min(tracker.bounces, 1) == 1
+            # Legal: one bounce on the robot's court (x < 0) before the plane, seen
+            # or predicted, and none predicted on the far court (a serve's first
+            # bounce there is behind the ball by then).
+            seen = 1 if bounced or any(b < 0.0 for b in tracker.bounce_x_m) else 0
+            ahead_own = sum(1 for b in crossing.bounce_x_m if b < 0.0)
+            legal = ahead_own + seen == 1 and ahead_own == crossing.bounces
             if legal:
                 predictions[x].append((now, crossing.position_world_m))
             ranked.append((miss + (0.0 if legal else 10.0), x, crossing, legal))
@@ -424,7 +462,10 @@ class DrillRobot:
                 found.append(s)
             return s is not None
 
-        state = robot_state(float(current.position[0]), self.config.opponent_xy_m, hit)
+        if self.view is not None:
+            state = self.view(current, hit)
+        else:
+            state = robot_state(float(current.position[0]), self.config.opponent_xy_m, hit)
         chosen = select_action(
             state,
             self.weights,
@@ -433,6 +474,7 @@ class DrillRobot:
             grid=self.config.grid,
             noise=self.config.noise,
             max_checks=self.config.max_checks,
+            rng=self.rng,
         )
         return found[-1] if chosen is not None else None
 

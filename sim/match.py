@@ -17,7 +17,7 @@ from robot_tt.rules import ITTF_RULES, Rules
 from sim import SimError
 from sim.player import VirtualPlayer
 from sim.rally import RallyRecord, play_rally
-from sim.referee import MatchScore
+from sim.referee import COURT, RACKET, MatchScore
 from sim.world import TableWorld
 
 MAX_LETS_IN_A_ROW = 20
@@ -64,9 +64,10 @@ def _decided(
     players: dict[Side, VirtualPlayer],
     server: Side,
     rng: np.random.Generator,
+    on_step: Callable[[], None] | None = None,
 ) -> tuple[RallyRecord, int]:
     for lets in range(MAX_LETS_IN_A_ROW):
-        record = play_rally(world, players, server, rng)
+        record = play_rally(world, players, server, rng, on_step=on_step)
         if record.result.winner is not None:
             return record, lets
     raise SimError(f"{MAX_LETS_IN_A_ROW} lets in a row: the players cannot finish a point")
@@ -81,8 +82,12 @@ def play_match(
     games: int = 5,
     rules: Rules = ITTF_RULES,
     progress: Progress | None = None,
+    on_step: Callable[[], None] | None = None,
 ) -> MatchRecord:
-    """Play a best-of-``games`` match (games to 11, two clear, serve every two points)."""
+    """Play a best-of-``games`` match (games to 11, two clear, serve every two points).
+
+    ``progress`` is called after every decided rally, ``on_step`` after every
+    world step (to film the match)."""
     if games < 1 or games % 2 == 0:
         raise SimError(f"a match is the best of an odd number of games, got {games}")
     score = MatchScore(first_server=first_server, rules=replace(rules, games_per_match=games))
@@ -90,7 +95,7 @@ def play_match(
     game_of: list[int] = []
     lets, start = 0, world.time_s
     while not score.over:
-        record, replayed = _decided(world, players, score.server, rng)
+        record, replayed = _decided(world, players, score.server, rng, on_step)
         lets += replayed
         rallies.append(record)
         game_of.append(len(score.finished_games))
@@ -136,3 +141,68 @@ def play_for(
         if progress is not None:
             progress(record)
     return MatchRecord(tuple(rallies), (0,) * len(rallies), (), lets, world.time_s - start)
+
+
+def returns_of(rallies: tuple[RallyRecord, ...] | list[RallyRecord], side: Side) -> tuple[int, int]:
+    """(balls ``side`` had to return, balls it returned) over the rallies.
+
+    A ball is to be returned when the other side's stroke (a serve after its
+    bounce on the server's court) bounced on ``side``'s court; it is returned
+    when ``side``'s racket met it next and it then bounced on the other court.
+    """
+    own, other = RACKET[side], RACKET[side.other]
+    to_return = returned = 0
+    for record in rallies:
+        events = record.events
+        first_racket = True
+        for i, e in enumerate(events):
+            if e.surface not in (own, other):
+                continue
+            serve, first_racket = first_racket, False
+            if e.surface is not other:
+                continue
+            k = i + 1
+            if serve and k < len(events) and events[k].surface is COURT[side.other]:
+                k += 1  # a serve bounces on the server's court first
+            if k >= len(events) or events[k].surface is not COURT[side]:
+                continue
+            to_return += 1
+            if (
+                k + 2 < len(events)
+                and events[k + 1].surface is own
+                and events[k + 2].surface is COURT[side.other]
+            ):
+                returned += 1
+    return to_return, returned
+
+
+def summarize_match(record: MatchRecord, side: Side = Side.ROBOT) -> dict[str, object]:
+    """The figures of a match from ``side``'s seat (the keys of ``robot-tt match --json``).
+
+    ``win_rate`` is the share of points ``side`` won; ``return_rate`` the share
+    of the balls it had to return that it returned (:func:`returns_of`);
+    ``end_reasons`` counts, for each side, how it lost its points.
+    """
+    won, lost = record.points_of(side), record.points_of(side.other)
+    to_return, returned = returns_of(record.rallies, side)
+    reasons: dict[str, dict[str, int]] = {"robot": {}, "opponent": {}}
+    for r in record.rallies:
+        loser = r.result.loser
+        if loser is None:
+            continue
+        key = "robot" if loser is Side.ROBOT else "opponent"
+        reasons[key][r.result.reason] = reasons[key].get(r.result.reason, 0) + 1
+    mine = 0 if side is Side.ROBOT else 1
+    return {
+        "games": [[g[mine], g[1 - mine]] for g in record.games],
+        "points_robot": record.points_of(Side.ROBOT),
+        "points_opponent": record.points_of(Side.OPPONENT),
+        "win_rate": round(won / (won + lost), 4) if won + lost else None,
+        "balls_to_return": to_return,
+        "returned": returned,
+        "return_rate": round(returned / to_return, 4) if to_return else None,
+        "end_reasons": {k: dict(sorted(v.items())) for k, v in reasons.items()},
+        "rallies": len(record.rallies),
+        "lets": record.lets,
+        "play_time_s": round(record.play_time_s, 2),
+    }

@@ -482,6 +482,10 @@ class VirtualPlayer:
             self._plan = None  # the ball did not come: put the racket away
             world.set_racket(RACKET[self.side], self.parking_position(), np.eye(3))
 
+    def get_ready(self, world: TableWorld) -> None:
+        """Put its racket away before a rally."""
+        world.set_racket(RACKET[self.side], self.parking_position(), np.eye(3))
+
     def parking_position(self) -> FloatArray:
         """Where its racket waits, out of the ball's way."""
         return np.array([self._sign * (ITTF_TABLE.half_length_m + 1.5), self.body.y_m, 0.3])

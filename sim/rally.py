@@ -6,6 +6,7 @@ the same events and the same point, bit for bit.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,23 +39,26 @@ def rally_world() -> TableWorld:
 
 def play_rally(
     world: TableWorld,
-    players: dict[Side, VirtualPlayer],
+    players: dict[Side, VirtualPlayer],  # or a RobotPlayer: the same protocol
     server: Side,
     rng: np.random.Generator,
     max_time_s: float = 60.0,
     settle_s: float = 1.5,
+    on_step: Callable[[], None] | None = None,
 ) -> RallyRecord:
     """Play one rally from the serve until the ball is dead; the referee decides it.
 
     The ball is dead once it touches the floor, or nothing has touched it for
     ``settle_s`` seconds. A rally still going after ``max_time_s`` has no
     winner: its reason is :data:`UNFINISHED` (a match replays it).
+    ``on_step`` is called after every step, once the players have seen it
+    (to film the rally).
     """
-    for side, player in players.items():
+    for player in players.values():
         player.reset(0.0)
         player.strokes.clear()
         player.blade_thickness_m = world.config.racket.blade_thickness_m
-        world.set_racket(RACKET[side], player.parking_position(), np.eye(3))
+        player.get_ready(world)
     players[server].serve(world, players[server.other], rng)
     start = world.time_s
     last_event = start
@@ -62,6 +66,8 @@ def play_rally(
         new = world.step()
         for side, player in players.items():
             player.observe(world, new, players[side.other], rng)
+        if on_step is not None:
+            on_step()
         if new:
             last_event = world.time_s
         if any(e.surface is Surface.FLOOR for e in new) or world.time_s - last_event > settle_s:

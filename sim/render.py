@@ -125,3 +125,44 @@ class VideoWriter:
             raise SimError(f"ffmpeg could not finish {self.path}: {exc}") from exc
         finally:
             self._snap.close()
+
+
+class LiveViewer:
+    """MuJoCo's interactive viewer on the world, kept in step with the simulation.
+
+    It needs a display; without one (no ``DISPLAY`` or ``WAYLAND_DISPLAY``) it
+    raises at once, saying so, rather than failing inside GL.
+
+    Raises:
+        SimError: if there is no display or the viewer cannot open.
+    """
+
+    def __init__(self, world: TableWorld) -> None:
+        import os
+
+        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise SimError(
+                "--viewer needs a display, and this machine has none (DISPLAY is not set); "
+                "film the match off-screen with --video match.mp4 instead"
+            )
+        try:
+            import mujoco.viewer
+
+            self._handle = mujoco.viewer.launch_passive(world.model, world.data)
+        except Exception as exc:  # GL and windowing failures come as several types
+            raise SimError(
+                f"cannot open MuJoCo's viewer ({exc.__class__.__name__}: {exc})"
+            ) from exc
+        self.world = world
+        self._every = max(1, round((1.0 / 60.0) / world.timestep_s))
+        self._steps = 0
+
+    def sync(self) -> None:
+        """Show the world (about 60 times per simulated second)."""
+        self._steps += 1
+        if self._steps % self._every == 0 and self._handle.is_running():
+            self._handle.sync()
+
+    def close(self) -> None:
+        """Close the window."""
+        self._handle.close()

@@ -177,6 +177,7 @@ def select_action(
     grid: CandidateGrid = CandidateGrid(),
     noise: ExecutionNoise | None = None,
     max_checks: int | None = None,
+    rng: np.random.Generator | None = None,
 ) -> Selection | None:
     """The best feasible return for one state, or None if none is feasible.
 
@@ -189,12 +190,18 @@ def select_action(
         grid: The candidate returns.
         noise: Score by expected reward under this landing scatter.
         max_checks: Give up after this many feasibility checks.
+        rng: Breaks ties between equally rewarded candidates at random (a zero
+            reward then places returns uniformly at random over the feasible
+            ones); None keeps the grid's order.
     """
     actions = candidate_actions(hitting_point_m, grid)
     if len(actions) == 0:
         return None
     reward, expected, p_in = score_candidates(state, actions, weights, noise)
-    order = np.argsort(-expected, kind="stable")
+    if rng is None:
+        order = np.argsort(-expected, kind="stable")
+    else:
+        order = np.lexsort((rng.random(len(actions)), -expected))
     checked = 0
     for rank, i in enumerate(order):
         if max_checks is not None and checked >= max_checks:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -171,3 +172,31 @@ def load_weights(path: Path | str) -> RewardWeights:
         if not isinstance(value, str | int | float | bool) or value is None:
             raise WeightsError(f"{file}: metadata {key!r} must be a string, number or boolean")
     return RewardWeights(np.array(values), MappingProxyType(metadata))
+
+
+SHIPPED = ("mms", "mmg", "re", "centre", "random")
+"""Weight files that ship with the project (``robot_tt/data/weights``; see its README):
+the three IRL methods' on the shipped simulated experiment and two baselines."""
+
+DEFAULT = "mms"
+"""The shipped weights a match plays with unless told otherwise."""
+
+
+def shipped_path(name: str) -> Path:
+    """The file of the shipped weights ``name`` (one of :data:`SHIPPED`)."""
+    if name not in SHIPPED:
+        raise WeightsError(f"no shipped weights {name!r} (shipped: {', '.join(SHIPPED)})")
+    return Path(str(resources.files("robot_tt") / "data" / "weights" / f"{name}.json"))
+
+
+def resolve_weights(name_or_path: str) -> tuple[RewardWeights, str]:
+    """Shipped weights by name (``mms``) or a weight file by path; and a label for
+    records (the name, or the path as given)."""
+    if name_or_path in SHIPPED:
+        return load_weights(shipped_path(name_or_path)), name_or_path
+    path = Path(name_or_path)
+    if not path.exists() and path.suffix != ".json":
+        raise WeightsError(
+            f"{name_or_path}: no such weight file, and not a shipped name ({', '.join(SHIPPED)})"
+        )
+    return load_weights(path), name_or_path

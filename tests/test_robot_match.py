@@ -1,0 +1,174 @@
+"""The robot as a full player: serves, returns, the referee's count, weights that steer it."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from robot_tt.contact import ContactEvent, Surface
+from robot_tt.geometry import ITTF_TABLE, Side
+from robot_tt.kinematics import RobotModel
+from robot_tt.rules import Rules
+from sim.drill import drill_balls, run_drill
+from sim.match import play_match, returns_of, summarize_match
+from sim.player import VirtualPlayer, scripted_policy
+from sim.rally import RallyRecord, play_rally
+from sim.referee import PointResult
+from sim.robot import robot_world
+from sim.robot_player import RobotPlayer
+from strategy.features import FEATURE_NAMES
+from strategy.weights import RewardWeights, resolve_weights
+
+
+def only(feature: str) -> RewardWeights:
+    v = np.zeros(len(FEATURE_NAMES))
+    v[FEATURE_NAMES.index(feature)] = 1.0
+    return RewardWeights(v)
+
+
+def cell_of(xy: np.ndarray) -> tuple[int, int]:
+    """(row from the net, column from the backhand side) of a point on the far court."""
+    third_x, third_y = ITTF_TABLE.half_length_m / 3.0, 2.0 * ITTF_TABLE.half_width_m / 3.0
+    row = min(int(xy[0] // third_x), 2)
+    col = min(int((xy[1] + ITTF_TABLE.half_width_m) // third_y), 2)
+    return row, col
+
+
+def test_swapping_weights_moves_the_returns() -> None:
+    balls = drill_balls(8, np.random.default_rng(3))
+    landings = {}
+    for cell in ("cell_long_forehand", "cell_short_backhand"):
+        outcomes = run_drill(balls, only(cell), seed=3)
+        landings[cell] = np.array([o.landing_xy_m for o in outcomes if o.returned])
+        assert len(landings[cell]) >= 5
+    long_fh = [cell_of(p) for p in landings["cell_long_forehand"]]
+    assert sum(c == (2, 2) for c in long_fh) > len(long_fh) / 2  # most land in the cell
+    # From behind its end line the robot can barely land a ball in the short third
+    # (the speeds that clear the net and still drop short lie within 0.5 m/s): the
+    # returns go to the backhand side, as short as it can play them.
+    short_bh = [cell_of(p) for p in landings["cell_short_backhand"]]
+    assert sum(c[1] == 0 for c in short_bh) > len(short_bh) / 2
+    assert np.all([c[0] <= 1 for c in short_bh])
+    assert (
+        landings["cell_short_backhand"][:, 0].mean()
+        < landings["cell_long_forehand"][:, 0].mean() - 0.4
+    )
+
+
+def _events(*surfaces: Surface) -> tuple[ContactEvent, ...]:
+    z = np.zeros(3)
+    return tuple(ContactEvent(0.1 * k, s, z, z, z, z, z, z) for k, s in enumerate(surfaces))
+
+
+def test_returns_are_counted_from_the_contacts() -> None:
+    r, o = Surface.ROBOT_RACKET, Surface.OPPONENT_RACKET
+    rc, oc = Surface.ROBOT_COURT, Surface.OPPONENT_COURT
+    result = PointResult(Side.OPPONENT, "missed", 3, 1.0)
+    rallies = [
+        # The opponent serves (its court, then the robot's); the robot returns it, the
+        # opponent returns, the robot misses.
+        RallyRecord(result, _events(o, oc, rc, r, oc, o, rc, Surface.FLOOR), {}, 1.0),
+        # The robot serves; the opponent's return goes long: nothing to return.
+        RallyRecord(result, _events(r, rc, oc, o, Surface.FLOOR), {}, 1.0),
+    ]
+    assert returns_of(rallies, Side.ROBOT) == (2, 1)
+    assert returns_of(rallies, Side.OPPONENT) == (2, 1)
+
+
+@pytest.fixture(scope="module")
+def robot_match() -> tuple[dict, RobotPlayer]:
+    world, arm = robot_world()
+    robot = RobotPlayer(RobotModel(), arm, resolve_weights("mms")[0])
+    opponent = VirtualPlayer(Side.OPPONENT, scripted_policy("nice"), name="opponent")
+    rules = Rules(points_to_win_game=2, min_lead_points=1, serves_per_turn=2)
+    record = play_match(
+        world,
+        {Side.ROBOT: robot, Side.OPPONENT: opponent},  # type: ignore[dict-item]
+        np.random.default_rng(1),
+        games=3,
+        rules=rules,
+    )
+    return {"record": record, "summary": summarize_match(record)}, robot
+
+
+def test_the_robot_serves_returns_and_is_scored_within_its_limits(robot_match) -> None:  # type: ignore[no-untyped-def]
+    played, robot = robot_match
+    record, summary = played["record"], played["summary"]
+    served = [r for r in record.rallies if r.events and r.events[0].surface is Surface.ROBOT_RACKET]
+    assert served, "the robot never served"
+    for r in served:  # a serve bounces on its own court, then on the opponent's
+        surfaces = [e.surface for e in r.events[:3]]
+        assert surfaces == [Surface.ROBOT_RACKET, Surface.ROBOT_COURT, Surface.OPPONENT_COURT]
+    assert summary["returned"] >= 1 and summary["points_robot"] >= 1
+    assert summary["points_robot"] + summary["points_opponent"] == len(record.rallies)
+    assert robot.limit_violations == {"position": 0, "velocity": 0}
+    assert robot.brain.control.saturated == 0
+
+
+def test_the_same_seed_plays_the_same_match(robot_match) -> None:  # type: ignore[no-untyped-def]
+    played, _ = robot_match
+    world, arm = robot_world()
+    robot = RobotPlayer(RobotModel(), arm, resolve_weights("mms")[0])
+    opponent = VirtualPlayer(Side.OPPONENT, scripted_policy("nice"), name="opponent")
+    rules = Rules(points_to_win_game=2, min_lead_points=1, serves_per_turn=2)
+    again = play_match(
+        world,
+        {Side.ROBOT: robot, Side.OPPONENT: opponent},  # type: ignore[dict-item]
+        np.random.default_rng(1),
+        games=3,
+        rules=rules,
+    )
+    assert summarize_match(again) == played["summary"]
+    first = [e.time_s for r in played["record"].rallies for e in r.events]
+    assert first == [e.time_s for r in again.rallies for e in r.events]
+
+
+def test_one_rally_against_each_style_ends() -> None:
+    world, arm = robot_world()
+    robot = RobotPlayer(RobotModel(), arm, resolve_weights("random")[0])
+    for style in ("cooperative", "competitive"):
+        opponent = VirtualPlayer(Side.OPPONENT, scripted_policy(style), name="opponent")
+        record = play_rally(
+            world,
+            {Side.ROBOT: robot, Side.OPPONENT: opponent},  # type: ignore[dict-item]
+            Side.ROBOT,
+            np.random.default_rng(0),
+        )
+        assert record.result.winner is not None or record.result.let  # a net serve: a let
+
+
+def run(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "robot_tt", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+
+
+@pytest.mark.parametrize("weights", ["nosuch", "missing.json"])
+def test_match_with_a_bad_weights_name_is_one_line_and_exit_2(weights: str) -> None:
+    out = run("match", "--weights", weights)
+    assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_match_with_a_nan_weight_file_is_one_line_and_exit_2(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    names = {n: 0.0 for n in FEATURE_NAMES}
+    path = tmp_path / "w.json"
+    path.write_text(json.dumps({"weights": names}).replace("0.0", "NaN", 1))
+    out = run("match", "--weights", str(path))
+    assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
+
+
+def test_match_viewer_without_a_display_says_so() -> None:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    out = run("match", "--viewer", env=env)
+    assert out.returncode == 1 and "needs a display" in out.stderr, out.stderr
+    assert out.stderr.count("\n") == 1
