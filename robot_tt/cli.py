@@ -564,6 +564,55 @@ def _cmd_match(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    import time
+
+    from sim.evaluate import COLUMNS, ROWS, evaluate, plot
+
+    specs = args.weights or ["mms"]
+    labels = [_weights_arg(w)[1] for w in specs]  # every file is checked before any point
+    tty = sys.stderr.isatty()
+    total = len(specs) * args.points
+    step = max(1, total // 10)
+
+    def progress(done: int, n: int) -> None:
+        if tty:
+            bar = "#" * (30 * done // n)
+            print(f"\r[{bar:<30}] {done}/{n} points", end="", file=sys.stderr, flush=True)
+        elif done % step == 0 or done == n:
+            print(f"{done}/{n} points", file=sys.stderr, flush=True)
+
+    start = time.perf_counter()
+    results = evaluate(labels, args.opponent, args.points, args.seed, args.jobs, progress)
+    if tty:
+        print(file=sys.stderr)
+    wall = time.perf_counter() - start
+    written = plot(results, args.plot) if args.plot else []
+    if args.json:
+        print(json.dumps([r.to_dict() for r in results]))
+        return 0
+    print(
+        f"evaluate (seed {args.seed}): {args.points} points per weight file against a "
+        f"{args.opponent} opponent, the same points for every file; {wall:.0f} s on "
+        f"{args.jobs} process{'es' if args.jobs > 1 else ''}"
+    )
+    for r in results:
+        lo, hi = r.ci95
+        rate = "n/a" if not r.to_return else f"{100 * r.return_rate:.1f} %"
+        print(
+            f"  {r.weights}: won {r.won} of {r.points} points, {100 * r.win_rate:.1f} % "
+            f"(95 % interval {100 * lo:.1f} to {100 * hi:.1f} %); returned {r.returned} of "
+            f"{r.to_return} balls ({rate})"
+        )
+        print(f"    where its returns bounced (rows from the net; {', '.join(COLUMNS)}):")
+        for i in range(2, -1, -1):
+            cells = "  ".join(f"{int(c):4d}" for c in r.heat_map[i])
+            print(f"      {ROWS[i]:>5}  {cells}")
+    for path in written:
+        print(f"  wrote {path}")
+    return 0
+
+
 def _cmd_benchmark_irl(args: argparse.Namespace) -> int:
     import time
 
@@ -777,6 +826,32 @@ def build_parser() -> argparse.ArgumentParser:
         "--viewer", action="store_true", help="watch it in MuJoCo's viewer (needs a display)"
     )
     match.set_defaults(func=_cmd_match)
+
+    evaluate = sub.add_parser(
+        "evaluate",
+        help="win rates of weight files: the robot plays N points against the opponent",
+        description="For each weight file the robot plays the same N points (point k is "
+        "seeded [seed, k]; the robot serves the even ones) against the scripted opponent, "
+        "over J processes. Prints the point win rate with its 95 % Wilson interval, the "
+        "return rate and where the returns bounced.",
+    )
+    evaluate.add_argument(
+        "--weights",
+        action="append",
+        help="a shipped name (mms, mmg, re, centre, random) or a weight file; repeat to "
+        "compare (default: mms)",
+    )
+    evaluate.add_argument(
+        "--opponent", choices=("cooperative", "nice", "competitive"), default="competitive"
+    )
+    evaluate.add_argument(
+        "--points", type=_int_at_least(1), default=100, help="points per file (default 100)"
+    )
+    evaluate.add_argument("--seed", type=_int_at_least(0), default=0)
+    evaluate.add_argument("--jobs", type=_int_at_least(1), default=1, help="processes to use")
+    evaluate.add_argument("--json", action="store_true", help="print one JSON list")
+    evaluate.add_argument("--plot", metavar="DIR", help="write heat maps and a win-rate chart")
+    evaluate.set_defaults(func=_cmd_evaluate)
 
     bench = sub.add_parser("benchmark", help="speed benchmarks, run by hand")
     bsub = bench.add_subparsers(dest="benchmark_command", required=True, parser_class=_Parser)

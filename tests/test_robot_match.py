@@ -172,3 +172,35 @@ def test_match_viewer_without_a_display_says_so() -> None:
     out = run("match", "--viewer", env=env)
     assert out.returncode == 1 and "needs a display" in out.stderr, out.stderr
     assert out.stderr.count("\n") == 1
+
+
+def test_wilson_interval_matches_the_textbook() -> None:
+    from sim.evaluate import wilson_interval
+
+    lo, hi = wilson_interval(8, 10)
+    assert lo == pytest.approx(0.4902, abs=1e-4) and hi == pytest.approx(0.9433, abs=1e-4)
+    assert wilson_interval(0, 20)[0] == 0.0 and wilson_interval(20, 20)[1] == 1.0
+    lo, hi = wilson_interval(200, 400)
+    assert hi - lo == pytest.approx(2 * 1.96 * 0.5 / np.sqrt(400), rel=0.01)
+
+
+def test_evaluate_is_paired_and_does_not_depend_on_the_processes() -> None:
+    from sim.evaluate import cell_of, evaluate
+
+    one = evaluate(["mms", "centre"], "nice", points=2, seed=4, jobs=1)
+    two = evaluate(["mms", "centre"], "nice", points=2, seed=4, jobs=2)
+    assert [r.to_dict() for r in one] == [r.to_dict() for r in two]
+    for r in one:
+        assert r.points == 2 and 0.0 <= r.ci95[0] <= r.win_rate <= r.ci95[1] <= 1.0
+        assert int(r.heat_map.sum()) <= r.returned
+    assert cell_of(np.array([1.2, 0.5])) == (2, 2) and cell_of(np.array([0.2, -0.5])) == (0, 0)
+
+
+def test_evaluate_json_and_bad_weights() -> None:
+    out = run("evaluate", "--weights", "random", "--points", "1", "--opponent", "nice", "--json")
+    assert out.returncode == 0, out.stderr
+    (doc,) = json.loads(out.stdout)
+    for key in ("weights", "points", "win_rate", "ci95", "return_rate"):
+        assert key in doc
+    bad = run("evaluate", "--weights", "mms", "--weights", "nosuch.json")
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1, bad.stderr

@@ -1,0 +1,277 @@
+"""Win rates of reward weight files: the robot plays N points against the scripted opponent.
+
+Every point is an independent trial in a fresh world, seeded ``[seed, k]``
+for point ``k`` and served by the robot on even ``k`` and by the opponent on
+odd ``k``: every weight file meets the same points (a paired comparison), and
+a point's result does not depend on how the points are shared among
+processes. A let is replayed within its point (the same generator goes on).
+
+The point win rate comes with its 95 % Wilson score interval, which stays
+honest near 0 and 1 and for a few dozen points, where the normal
+approximation does not.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robot_tt.contact import Surface
+from robot_tt.geometry import ITTF_TABLE, Side
+from sim import SimError
+from sim.match import MAX_LETS_IN_A_ROW, returns_of
+
+FloatArray = NDArray[np.float64]
+
+ROWS = ("short", "mid", "long")
+COLUMNS = ("backhand", "middle", "forehand")
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion (95 % by default)."""
+    if trials <= 0:
+        return (0.0, 1.0)
+    p = successes / trials
+    denominator = 1.0 + z * z / trials
+    centre = (p + z * z / (2.0 * trials)) / denominator
+    half = z * math.sqrt(p * (1.0 - p) / trials + z * z / (4.0 * trials * trials)) / denominator
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def cell_of(xy_m: FloatArray) -> tuple[int, int]:
+    """(row from the net, column from the backhand side) of a bounce on the opponent's
+    court, in the robot's view (the 3 x 3 cells of the reward features)."""
+    third_x = ITTF_TABLE.half_length_m / 3.0
+    third_y = 2.0 * ITTF_TABLE.half_width_m / 3.0
+    row = min(max(int(float(xy_m[0]) // third_x), 0), 2)
+    col = min(max(int((float(xy_m[1]) + ITTF_TABLE.half_width_m) // third_y), 0), 2)
+    return row, col
+
+
+@dataclass(frozen=True)
+class PointOutcome:
+    """One point of an evaluation.
+
+    Attributes:
+        won: The robot won it.
+        reason: How it ended (the referee's reason, from the loser's side).
+        to_return, returned: Balls the robot had to return, and returned.
+        landings_xy_m: Where the robot's returns bounced on the opponent's court, m.
+    """
+
+    won: bool
+    reason: str
+    to_return: int
+    returned: int
+    landings_xy_m: tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True)
+class WeightsEvaluation:
+    """The points one weight file played.
+
+    Attributes:
+        weights: Its name or path.
+        points: Points played.
+        won: Points the robot won.
+        ci95: 95 % Wilson interval of the point win rate.
+        to_return, returned: Balls the robot had to return, and returned.
+        heat_map: (3, 3) counts of its returns' bounces per cell, rows from the
+            net (short, mid, long), columns from the backhand side.
+        end_reasons: How the robot lost its points, and the opponent its.
+    """
+
+    weights: str
+    points: int
+    won: int
+    ci95: tuple[float, float]
+    to_return: int
+    returned: int
+    heat_map: NDArray[np.int_]
+    end_reasons: dict[str, dict[str, int]] = field(default_factory=dict)
+
+    @property
+    def win_rate(self) -> float:
+        """Share of the points the robot won."""
+        return self.won / self.points if self.points else float("nan")
+
+    @property
+    def return_rate(self) -> float:
+        """Share of the balls it had to return that it returned."""
+        return self.returned / self.to_return if self.to_return else float("nan")
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``robot-tt evaluate --json`` object."""
+        return {
+            "weights": self.weights,
+            "points": self.points,
+            "won": self.won,
+            "win_rate": round(self.win_rate, 4),
+            "ci95": [round(self.ci95[0], 4), round(self.ci95[1], 4)],
+            "balls_to_return": self.to_return,
+            "returned": self.returned,
+            "return_rate": None if not self.to_return else round(self.return_rate, 4),
+            "heat_map": {
+                "rows": list(ROWS),
+                "columns": list(COLUMNS),
+                "counts": self.heat_map.tolist(),
+            },
+            "end_reasons": self.end_reasons,
+        }
+
+
+def play_point(weights_spec: str, opponent: str, seed: int, k: int) -> PointOutcome:
+    """Point ``k``: a fresh world, the robot with ``weights_spec`` (a shipped name or a
+    path) against the ``opponent`` style, the generator seeded ``[seed, k]``."""
+    from robot_tt.kinematics import RobotModel
+    from sim.player import VirtualPlayer, scripted_policy
+    from sim.rally import play_rally
+    from sim.robot import robot_world
+    from sim.robot_player import RobotPlayer
+    from strategy.weights import resolve_weights
+
+    weights, _ = resolve_weights(weights_spec)
+    world, arm = robot_world()
+    robot = RobotPlayer(_robot_model(RobotModel), arm, weights)
+    other = VirtualPlayer(Side.OPPONENT, scripted_policy(opponent), name="opponent")
+    players = {Side.ROBOT: robot, Side.OPPONENT: other}
+    rng = np.random.default_rng([seed, k])
+    server = Side.ROBOT if k % 2 == 0 else Side.OPPONENT
+    for _ in range(MAX_LETS_IN_A_ROW):
+        record = play_rally(world, players, server, rng)  # type: ignore[arg-type]
+        if record.result.winner is not None:
+            break
+    else:
+        raise SimError(f"point {k}: {MAX_LETS_IN_A_ROW} lets in a row")
+    to_return, returned = returns_of([record], Side.ROBOT)
+    events = record.events
+    landings = tuple(
+        (float(events[i + 1].position_world_m[0]), float(events[i + 1].position_world_m[1]))
+        for i, e in enumerate(events[:-1])
+        if e.surface is Surface.ROBOT_RACKET and events[i + 1].surface is Surface.OPPONENT_COURT
+    )
+    return PointOutcome(
+        won=record.result.winner is Side.ROBOT,
+        reason=record.result.reason,
+        to_return=to_return,
+        returned=returned,
+        landings_xy_m=landings,
+    )
+
+
+_MODEL: dict[str, object] = {}
+
+
+def _robot_model(factory: Callable[[], object]) -> object:
+    """One robot model per process (loading the description takes a while)."""
+    if "model" not in _MODEL:
+        _MODEL["model"] = factory()
+    return _MODEL["model"]
+
+
+def _task(args: tuple[str, str, int, int]) -> PointOutcome:
+    return play_point(*args)
+
+
+def evaluate(
+    weights: Sequence[str],
+    opponent: str,
+    points: int,
+    seed: int,
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[WeightsEvaluation]:
+    """Play ``points`` points per weight file (names or paths) over ``jobs`` processes.
+
+    ``progress(done, total)`` is called as points finish.
+    """
+    if points < 1:
+        raise SimError(f"play at least one point, got {points}")
+    tasks = [(w, opponent, seed, k) for w in weights for k in range(points)]
+    outcomes: list[PointOutcome] = []
+    if jobs <= 1:
+        for i, t in enumerate(tasks):
+            outcomes.append(_task(t))
+            if progress is not None:
+                progress(i + 1, len(tasks))
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            for i, outcome in enumerate(pool.map(_task, tasks, chunksize=1)):
+                outcomes.append(outcome)
+                if progress is not None:
+                    progress(i + 1, len(tasks))
+    results = []
+    for j, name in enumerate(weights):
+        mine = outcomes[j * points : (j + 1) * points]
+        won = sum(o.won for o in mine)
+        heat = np.zeros((3, 3), dtype=int)
+        for o in mine:
+            for xy in o.landings_xy_m:
+                heat[cell_of(np.array(xy))] += 1
+        reasons: dict[str, dict[str, int]] = {"robot": {}, "opponent": {}}
+        for o in mine:
+            side = "opponent" if o.won else "robot"
+            reasons[side][o.reason] = reasons[side].get(o.reason, 0) + 1
+        results.append(
+            WeightsEvaluation(
+                weights=name,
+                points=points,
+                won=won,
+                ci95=wilson_interval(won, points),
+                to_return=sum(o.to_return for o in mine),
+                returned=sum(o.returned for o in mine),
+                heat_map=heat,
+                end_reasons={k: dict(sorted(v.items())) for k, v in reasons.items()},
+            )
+        )
+    return results
+
+
+def plot(results: Sequence[WeightsEvaluation], folder: str) -> list[str]:
+    """Write a heat map per weight file and a win-rate chart into ``folder``; the paths."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for r in results:
+        fig, ax = plt.subplots(figsize=(4.2, 3.6))
+        shares = r.heat_map / max(1, r.heat_map.sum())
+        ax.imshow(shares[::-1], cmap="viridis", vmin=0.0, vmax=max(0.01, float(shares.max())))
+        for i in range(3):
+            for j in range(3):
+                ax.text(j, 2 - i, f"{r.heat_map[i, j]}", ha="center", va="center", color="w")
+        ax.set_xticks(range(3), COLUMNS)
+        ax.set_yticks(range(3), ROWS[::-1])
+        stem = Path(r.weights).stem
+        ax.set_title(f"{stem}: where the robot's returns bounced", fontsize=9)
+        fig.tight_layout()
+        path = out / f"heat_{stem}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(str(path))
+    fig, ax = plt.subplots(figsize=(1.2 + 0.9 * len(results), 3.4))
+    rates = [r.win_rate for r in results]
+    lows = [r.win_rate - r.ci95[0] for r in results]
+    highs = [r.ci95[1] - r.win_rate for r in results]
+    labels = [Path(r.weights).stem for r in results]
+    ax.bar(range(len(results)), rates, yerr=[lows, highs], capsize=4, color="tab:blue")
+    ax.set_xticks(range(len(results)), labels)
+    ax.set_ylim(0.0, 1.0)
+    ax.set_ylabel("points won (95 % Wilson)")
+    fig.tight_layout()
+    path = out / "win_rates.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    written.append(str(path))
+    return written
