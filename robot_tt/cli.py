@@ -613,6 +613,42 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from sim.bench import run_bench
+
+    doc = run_bench(points=args.points, seed=args.seed)
+    if args.json:
+        print(json.dumps(doc))
+        return 0
+    rtf, dec = doc["real_time_factor"], doc["decision_ms"]
+    trk, irl = doc["tracker_update_us"], doc["irl_s_on_10000_strokes"]
+    print("robot-tt bench (run by hand; compare each figure with its baseline)")
+    print(
+        f"  real-time factor with the robot in the loop: {rtf['robot_in_the_loop']} "  # type: ignore[index]
+        f"({rtf['points']} points, {rtf['simulated_s']} s simulated in {rtf['wall_s']} s); "  # type: ignore[index]
+        f"bare MuJoCo step of the scene: {rtf['bare_mujoco_step']}, world step without "  # type: ignore[index]
+        f"the robot's control: {rtf['world_step_without_robot_control']}"  # type: ignore[index]
+    )
+    print(
+        f"  decision latency: p50 {dec['p50']} ms, p99 {dec['p99']} ms over {dec['count']} "  # type: ignore[index]
+        f"decisions (re-planning period {dec['replan_period_ms']} ms)"  # type: ignore[index]
+    )
+    print(
+        f"  tracker update: {trk['per_detection']} us per detection (camera frame period "  # type: ignore[index]
+        f"{trk['camera_period_us']} us)"  # type: ignore[index]
+    )
+    methods = ", ".join(
+        f"{k[:-2].upper()} {v} s"
+        for k, v in irl.items()
+        if k.endswith("_s") and k != "features_once_s"  # type: ignore[union-attr]
+    )
+    print(
+        f"  IRL on {int(irl['strokes'])} strokes: {methods} (computing their features once: "  # type: ignore[index]
+        f"{irl['features_once_s']} s)"  # type: ignore[index]
+    )
+    return 0
+
+
 def _cmd_benchmark_irl(args: argparse.Namespace) -> int:
     import time
 
@@ -852,6 +888,21 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--json", action="store_true", help="print one JSON list")
     evaluate.add_argument("--plot", metavar="DIR", help="write heat maps and a win-rate chart")
     evaluate.set_defaults(func=_cmd_evaluate)
+
+    bench_all = sub.add_parser(
+        "bench",
+        help="speed figures with their baselines, run by hand",
+        description="Real-time factor with the robot in the loop beside the bare MuJoCo step "
+        "rate of the same scene, decision latency beside the re-planning period, tracker "
+        "update cost beside the camera period, and each IRL method's time on 10,000 strokes "
+        "beside computing their features once; all measured in the same run.",
+    )
+    bench_all.add_argument(
+        "--points", type=_int_at_least(1), default=6, help="points played (default 6)"
+    )
+    bench_all.add_argument("--seed", type=_int_at_least(0), default=0)
+    bench_all.add_argument("--json", action="store_true", help="print one JSON object")
+    bench_all.set_defaults(func=_cmd_bench)
 
     bench = sub.add_parser("benchmark", help="speed benchmarks, run by hand")
     bsub = bench.add_subparsers(dest="benchmark_command", required=True, parser_class=_Parser)

@@ -204,3 +204,15 @@ def test_evaluate_json_and_bad_weights() -> None:
         assert key in doc
     bad = run("evaluate", "--weights", "mms", "--weights", "nosuch.json")
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1, bad.stderr
+
+
+def test_bench_json_gives_every_figure_with_its_baseline() -> None:
+    out = run("bench", "--points", "1", "--json")
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    rtf = doc["real_time_factor"]
+    assert rtf["robot_in_the_loop"] > 0 and rtf["bare_mujoco_step"] > rtf["robot_in_the_loop"]
+    assert {"p50", "p99", "replan_period_ms"} <= set(doc["decision_ms"])
+    assert doc["tracker_update_us"]["per_detection"] > 0
+    irl = doc["irl_s_on_10000_strokes"]
+    assert {"mmg_s", "mms_s", "re_s", "features_once_s"} <= set(irl)
