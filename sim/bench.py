@@ -29,17 +29,13 @@ from sim.drill import DrillConfig
 
 def _bare_step_rate(steps: int) -> tuple[float, float, float]:
     """(mj_step steps/s, world steps/s, step s) of the robot scene with a ball in flight."""
-    import mujoco
-
     from sim.robot import robot_world
 
     world, _ = robot_world()
     ball = BallState([1.4, 0.1, 0.3], [-5.0, 0.2, 1.0], [0.0, -50.0, 0.0])
     world.launch_ball(ball)
-    m, d = world.model, world.data
     start = time.perf_counter()
-    for _ in range(steps):
-        mujoco.mj_step(m, d)
+    world.bare_steps(steps)
     raw = steps / (time.perf_counter() - start)
     world.launch_ball(ball)
     start = time.perf_counter()

@@ -458,6 +458,12 @@ class TableWorld:
 
     # --- stepping ----------------------------------------------------------------------------
 
+    def bare_steps(self, n: int) -> None:
+        """Advance ``n`` plain ``mj_step`` calls: no aerodynamics, no contact events
+        (only to measure MuJoCo's own step rate of the scene; play uses :meth:`step`)."""
+        for _ in range(n):
+            mujoco.mj_step(self.model, self.data)
+
     def step(self, n: int = 1) -> list[ContactEvent]:
         """Advance ``n`` physics steps; return the impacts that happened during them."""
         new: list[ContactEvent] = []
