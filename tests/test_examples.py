@@ -45,3 +45,14 @@ def test_example_2_learns_and_chooses() -> None:
         line = next(x for x in out.stdout.splitlines() if x.startswith(method + ":"))
         assert float(line.split()[-1]) > 0.5  # every learned reward points the truth's way
     assert out.stdout.count("lands in") == 3
+
+
+def test_example_3_plays_robot_rallies_with_two_weights() -> None:
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "03_robot_rallies.py"), "--points", "2"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count("point ") == 4 and out.stdout.count("returns landed") == 2
