@@ -55,4 +55,4 @@ def test_example_3_plays_robot_rallies_with_two_weights() -> None:
         timeout=600,
     )
     assert out.returncode == 0, out.stderr
-    assert out.stdout.count("point ") == 4 and out.stdout.count("returns landed") == 2
+    assert out.stdout.count(": point ") == 4 and out.stdout.count("returns landed") == 2
