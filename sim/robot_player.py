@@ -14,9 +14,10 @@ What the robot knows comes from what a real robot could observe:
   carriage and its racket hand is the blade;
 - the ball, only through the camera (a new track starts when the opponent
   strikes: the camera sees the ball turn back);
-- the opponent, through a body tracker: the position of its racket hand, its
-  elbow and its body's sideways velocity, each with a few centimetres of
-  noise (:attr:`RobotPlayerConfig.opponent_sigma_m`).
+- the opponent, through a body tracker, every step while a ball comes to the
+  robot: the position of its racket hand, its elbow and its body's sideways
+  velocity, each with a few centimetres of noise
+  (:attr:`RobotPlayerConfig.opponent_sigma_m`).
 
 A serve: the robot's ball launcher tosses the ball up in front of the blade
 (rising 0.4 m, like a player's toss) and the robot strikes it on the way down,
@@ -118,7 +119,6 @@ class RobotPlayer:
         self._struck = True  # nothing to return until the opponent strikes
         self._opponent_view: tuple[FloatArray, FloatArray, float] | None = None
         self._rally_state = RallyState.NOT_SERVED
-        self._rng: np.random.Generator | None = None
 
     # --- what the other player's strategy reads ----------------------------------------
 
@@ -147,11 +147,6 @@ class RobotPlayer:
         self._camera, self._incoming, self._struck = None, None, True
         self._rally_state = RallyState.NOT_SERVED
 
-    def parking_position(self) -> FloatArray:
-        """Where the blade waits (the ready posture's), m."""
-        p, _ = self.robot.racket_pose(self.arm.observe().q)
-        return p
-
     def get_ready(self, world: TableWorld) -> None:
         """Hold the ready posture from the world's present time."""
         now = world.time_s
@@ -160,7 +155,6 @@ class RobotPlayer:
     def serve(self, world: TableWorld, opponent: VirtualPlayer, rng: np.random.Generator) -> None:
         """Toss the ball in front of the blade and plan the serve (see the module)."""
         c = self.config
-        self._rng = rng
         self.brain.rng = rng
         g = self.brain.striker.model.gravity_mps2
         y = float(self.arm.observe().q[0])
@@ -217,7 +211,6 @@ class RobotPlayer:
     ) -> None:
         """After a world step: see the new contacts, track, plan, command the torques."""
         now = world.time_s
-        self._rng = rng
         self.brain.rng = rng
         if self._incoming is None:
             self.get_ready(world)
