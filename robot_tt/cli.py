@@ -439,6 +439,7 @@ def _weights_arg(text: str | None) -> tuple[object, str]:
 
 
 def _cmd_match(args: argparse.Namespace) -> int:
+    import itertools
     import time
     from dataclasses import replace
 
@@ -475,12 +476,12 @@ def _cmd_match(args: argparse.Namespace) -> int:
         for hook in hooks:
             hook()
 
+    played = itertools.count(1)
+
     def progress(record: object) -> None:
         if not args.json and sys.stderr.isatty():
-            print(f"\rpoints played: {progress.n}", end="", file=sys.stderr, flush=True)
-            progress.n += 1
+            print(f"\rpoints played: {next(played)}", end="", file=sys.stderr, flush=True)
 
-    progress.n = 1  # type: ignore[attr-defined]
     rules = replace(ITTF_RULES, points_to_win_game=args.points)
     start = time.perf_counter()
     try:
@@ -501,11 +502,12 @@ def _cmd_match(args: argparse.Namespace) -> int:
     if not args.json and sys.stderr.isatty():
         print(file=sys.stderr)
     wall = time.perf_counter() - start
+    summary = summarize_match(record)
     doc = {
         "seed": args.seed,
         "weights": weights_name,
         "opponent": args.opponent,
-        **summarize_match(record),
+        **summary,
         "limit_violations": {
             **robot.limit_violations,
             "torque": robot.brain.control.saturated,
@@ -524,7 +526,6 @@ def _cmd_match(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(doc))
         return 0
-    summary = summarize_match(record)
     games: list[list[int]] = summary["games"]  # type: ignore[assignment]
     robot_games = sum(1 for a, b in games if a > b)
     print(
@@ -535,9 +536,8 @@ def _cmd_match(args: argparse.Namespace) -> int:
         print(f"  game {k}: robot {a} : {b} opponent")
     other_games = len(games) - robot_games
     winner = "the robot" if robot_games > other_games else "the opponent"
-    print(
-        f"  {winner} wins, {max(robot_games, other_games)} games to {min(robot_games, other_games)}"
-    )
+    most, least = max(robot_games, other_games), min(robot_games, other_games)
+    print(f"  {winner} wins, {most} game{'s' if most != 1 else ''} to {least}")
     rate, share = summary["return_rate"], summary["win_rate"]
     print(
         f"  points: robot {summary['points_robot']}, opponent {summary['points_opponent']} "
