@@ -15,7 +15,7 @@ from robot_tt.geometry import ITTF_TABLE, Side
 from robot_tt.kinematics import RobotModel
 from robot_tt.rules import Rules
 from sim.drill import drill_balls, run_drill
-from sim.match import play_match, returns_of, summarize_match
+from sim.match import MatchRecord, play_match, returns_of, summarize_match
 from sim.player import VirtualPlayer, scripted_policy
 from sim.rally import RallyRecord, play_rally
 from sim.referee import PointResult
@@ -80,8 +80,8 @@ def test_returns_are_counted_from_the_contacts() -> None:
     assert returns_of(rallies, Side.OPPONENT) == (2, 1)
 
 
-@pytest.fixture(scope="module")
-def robot_match() -> tuple[dict, RobotPlayer]:
+def short_match() -> tuple[MatchRecord, RobotPlayer]:
+    """A best of 3 to 2 points (one clear) of the robot with mms against a nice opponent."""
     world, arm = robot_world()
     robot = RobotPlayer(RobotModel(), arm, resolve_weights("mms")[0])
     opponent = VirtualPlayer(Side.OPPONENT, scripted_policy("nice"), name="opponent")
@@ -93,6 +93,12 @@ def robot_match() -> tuple[dict, RobotPlayer]:
         games=3,
         rules=rules,
     )
+    return record, robot
+
+
+@pytest.fixture(scope="module")
+def robot_match() -> tuple[dict, RobotPlayer]:
+    record, robot = short_match()
     return {"record": record, "summary": summarize_match(record)}, robot
 
 
@@ -112,17 +118,7 @@ def test_the_robot_serves_returns_and_is_scored_within_its_limits(robot_match) -
 
 def test_the_same_seed_plays_the_same_match(robot_match) -> None:  # type: ignore[no-untyped-def]
     played, _ = robot_match
-    world, arm = robot_world()
-    robot = RobotPlayer(RobotModel(), arm, resolve_weights("mms")[0])
-    opponent = VirtualPlayer(Side.OPPONENT, scripted_policy("nice"), name="opponent")
-    rules = Rules(points_to_win_game=2, min_lead_points=1, serves_per_turn=2)
-    again = play_match(
-        world,
-        {Side.ROBOT: robot, Side.OPPONENT: opponent},  # type: ignore[dict-item]
-        np.random.default_rng(1),
-        games=3,
-        rules=rules,
-    )
+    again, _ = short_match()
     assert summarize_match(again) == played["summary"]
     first = [e.time_s for r in played["record"].rallies for e in r.events]
     assert first == [e.time_s for r in again.rallies for e in r.events]
