@@ -16,6 +16,14 @@ the only module that uses numba; the first call in a fresh checkout compiles
 it, about ten seconds, and later runs load it from the cache): about 40 us
 per flight against 10 ms for the vectorised numpy loop it replaced, with the
 same arithmetic in the same order, so the results are the same to the bit.
+The two solvers a stroke plan calls for every candidate return are compiled
+here too, on the same terms (bit for bit with the numpy code they replaced):
+:func:`launch`, Newton's method on the launch velocity that reaches a bounce
+(behind :func:`robot_tt.shooting.outgoing_velocity` and ``serve_velocity``),
+and :func:`racket_inversion`, the racket that gives a wanted outgoing
+velocity through the model's racket impact (behind
+:func:`robot_tt.shooting.racket_for`). Together they took 80 % of a decision's
+time in numpy; now a candidate costs about a millisecond.
 
 What it leaves out, on purpose: the net is a line at ``x = 0`` that a ball
 either clears (its centre more than a radius above the net top, or beside the
@@ -276,6 +284,312 @@ def _fly_kernel(
         out[i, 0], out[i, 1] = result, t
 
 
+DIRECT, SERVE = 0, 1
+"""What :func:`launch` aims at: ``DIRECT``, the first bounce's (x, y) and speed;
+``SERVE``, the first bounce's (x, y) on the own court and the second's x."""
+
+
+@njit(cache=True)
+def _measured(mode, side, net_clearance, out, b_pos, b_vin, i, row):  # pragma: no cover
+    """What ball ``i`` of a flown batch reached (see :data:`DIRECT`), NaN if it failed."""
+    c = out[i, 2]
+    ok = out[i, 0] == BOUNCED and (np.isnan(c) or c >= net_clearance)
+    if mode == DIRECT:
+        ok = ok and _sign(b_pos[i, 0, 0]) == side
+        vin = b_vin[i, 0]
+        row[0], row[1] = b_pos[i, 0, 0], b_pos[i, 0, 1]
+        row[2] = np.sqrt(vin[0] * vin[0] + vin[1] * vin[1] + vin[2] * vin[2])
+    else:
+        ok = ok and _sign(b_pos[i, 0, 0]) == side and _sign(b_pos[i, 1, 0]) == -side
+        row[0], row[1], row[2] = b_pos[i, 0, 0], b_pos[i, 0, 1], b_pos[i, 1, 0]
+    if not ok:
+        row[0], row[1], row[2] = np.nan, np.nan, np.nan
+
+
+@njit(cache=True)
+def _all_finite(x):  # pragma: no cover - compiled
+    for value in x.ravel():
+        if not np.isfinite(value):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _launch_kernel(
+    hit, spin, v0, goal, tolerances, mode, side, net_clearance, max_iterations, physics, stop
+):  # pragma: no cover - compiled
+    """Newton's method on the launch velocity (see :func:`launch`).
+
+    Returns whether it converged, the velocity, and probe 0's bounces of the
+    last batch (positions, velocities in, times, count).
+    """
+    eps = 1e-3
+    max_bounces = int(stop[0])
+    v = v0.copy()
+    nudges = 0
+    values = np.empty((7, 3))
+    for _ in range(max_iterations):
+        if nudges > 3:
+            break  # it keeps falling back into the net or out: no such shot
+        p_all = np.empty((7, 3))
+        v_all = np.empty((7, 3))
+        w_all = np.empty((7, 3))
+        for k in range(7):
+            for j in range(3):
+                p_all[k, j] = hit[j]
+                w_all[k, j] = spin[j]
+                v_all[k, j] = v[j]
+            if k >= 1:
+                j = (k - 1) % 3
+                v_all[k, j] = v[j] + eps if k <= 3 else v[j] - eps
+        out = np.full((7, 3), np.nan)
+        bounce = np.full((5, 7, max_bounces, 3), np.nan)
+        count = np.zeros(7, dtype=np.int64)
+        b_time = np.full((7, max_bounces), np.nan)
+        _fly_kernel(p_all, v_all, w_all, physics, stop, out, bounce, count, b_time)
+        for k in range(7):
+            _measured(mode, side, net_clearance, out, bounce[0], bounce[1], k, values[k])
+        f0 = values[0]
+        if not _all_finite(f0):
+            x = p_all[0, 0]
+            flew_past = abs(x) > abs(goal[0]) and _sign(x) == _sign(goal[0])
+            outcome = int(out[0, 0])
+            up = not (outcome == TIME or (outcome == OFF_TABLE and flew_past))
+            v[2] += 0.3 if up else -0.3
+            nudges += 1
+            continue
+        error = f0 - goal
+        if np.all(np.abs(error) < tolerances):
+            return True, v, bounce[0, 0].copy(), bounce[1, 0].copy(), b_time[0].copy(), count[0]
+        jac = np.empty((3, 3))
+        for j in range(3):
+            plus, minus = values[1 + j], values[4 + j]
+            if _all_finite(plus) and _all_finite(minus):
+                jac[:, j] = (plus - minus) / (2 * eps)
+            elif _all_finite(plus):
+                jac[:, j] = (plus - f0) / eps
+            elif _all_finite(minus):
+                jac[:, j] = (f0 - minus) / eps
+            else:
+                jac[:, j] = np.nan
+        if not _all_finite(jac):
+            x = p_all[0, 0]
+            flew_past = abs(x) > abs(goal[0]) and _sign(x) == _sign(goal[0])
+            outcome = int(out[0, 0])
+            up = not (outcome == TIME or (outcome == OFF_TABLE and flew_past))
+            v[2] += 0.3 if up else -0.3
+            nudges += 1
+            continue
+        step = np.linalg.lstsq(jac, -error, rcond=3.0 * 2.220446049250313e-16)[0]
+        size = np.sqrt(np.dot(step, step))  # as numpy's norm does it: same bits
+        v = v + min(1.0, 3.0 / max(size, 1e-12)) * step
+    empty = np.full((max_bounces, 3), np.nan)
+    return False, v, empty, empty.copy(), np.full(max_bounces, np.nan), 0
+
+
+@njit(cache=True)
+def _impact(v, w, n_in, vs, restitution, friction, r, alpha):  # pragma: no cover - compiled
+    """:func:`robot_tt.ball.impact` for one ball, in the same order of operations."""
+    norm_n = np.sqrt(n_in[0] * n_in[0] + n_in[1] * n_in[1] + n_in[2] * n_in[2])
+    n = np.empty(3)
+    u = np.empty(3)
+    for i in range(3):
+        n[i] = n_in[i] / norm_n
+        u[i] = v[i] - vs[i]
+    un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2]
+    jn = -(1.0 + restitution) * un if un < 0.0 else 0.0
+    c = (w[1] * n[2] - w[2] * n[1], w[2] * n[0] - w[0] * n[2], w[0] * n[1] - w[1] * n[0])
+    slip = np.empty(3)
+    for i in range(3):
+        slip[i] = (u[i] - un * n[i]) - r * c[i]
+    slip_speed = np.sqrt(slip[0] * slip[0] + slip[1] * slip[1] + slip[2] * slip[2])
+    jt = min(friction * jn, slip_speed / (1.0 + 1.0 / alpha))
+    t_hat = np.zeros(3)
+    if slip_speed > 1e-12:
+        for i in range(3):
+            t_hat[i] = slip[i] / slip_speed
+    nt = (
+        n[1] * t_hat[2] - n[2] * t_hat[1],
+        n[2] * t_hat[0] - n[0] * t_hat[2],
+        n[0] * t_hat[1] - n[1] * t_hat[0],
+    )
+    v_out, w_out = np.empty(3), np.empty(3)
+    k = jt / (alpha * r)
+    for i in range(3):
+        v_out[i] = v[i] + jn * n[i] - jt * t_hat[i]
+        w_out[i] = w[i] + k * nt[i]
+    return v_out, w_out
+
+
+@njit(cache=True)
+def _racket_kernel(v_in, v_want, w_in, contact, iterations):  # pragma: no cover - compiled
+    """The fixed-point racket inversion of :func:`racket_inversion`."""
+    restitution, friction, r, alpha = contact
+    e = restitution
+    aim = v_want.copy()
+    n = np.zeros(3)
+    speed_n = 0.0
+    for _ in range(iterations):
+        change = aim - v_in
+        length = np.sqrt(np.dot(change, change))  # as numpy's norm does it: same bits
+        if length < 1e-9:
+            return False, n, speed_n * n
+        n = change / length
+        speed_n = (np.dot(aim, n) + e * np.dot(v_in, n)) / (1.0 + e)
+        v_out, _ = _impact(v_in, w_in, n, speed_n * n, restitution, friction, r, alpha)
+        miss = v_want - v_out
+        if np.sqrt(np.dot(miss, miss)) < 1e-4:
+            break
+        aim = aim + miss
+    return True, n, speed_n * n
+
+
+def racket_inversion(
+    velocity_in_world_mps: FloatArray,
+    velocity_out_world_mps: FloatArray,
+    spin_in_world_radps: FloatArray,
+    model: BallModel = DEFAULT_BALL_MODEL,
+    iterations: int = 8,
+) -> tuple[FloatArray, FloatArray] | None:
+    """The racket normal and velocity (m/s) that send the ball out at ``velocity_out_world_mps``.
+
+    The frictionless inversion (normal along the velocity change, normal
+    speed from the restitution), corrected by fixed-point iteration through
+    the model's racket impact (with friction) until it gives the wanted
+    velocity within 0.1 mm/s or ``iterations`` run out. None if the ball
+    already leaves as wanted (no stroke). Compiled; the reference is
+    :func:`robot_tt.shooting.racket_for`'s description.
+    """
+    contact = (
+        float(model.racket.restitution),
+        float(model.racket.friction),
+        float(model.ball.radius_m),
+        float(model.ball.inertia_factor),
+    )
+    ok, n, velocity = _racket_kernel(
+        np.asarray(velocity_in_world_mps, dtype=float),
+        np.asarray(velocity_out_world_mps, dtype=float),
+        np.asarray(spin_in_world_radps, dtype=float),
+        contact,
+        int(iterations),
+    )
+    return (n, velocity) if ok else None
+
+
+@dataclass(frozen=True)
+class Launch:
+    """A solved launch of :func:`launch`: the velocity and its flight's bounces.
+
+    Attributes:
+        velocity_world_mps: (3,) launch velocity, m/s.
+        bounce_position_world_m: (B, 3) ball centre at each bounce, m.
+        bounce_velocity_in_world_mps: (B, 3) velocity just before each bounce, m/s.
+        bounce_time_s: (B,) time of each bounce from the launch, s.
+        bounces: Bounces made (B).
+    """
+
+    velocity_world_mps: FloatArray
+    bounce_position_world_m: FloatArray
+    bounce_velocity_in_world_mps: FloatArray
+    bounce_time_s: FloatArray
+    bounces: int
+
+
+def launch(
+    hit_point_m: FloatArray,
+    spin_world_radps: FloatArray,
+    initial_velocity_mps: FloatArray,
+    goal: FloatArray,
+    mode: int,
+    tolerances: FloatArray,
+    max_iterations: int,
+    net_clearance_m: float,
+    model: BallModel = DEFAULT_BALL_MODEL,
+    dt_s: float = 0.01,
+    table: TableGeometry = ITTF_TABLE,
+) -> Launch | None:
+    """The launch velocity whose flight reaches ``goal``, by Newton's method; None if not found.
+
+    Each iteration flies the current velocity and a step of 1 mm/s either
+    way along each axis (a finite-difference Jacobian; near the net or an
+    edge one side of a difference may fail and the other not). A flight that
+    fails (into the net, off the table, out of time) is nudged up, or down if
+    it flew long; more than three nudges give up.
+
+    Args:
+        hit_point_m: (3,) where the ball leaves, m.
+        spin_world_radps: (3,) its spin, rad/s.
+        initial_velocity_mps: (3,) Newton's start, m/s.
+        goal: With ``mode`` :data:`DIRECT`, the first bounce's x and y (m, on
+            the far side of the net) and speed just before it (m/s); with
+            :data:`SERVE`, the first bounce's x and y (on the hit point's side)
+            and the second bounce's x, m.
+        mode: :data:`DIRECT` or :data:`SERVE`.
+        tolerances: (3,) how near each goal component must come (m, m/s).
+        max_iterations: Newton iterations at most.
+        net_clearance_m: The ball's centre must pass at least this far above
+            the net top (plus a radius) where it crosses the net line, m.
+        model, dt_s, table: As for :func:`fly`.
+    """
+    hit = np.asarray(hit_point_m, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    side = float(np.sign(goal[0]) if mode == DIRECT else np.sign(hit[0]))
+    bounces = 1 if mode == DIRECT else 2
+    ok, v, b_pos, b_vin, b_time, count = _launch_kernel(
+        hit,
+        np.asarray(spin_world_radps, dtype=float),
+        np.asarray(initial_velocity_mps, dtype=float),
+        goal,
+        np.asarray(tolerances, dtype=float),
+        mode,
+        side,
+        float(net_clearance_m),
+        int(max_iterations),
+        _physics(model, table),
+        _stop(bounces, None, True, False, 3.0, dt_s),
+    )
+    if not ok:
+        return None
+    return Launch(v, b_pos, b_vin, b_time, int(count))
+
+
+def _physics(model: BallModel, table: TableGeometry) -> tuple[float, ...]:
+    """The kernel's ``physics`` tuple (see :func:`_fly_kernel`)."""
+    return (
+        float(model.drag_k_per_m),
+        float(model.magnus_k_per_rad),
+        float(model.gravity_mps2),
+        float(model.ball.radius_m),
+        float(table.net_height_m + model.ball.radius_m),
+        float(table.net_half_span_m),
+        float(table.half_length_m),
+        float(table.half_width_m),
+        float(model.table.restitution),
+        float(model.table.friction),
+        float(model.ball.inertia_factor),
+    )
+
+
+def _stop(
+    max_bounces: int,
+    stop_x_m: float | None,
+    stop_towards_negative_x: bool,
+    stop_at_apex: bool,
+    max_time_s: float,
+    dt_s: float,
+) -> tuple[float, ...]:
+    """The kernel's ``stop`` tuple (see :func:`_fly_kernel`)."""
+    return (
+        float(max_bounces),
+        float(stop_x_m is not None),
+        0.0 if stop_x_m is None else float(stop_x_m),
+        -1.0 if stop_towards_negative_x else 1.0,
+        float(stop_at_apex),
+        float(max_time_s),
+        float(dt_s),
+    )
+
+
 def fly(
     state: BallState,
     model: BallModel = DEFAULT_BALL_MODEL,
@@ -313,28 +627,8 @@ def fly(
     bounce = np.full((5, n, max_bounces, 3), np.nan)
     count = np.zeros(n, dtype=np.int64)
     b_time = np.full((n, max_bounces), np.nan)
-    physics = (
-        float(model.drag_k_per_m),
-        float(model.magnus_k_per_rad),
-        float(model.gravity_mps2),
-        float(model.ball.radius_m),
-        float(table.net_height_m + model.ball.radius_m),
-        float(table.net_half_span_m),
-        float(table.half_length_m),
-        float(table.half_width_m),
-        float(model.table.restitution),
-        float(model.table.friction),
-        float(model.ball.inertia_factor),
-    )
-    stop = (
-        float(max_bounces),
-        float(stop_x_m is not None),
-        0.0 if stop_x_m is None else float(stop_x_m),
-        -1.0 if stop_towards_negative_x else 1.0,
-        float(stop_at_apex),
-        float(max_time_s),
-        float(dt_s),
-    )
+    physics = _physics(model, table)
+    stop = _stop(max_bounces, stop_x_m, stop_towards_negative_x, stop_at_apex, max_time_s, dt_s)
     _fly_kernel(p, v, w, physics, stop, out, bounce, count, b_time)
     return Flight(
         outcome=out[:, 0].astype(int),

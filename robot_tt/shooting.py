@@ -12,15 +12,14 @@ so that the ball really leaves as wanted. Pure numpy.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
-from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, BallState, impact
-from robot_tt.flight import BOUNCED, OFF_TABLE, TIME, Flight, fly
+from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, impact
+from robot_tt.flight import DIRECT, SERVE, Launch, launch, racket_inversion
 from robot_tt.geometry import ITTF_TABLE, TableGeometry
 
 FloatArray = NDArray[np.float64]
@@ -53,14 +52,24 @@ def vacuum_velocity(
     hit_point_m: ArrayLike, target_xy_m: ArrayLike, bounce_speed_mps: float, model: BallModel
 ) -> FloatArray:
     """The drag-free launch velocity (m/s) of the direct shot to ``target_xy_m`` at that
-    bounce speed: a quick estimate, and the start of :func:`outgoing_velocity`'s Newton."""
-    return _vacuum_guess(
-        np.asarray(hit_point_m, dtype=float),
-        np.asarray(target_xy_m, dtype=float),
-        float(bounce_speed_mps),
-        model.gravity_mps2,
-        model.ball.radius_m,
-    )
+    bounce speed: a quick estimate, and a start for :func:`outgoing_velocity`'s Newton.
+
+    Below the slowest drag-free bounce speed to that target (which drag lowers by
+    about 5 %: a short return may need it) there is no drag-free shot: this
+    gives the slowest one, the flight of the least launch speed.
+    """
+    hit = np.asarray(hit_point_m, dtype=float)
+    target = np.asarray(target_xy_m, dtype=float)
+    g, r = model.gravity_mps2, model.ball.radius_m
+    speed = float(bounce_speed_mps)
+    distance = float(np.linalg.norm(target - hit[:2]))
+    drop = float(hit[2]) - r
+    # The bounce speed squared, (D/t)^2 + (drop/t + g t/2)^2, is least at this flight time.
+    t_least = float(np.sqrt(2.0 * np.hypot(distance, drop) / g))
+    if (distance / t_least) ** 2 + (drop / t_least + 0.5 * g * t_least) ** 2 >= speed**2:
+        d = target - hit[:2]
+        return np.array([d[0] / t_least, d[1] / t_least, -(drop / t_least) + 0.5 * g * t_least])
+    return _vacuum_guess(hit, target, speed, g, r)
 
 
 def _vacuum_guess(
@@ -79,10 +88,6 @@ def _vacuum_guess(
     horizontal = d / t
     vz = -(drop / t) + 0.5 * g * t
     return np.array([horizontal[0], horizontal[1], vz])
-
-
-Measure = Callable[[Flight], FloatArray]
-"""Maps the flights of a batch to the three measured quantities per ball ((N, 3), NaN: failed)."""
 
 
 def direct_speed_band_mps(
@@ -118,83 +123,6 @@ def direct_speed_band_mps(
     return float(speeds.min()), fastest
 
 
-def _newton(
-    hit: FloatArray,
-    spin: FloatArray,
-    v0: FloatArray,
-    goal: FloatArray,
-    measure: Measure,
-    model: BallModel,
-    max_bounces: int,
-    tolerances: FloatArray,
-    max_iterations: int,
-    dt_s: float = 0.01,
-) -> tuple[FloatArray, Flight] | None:
-    """Newton's method on the launch velocity with a finite-difference Jacobian.
-
-    Each iteration flies the current velocity and a step either way along each
-    axis as one batch (near the net or an edge one side of a difference may
-    fail, the other not); returns the solution and its flight (batch of one).
-    """
-    eps = 1e-3
-    v = v0.copy()
-    basis = np.eye(3)
-    nudges = 0
-    for _ in range(max_iterations):
-        if nudges > 3:
-            return None  # it keeps falling back into the net or out: no such shot
-        probes = np.vstack([v, v + eps * basis, v - eps * basis])
-        flights = fly(
-            BallState(np.tile(hit, (7, 1)), probes, np.tile(spin, (7, 1))),
-            model,
-            max_bounces=max_bounces,
-            dt_s=dt_s,
-        )
-        values = measure(flights)
-        f0 = values[0]
-        if not np.all(np.isfinite(f0)):
-            v = v + _nudge(flights, goal)
-            nudges += 1
-            continue
-        error = f0 - goal
-        if np.all(np.abs(error) < tolerances):
-            return v, flights
-        jac = np.empty((3, 3))
-        for j in range(3):
-            plus, minus = values[1 + j], values[4 + j]
-            if np.all(np.isfinite(plus)) and np.all(np.isfinite(minus)):
-                jac[:, j] = (plus - minus) / (2 * eps)
-            elif np.all(np.isfinite(plus)):
-                jac[:, j] = (plus - f0) / eps
-            elif np.all(np.isfinite(minus)):
-                jac[:, j] = (f0 - minus) / eps
-            else:
-                jac[:, j] = np.nan
-        if not np.all(np.isfinite(jac)):
-            v = v + _nudge(flights, goal)
-            nudges += 1
-            continue
-        step = np.linalg.lstsq(jac, -error, rcond=None)[0]
-        v = v + min(1.0, 3.0 / max(float(np.linalg.norm(step)), 1e-12)) * step
-    return None
-
-
-def _nudge(flights: Flight, goal: FloatArray) -> FloatArray:
-    """A step for a failed shot (ball 0): down if it flew long, otherwise up."""
-    outcome = int(flights.outcome[0])
-    x = float(flights.end.position_world_m[0, 0])
-    flew_past = abs(x) > abs(float(goal[0])) and np.sign(x) == np.sign(goal[0])
-    if outcome == TIME or (outcome == OFF_TABLE and flew_past):
-        return np.array([0.0, 0.0, -0.3])
-    return np.array([0.0, 0.0, 0.3])
-
-
-def _cleared(flights: Flight, net_clearance_m: float) -> NDArray[np.bool_]:
-    """Balls that crossed the net line with at least ``net_clearance_m`` (or beside the posts)."""
-    c = flights.net_clearance_m
-    return np.isnan(c) | (c >= net_clearance_m)
-
-
 def outgoing_velocity(
     hit_point_m: ArrayLike,
     target_xy_m: ArrayLike,
@@ -210,7 +138,7 @@ def outgoing_velocity(
     """The velocity off the racket that lands the ball at ``target_xy_m`` with ``bounce_speed_mps``.
 
     Newton's method on (bounce x, bounce y, bounce speed), every evaluation a
-    batch flight of the shared model (:func:`robot_tt.flight.fly`), from
+    flight of the shared model (compiled: :func:`robot_tt.flight.launch`), from
     ``initial_velocity_mps`` (for example the solution without spin) or the
     drag-free solution. The ball must pass at least ``net_clearance_m`` over
     the net, so that a small execution error does not put it into the net.
@@ -222,7 +150,6 @@ def outgoing_velocity(
     """
     hit = np.asarray(hit_point_m, dtype=float)
     target = np.asarray(target_xy_m, dtype=float)
-    far_sign = np.sign(target[0])
     slowest, fastest = direct_speed_band_mps(hit, target, net_clearance_m, model)
     if not 0.9 * slowest <= bounce_speed_mps <= 1.02 * fastest:
         raise ShootingError(
@@ -231,20 +158,8 @@ def outgoing_velocity(
             "without drag)"
         )
 
-    def measure(flights: Flight) -> FloatArray:
-        bounce = flights.bounce_position_world_m[:, 0]
-        ok = (
-            (flights.outcome == BOUNCED)
-            & (np.sign(bounce[:, 0]) == far_sign)
-            & _cleared(flights, net_clearance_m)
-        )
-        speed = np.linalg.norm(flights.bounce_velocity_in_world_mps[:, 0], axis=-1)
-        values = np.column_stack([bounce[:, :2], speed])
-        values[~ok] = np.nan
-        return values
-
     g, r = model.gravity_mps2, model.ball.radius_m
-    solved = _newton(
+    solved = launch(
         hit,
         np.asarray(spin_world_radps, dtype=float),
         (
@@ -253,11 +168,11 @@ def outgoing_velocity(
             else _vacuum_guess(hit, target, float(bounce_speed_mps), g, r)
         ),
         np.array([target[0], target[1], float(bounce_speed_mps)]),
-        measure,
-        model,
-        1,
+        DIRECT,
         np.array([tolerance_m, tolerance_m, 0.05]),
         max_iterations,
+        net_clearance_m,
+        model,
         dt_s,
     )
     if solved is None:
@@ -265,7 +180,7 @@ def outgoing_velocity(
             f"no shot from {np.round(hit, 3).tolist()} lands at {np.round(target, 3).tolist()} "
             f"at {bounce_speed_mps:.1f} m/s"
         )
-    return _shot(*solved)
+    return _shot(solved)
 
 
 def serve_velocity(
@@ -291,52 +206,38 @@ def serve_velocity(
     direction = (target - hit[:2]) / max(float(np.linalg.norm(target - hit[:2])), 1e-9)
     first = hit[:2] + first_bounce_depth_m * direction
 
-    own_sign = np.sign(hit[0])
-
-    def measure(flights: Flight) -> FloatArray:
-        first_b, second_b = (flights.bounce_position_world_m[:, k] for k in (0, 1))
-        ok = (
-            (flights.outcome == BOUNCED)
-            & (np.sign(first_b[:, 0]) == own_sign)
-            & (np.sign(second_b[:, 0]) == -own_sign)
-            & _cleared(flights, net_clearance_m)
-        )
-        values = np.column_stack([first_b[:, :2], second_b[:, 0]])
-        values[~ok] = np.nan
-        return values
-
     g, r = model.gravity_mps2, model.ball.radius_m
     starts = [_vacuum_guess(hit, first, speed, g, r) for speed in (6.0, 8.0, 5.0, 10.0)]
     if initial_velocity_mps is not None:
         starts.insert(0, np.asarray(initial_velocity_mps, dtype=float))
     for start in starts:  # drag-free starts onto the first bounce point
-        solved = _newton(
+        solved = launch(
             hit,
             np.asarray(spin_world_radps, dtype=float),
             start,
             np.array([first[0], first[1], target[0]]),
-            measure,
-            model,
-            2,
+            SERVE,
             np.array([tolerance_m, tolerance_m, 2 * tolerance_m]),
             max_iterations,
+            net_clearance_m,
+            model,
         )
         if solved is not None:
-            return _shot(*solved)
+            return _shot(solved)
     raise ShootingError(
         f"no serve from {np.round(hit, 3).tolist()} bounces at {np.round(first, 3).tolist()} "
         f"and then at x = {target[0]:.2f} m"
     )
 
 
-def _shot(v: FloatArray, flights: Flight) -> Shot:
-    k = int(flights.bounces[0]) - 1
-    v_in = flights.bounce_velocity_in_world_mps[0, k]
+def _shot(solved: Launch) -> Shot:
+    k = solved.bounces - 1
+    v_in = solved.bounce_velocity_in_world_mps[k]
     return Shot(
-        velocity_world_mps=v,
-        bounce_xy_m=flights.bounce_position_world_m[0, k, :2].copy(),
+        velocity_world_mps=solved.velocity_world_mps,
+        bounce_xy_m=solved.bounce_position_world_m[k, :2].copy(),
         bounce_speed_mps=float(np.linalg.norm(v_in)),
-        flight_time_s=float(flights.bounce_time_s[0, k]),
+        flight_time_s=float(solved.bounce_time_s[k]),
         bounce_velocity_world_mps=v_in.copy(),
     )
 
@@ -367,29 +268,15 @@ def racket_for(
     v_in|``, normal racket speed ``(v_out . n + e v_in . n) / (1 + e)``, no
     tangential racket velocity. The model's racket has friction, so the wanted
     outgoing velocity is then corrected by fixed-point iteration through
-    :func:`robot_tt.ball.impact` until the simulated impact gives it.
+    :func:`robot_tt.ball.impact` until the simulated impact gives it
+    (compiled: :func:`robot_tt.flight.racket_inversion`).
     """
-    v_in = np.asarray(velocity_in_world_mps, dtype=float)
-    v_want = np.asarray(velocity_out_world_mps, dtype=float)
-    w_in = np.asarray(spin_in_world_radps, dtype=float)
-    e = model.racket.restitution
-    aim = v_want.copy()
-    racket = None
-    for _ in range(iterations):
-        change = aim - v_in
-        length = float(np.linalg.norm(change))
-        if length < 1e-9:
-            raise ShootingError("the ball already leaves as wanted: no stroke needed")
-        n = change / length
-        speed_n = (float(aim @ n) + e * float(v_in @ n)) / (1.0 + e)
-        racket = RacketState(n, speed_n * n)
-        v_out, _ = impact(v_in, w_in, n, model.racket, model.ball, racket.velocity_world_mps)
-        miss = v_want - v_out
-        if float(np.linalg.norm(miss)) < 1e-4:
-            break
-        aim = aim + miss
-    assert racket is not None
-    return racket
+    solved = racket_inversion(
+        velocity_in_world_mps, velocity_out_world_mps, spin_in_world_radps, model, iterations
+    )
+    if solved is None:
+        raise ShootingError("the ball already leaves as wanted: no stroke needed")
+    return RacketState(*solved)
 
 
 def topspin_world_radps(velocity_out_world_mps: ArrayLike, topspin_radps: float) -> FloatArray:

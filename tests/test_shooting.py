@@ -12,6 +12,7 @@ from robot_tt.shooting import (
     direct_speed_band_mps,
     outgoing_velocity,
     racket_for,
+    vacuum_velocity,
 )
 
 HIT = np.array([-1.6, 0.1, 0.25])
@@ -133,3 +134,34 @@ def test_racket_with_spin_gives_the_velocity_and_the_spin_within_friction(
         plain_across = plain_miss - (plain_miss @ plain.normal_world) * plain.normal_world
         assert np.linalg.norm(across) <= np.linalg.norm(plain_across) + 1e-6
     assert reached >= 25
+
+
+def test_the_compiled_impact_is_the_reference_impact_to_the_bit(rng: np.random.Generator) -> None:
+    from robot_tt.flight import _impact
+
+    c, b = M.racket, M.ball
+    for _ in range(200):
+        v, w, n, vs = (
+            rng.normal(0, 5, 3),
+            rng.normal(0, 80, 3),
+            rng.normal(size=3),
+            rng.normal(size=3),
+        )
+        want = impact(v, w, n, c, b, vs)
+        got = _impact(v, w, n, vs, c.restitution, c.friction, b.radius_m, b.inertia_factor)
+        assert np.array_equal(want[0], got[0]) and np.array_equal(want[1], got[1])
+
+
+def test_a_short_return_slower_than_any_drag_free_shot_is_found() -> None:
+    # From behind the end line, a ball that clears the net and drops into the short
+    # third bounces slower than the slowest drag-free shot: drag takes its pace.
+    hit, target = np.array([-1.45, -0.3, 0.35]), (0.274, -0.45)
+    slowest, _ = direct_speed_band_mps(hit, target, model=M)
+    start = vacuum_velocity(hit, target, 4.3, M)
+    assert 4.3 < slowest  # no drag-free shot: the start is the slowest one
+    assert np.array_equal(start, vacuum_velocity(hit, target, slowest * 0.9, M))
+    shot = outgoing_velocity(hit, target, 4.3, initial_velocity_mps=start)
+    r = fly_to_first_contact(BallState(hit, shot.velocity_world_mps, np.zeros(3)), M)
+    assert r.events[-1].surface.value == "opponent_court"
+    assert np.allclose(r.events[-1].position_world_m[:2], target, atol=0.006)
+    assert np.linalg.norm(r.events[-1].velocity_in_world_mps) == pytest.approx(4.3, abs=0.06)
