@@ -176,7 +176,7 @@ class BallState:
             raise BallModelError(
                 f"position, velocity and spin shapes differ: {p.shape}, {v.shape}, {w.shape}"
             )
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v)) and np.all(np.isfinite(w))):
+        if not (np.isfinite(p).all() and np.isfinite(v).all() and np.isfinite(w).all()):
             raise BallModelError("ball state contains non-finite numbers")
 
     @property

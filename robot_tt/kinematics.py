@@ -66,6 +66,7 @@ class RobotModel:
                 "`python urdf/make_urdf.py`"
             ) from exc
         self._data = self._model.createData()
+        self._nq = int(self._model.nq)
         self.joint_names: tuple[str, ...] = tuple(self._model.names[1:])
         self._frame = self._model.getFrameId(RACKET_FRAME)
         if self._frame >= self._model.nframes:
@@ -87,7 +88,7 @@ class RobotModel:
 
     def _q(self, q: ArrayLike) -> FloatArray:
         a = np.asarray(q, dtype=float).reshape(-1)
-        if a.shape != (self.nq,) or not np.all(np.isfinite(a)):
+        if a.shape != (self._nq,) or not np.isfinite(a).all():
             raise KinematicsError(f"a configuration has {self.nq} finite values, got {a.shape}")
         return a
 

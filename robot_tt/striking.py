@@ -542,6 +542,8 @@ class Striker:
         (each pass starts from the last, so it is cheap)."""
         spin = np.zeros(3) if previous is None else previous.ball_spin_out_world_radps
         guess = None if previous is None else previous.ball_velocity_out_world_mps
+        if guess is None and not target.serve:  # slower than drag-free shots allow: see there
+            guess = vacuum_velocity(hit, target.target_xy_m, target.speed_mps, self.model)
         for _ in range(self.config.spin_passes):
             if target.serve:
                 shot = serve_velocity(

@@ -71,10 +71,20 @@ class DrillConfig:
             point, and whose return can no longer be re-planned, picks a new
             return from scratch (m).
         replan_every_s: Re-plan this often while the ball comes, s.
+        search_backoff_max_s: After a first decision finds no stroke, the next
+            try waits twice as long as the last wait (from ``replan_every_s``), up
+            to this, s: a ball that cannot be played costs a few searches, not
+            one every re-plan (the carriage keeps moving to it meanwhile).
         freeze_before_s: Stop re-planning this long before the impact, s.
+        control_period_s: The torque controller's period, s (1 kHz, as on the
+            real arm; the physics steps at 0.5 ms and the arm holds its torques
+            in between).
         max_time_s: Longest a ball is followed, s.
         max_checks: Candidate returns tried per decision, best first.
-        grid: The robot's candidate returns (bounce speeds it can give).
+        grid: The robot's candidate returns: two depths in each third of the
+            court, and the bounce speeds it can give, slow ones included (from
+            behind its end line a ball that drops into the short third bounces
+            at 4.1 to 4.6 m/s with drag, slower than any drag-free shot).
         noise: The robot's landing scatter, for the expected reward (about what
             the drill measures: it keeps the robot's aim off the lines).
         opponent_xy_m: Where the (absent) opponent is assumed to stand, m.
@@ -88,11 +98,17 @@ class DrillConfig:
     commit_margin_s: float = 0.55
     moved_m: float = 0.04
     replan_every_s: float = 0.02
+    search_backoff_max_s: float = 0.1
     freeze_before_s: float = 0.08
+    control_period_s: float = 0.001
     max_time_s: float = 2.5
     max_checks: int = 40
     grid: CandidateGrid = field(
-        default_factory=lambda: CandidateGrid(speeds_mps=(4.5, 5.0, 5.5, 6.0))
+        default_factory=lambda: CandidateGrid(
+            depth_fractions=(0.2, 0.3, 0.42, 0.58, 0.75, 0.9),
+            speeds_mps=(4.1, 4.3, 4.5, 5.0, 5.5, 6.0),
+            drag_allowance=0.9,
+        )
     )
     noise: ExecutionNoise = field(default_factory=lambda: ExecutionNoise((0.15, 0.15), 0.5))
     opponent_xy_m: tuple[float, float] = (1.9, 0.3)
@@ -197,6 +213,8 @@ class Incoming:
         decision_ms: Wall time of every decision, ms.
         bounced: The camera has seen the ball at the table's surface over the
             robot's court (a track started after the bounce cannot count it).
+        failed_searches: First decisions that found no stroke so far.
+        next_search_s: No first decision before this time, s.
     """
 
     tracker: BallTracker
@@ -207,6 +225,8 @@ class Incoming:
     predictions: dict[float, list[tuple[float, FloatArray]]] = field(default_factory=dict)
     decision_ms: list[float] = field(default_factory=list)
     bounced: bool = False
+    failed_searches: int = 0
+    next_search_s: float = -np.inf
 
 
 class DrillRobot:
@@ -234,6 +254,7 @@ class DrillRobot:
         state (None: the drill's nominal opponent, :func:`robot_state`)."""
         self.rng: np.random.Generator | None = None
         """Breaks ties between equally rewarded returns at random (None: grid order)."""
+        self._last_command_s = -np.inf
         # A detection this low over the robot's court is the ball at its bounce
         # (its centre a radius above the surface, plus the camera's noise).
         self._bounce_height_m = (
@@ -266,19 +287,19 @@ class DrillRobot:
         saturated = self.control.saturated
         crossed: dict[float, tuple[float, FloatArray]] = {}
         rejections_before = dict(self.striker.rejections)
-        previous_ball = world.ball_state().position_world_m
+        previous_ball = world.ball_position_m()
         steps = 0
         done_at: float | None = None
         while world.time_s - start < c.max_time_s:
             now = world.time_s
-            camera.sample(now, world.ball_state().position_world_m)
+            camera.sample(now, world.ball_position_m())
             self.react(now, incoming, camera.deliver(now), out.racket_hit)
             self.command(now, incoming.reference, out.limit_violations)
             events = world.step()
             steps += 1
             if on_step is not None:
                 on_step()
-            ball_now = world.ball_state().position_world_m
+            ball_now = world.ball_position_m()
             for x in c.hitting_planes_x_m:  # the truth, for the tracker's error
                 if x not in crossed and previous_ball[0] > x >= ball_now[0]:
                     s = (previous_ball[0] - x) / (previous_ball[0] - ball_now[0])
@@ -382,6 +403,8 @@ class DrillRobot:
         )
         if not (legal and sharp and ahead <= c.decide_margin_s):
             return
+        if stroke is None and now < incoming.next_search_s - 1e-9:
+            return
         t0 = time.perf_counter()
         # A first decision falls back to the other planes the ball crosses legally.
         for x, option, ok in ranked if stroke is None else ranked[:1]:
@@ -392,15 +415,24 @@ class DrillRobot:
                 incoming.stroke, incoming.plane = new, x
                 reference.set_stroke(new)
                 break
+        if stroke is None and incoming.stroke is None:
+            incoming.failed_searches += 1
+            wait = c.replan_every_s * 2.0**incoming.failed_searches
+            incoming.next_search_s = now + min(wait, max(c.search_backoff_max_s, c.replan_every_s))
         incoming.decision_ms.append(1000.0 * (time.perf_counter() - t0))
 
     def command(self, now: float, reference: _StrokePlayback, violations: dict[str, int]) -> None:
-        """Read the arm, count any joint past its position or velocity limit, and
-        command the torques that follow ``reference``."""
+        """Read the arm, count any joint past its position or velocity limit (every
+        call: every physics step), and, every ``control_period_s``, command the
+        torques that follow ``reference`` (the arm holds them in between)."""
         lim = self.robot.limits
         o = self.arm.observe()
         violations["position"] += bool(np.any((o.q < lim.lower) | (o.q > lim.upper)))
         violations["velocity"] += bool(np.any(np.abs(o.qd) > lim.velocity))
+        last = self._last_command_s
+        if last <= now < last + self.config.control_period_s - 1e-9:
+            return
+        self._last_command_s = now
         self.arm.command(self.control.torque(o.q, o.qd, reference.at(now)))
 
     def _predict(

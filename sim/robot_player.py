@@ -118,6 +118,7 @@ class RobotPlayer:
         self._incoming: Incoming | None = None
         self._struck = True  # nothing to return until the opponent strikes
         self._opponent_view: tuple[FloatArray, FloatArray, float] | None = None
+        self._opponent_seen: tuple[VirtualPlayer, np.random.Generator] | None = None
         self._rally_state = RallyState.NOT_SERVED
 
     # --- what the other player's strategy reads ----------------------------------------
@@ -227,10 +228,10 @@ class RobotPlayer:
                 self._incoming = incoming = fresh
                 self._struck = False
                 self._camera = self._camera or Camera(self.config.drill.camera, rng, now)
-        if not self._struck:
-            self._observe_opponent(opponent, rng)
+        if not self._struck:  # the body tracker's view, drawn when the strategy reads it
+            self._opponent_seen = (opponent, rng)
         if self._camera is not None:
-            self._camera.sample(now, world.ball_state().position_world_m)
+            self._camera.sample(now, world.ball_position_m())
             detections = self._camera.deliver(now)
         else:
             detections = []
@@ -263,6 +264,8 @@ class RobotPlayer:
         )
 
     def _state_for_return(self, current: JointState, hit_point_m: FloatArray) -> States:
+        if self._opponent_seen is not None:
+            self._observe_opponent(*self._opponent_seen)
         return self._state(current, hit_point_m, self._rally_state)
 
     def _state(self, current: JointState, hit_point_m: FloatArray, rally: RallyState) -> States:

@@ -59,6 +59,9 @@ BALL_BODY = "ball"
 TABLE_GEOM = "table_top"
 NET_GEOM = "net"
 FLOOR_GEOM = "floor"
+_FAR_MARGIN_M = 0.1
+"""A ball this far outside a collider's bounding sphere cannot touch it in the coming
+step, nor have crossed a blade's face in the last one (it would move over 100 m/s)."""
 
 
 @dataclass(frozen=True)
@@ -352,6 +355,12 @@ class TableWorld:
             blades += int(is_blade)
         self._colliders = tuple(colliders)
         self._blades = tuple(c for c in colliders if c.blade >= 0)
+        # Each collider's bounding sphere, for a quick test that the ball is far from it
+        # (MuJoCo gives planes no bound: 0, which is never far).
+        self._collider_geoms = np.array([c.geom_id for c in colliders], dtype=int)
+        rbound = np.array([m.geom_rbound[c.geom_id] for c in colliders])
+        reach = rbound + config.ball_model.ball.radius_m + _FAR_MARGIN_M
+        self._far_m = np.where(rbound > 0.0, reach, np.inf)
         # Ball centre in each blade's frame after the previous step (None: unknown).
         self._blade_previous: list[FloatArray | None] = [None] * blades
         self._racket_list = tuple(racket_list)
@@ -396,6 +405,10 @@ class TableWorld:
         p = d.qpos[self._qpos : self._qpos + 3].copy()
         v = d.qvel[self._qvel : self._qvel + 3].copy()
         return BallState(p, v, self._spin_world())
+
+    def ball_position_m(self) -> FloatArray:
+        """The ball centre's position in the world frame, m (a copy)."""
+        return self.data.qpos[self._qpos : self._qpos + 3].copy()
 
     def _spin_world(self) -> FloatArray:
         # The free joint's angular velocity is expressed in the body frame.
@@ -651,7 +664,9 @@ class TableWorld:
         qv = slice(self._qvel, self._qvel + 3)
         for _ in range(4):
             p, v = d.qpos[qp].copy(), d.qvel[qv].copy()
-            hits = [h for c in self._colliders if (h := self._penetration(c, p, v)) is not None]
+            gap = self._far_m - np.linalg.norm(d.geom_xpos[self._collider_geoms] - p, axis=1)
+            near = [c for c, g in zip(self._colliders, gap, strict=True) if g >= 0.0]
+            hits = [h for c in near if (h := self._penetration(c, p, v)) is not None]
             leaving = [h for h in hits if h.approach_speed_mps <= 0.0]
             for h in leaving:  # only undo the overlap
                 d.qpos[qp] += h.depth_m * h.normal

@@ -47,12 +47,22 @@ class CandidateGrid:
         width_fractions: Bounce y as fractions of the half width (negative: -y).
         speeds_mps: Ball speeds at the bounce.
         net_margin_m: Least clearance of the net (ball centre above the net's top).
+        drag_allowance: Each candidate's reach, net clearance and angles come
+            from the drag-free shot at its speed over this factor: drag slows a
+            return by about 5 % (a slow one) to 15 % (a fast one), so a player
+            who plans its shots with drag can give a bounce speed that no
+            drag-free shot has (a short return needs it). 1: drag-free.
     """
 
     depth_fractions: tuple[float, ...] = (0.2, 0.35, 0.5, 0.65, 0.8, 0.92)
     width_fractions: tuple[float, ...] = (-0.85, -0.55, -0.25, 0.0, 0.25, 0.55, 0.85)
     speeds_mps: tuple[float, ...] = (5.0, 7.0, 9.0, 11.0, 13.0)
     net_margin_m: float = 0.03
+    drag_allowance: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not 0.5 <= self.drag_allowance <= 1.0:
+            raise StrategyError(f"drag_allowance must lie in [0.5, 1], got {self.drag_allowance}")
 
 
 @dataclass(frozen=True)
@@ -106,7 +116,7 @@ class Selection:
 
 def candidate_actions(hitting_point_m: ArrayLike, grid: CandidateGrid = CandidateGrid()) -> Actions:
     """The grid's returns from one hitting point (x, y, z), with the ones that cannot
-    reach or do not clear the net removed."""
+    reach or do not clear the net removed (see ``CandidateGrid.drag_allowance``)."""
     t = ITTF_TABLE
     xs = np.array(grid.depth_fractions) * t.half_length_m
     ys = np.array(grid.width_fractions) * t.half_width_m
@@ -114,7 +124,7 @@ def candidate_actions(hitting_point_m: ArrayLike, grid: CandidateGrid = Candidat
     gx, gy, gv = np.meshgrid(xs, ys, speeds, indexing="ij")
     targets = np.column_stack([gx.ravel(), gy.ravel()])
     v = gv.ravel()
-    shots = direct_shots(np.asarray(hitting_point_m, dtype=float), targets, v)
+    shots = direct_shots(np.asarray(hitting_point_m, dtype=float), targets, v / grid.drag_allowance)
     ok = shots.feasible & (np.nan_to_num(shots.net_clearance_m, nan=-1.0) >= grid.net_margin_m)
     return Actions(targets[ok], v[ok], shots.angle_y_rad[ok], shots.angle_z_rad[ok])
 

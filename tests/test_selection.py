@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from robot_tt.geometry import ITTF_TABLE
+from strategy import StrategyError
 from strategy.ballistics import direct_shots
 from strategy.features import FEATURE_NAMES
 from strategy.mdp import Actions
@@ -128,3 +129,12 @@ def test_speed_noise_matters_at_the_smash_threshold() -> None:
     assert quiet[0] == pytest.approx(0.0, abs=1e-6)  # 9.9 m/s is no smash ...
     assert noisy[0] > 0.1  # ... but with 1 m/s of scatter it often is
     assert noisy[1] == pytest.approx(0.0, abs=1e-3)  # 6 m/s never gets there
+
+
+def test_a_drag_allowance_admits_the_slow_short_returns() -> None:
+    short = CandidateGrid(depth_fractions=(0.3,), speeds_mps=(4.3,))
+    assert len(candidate_actions(HIT, short)) == 0  # no drag-free shot is that slow
+    allowed = candidate_actions(HIT, CandidateGrid((0.3,), speeds_mps=(4.3,), drag_allowance=0.9))
+    assert len(allowed) > 0 and np.all(allowed.speed_mps == 4.3)
+    with pytest.raises(StrategyError, match="drag_allowance"):
+        CandidateGrid(drag_allowance=1.5)
