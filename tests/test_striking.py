@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -12,7 +14,8 @@ from robot_tt.geometry import ITTF_TABLE
 from robot_tt.kinematics import RobotModel
 from robot_tt.planner import JointState, Plan
 from robot_tt.striking import REASONS, Striker, StrokeTarget
-from sim.drill import drill_balls, run_drill, summarize
+from sim.drill import DrillConfig, drill_balls, run_drill, summarize
+from sim.world import TableWorld
 from strategy.synthetic import expert_weights
 
 CANDIDATES = [
@@ -184,3 +187,20 @@ def test_the_drill_returns_real_balls_within_the_limits() -> None:
     assert {k: v for k, v in again.items() if k != "decision_ms"} == {
         k: v for k, v in doc.items() if k != "decision_ms"
     }
+
+
+def test_searches_that_find_nothing_back_off_and_torques_come_at_1_khz() -> None:
+    balls = drill_balls(1, np.random.default_rng(5))
+    never = replace(DrillConfig(), max_checks=0)  # every search finds nothing
+    torques: list[np.ndarray] = []
+
+    def record(world: TableWorld) -> None:
+        torques.append(world.data.ctrl.copy())
+
+    backed_off = run_drill(balls, expert_weights(), seed=5, config=never, on_step=record)[0]
+    every = replace(never, search_backoff_max_s=0.0)  # a search at every re-plan
+    eager = run_drill(balls, expert_weights(), seed=5, config=every)[0]
+    assert not backed_off.racket_hit and not eager.racket_hit
+    assert 3 <= len(backed_off.decision_ms) < len(eager.decision_ms) / 2
+    changed = np.flatnonzero(np.any(np.diff(np.array(torques), axis=0) != 0.0, axis=1))
+    assert len(changed) > 100 and np.all(np.diff(changed) % 2 == 0)  # every other 0.5 ms step
