@@ -315,6 +315,13 @@ def _all_finite(x):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def _nudge(outcome, x, goal_x):  # pragma: no cover - compiled
+    """The launch's vertical step for a failed flight: down if it flew long, else up."""
+    flew_past = abs(x) > abs(goal_x) and _sign(x) == _sign(goal_x)
+    return -0.3 if int(outcome) == TIME or (int(outcome) == OFF_TABLE and flew_past) else 0.3
+
+
+@njit(cache=True)
 def _launch_kernel(
     hit, spin, v0, goal, tolerances, mode, side, net_clearance, max_iterations, physics, stop
 ):  # pragma: no cover - compiled
@@ -351,11 +358,7 @@ def _launch_kernel(
             _measured(mode, side, net_clearance, out, bounce[0], bounce[1], k, values[k])
         f0 = values[0]
         if not _all_finite(f0):
-            x = p_all[0, 0]
-            flew_past = abs(x) > abs(goal[0]) and _sign(x) == _sign(goal[0])
-            outcome = int(out[0, 0])
-            up = not (outcome == TIME or (outcome == OFF_TABLE and flew_past))
-            v[2] += 0.3 if up else -0.3
+            v[2] += _nudge(out[0, 0], p_all[0, 0], goal[0])
             nudges += 1
             continue
         error = f0 - goal
@@ -373,11 +376,7 @@ def _launch_kernel(
             else:
                 jac[:, j] = np.nan
         if not _all_finite(jac):
-            x = p_all[0, 0]
-            flew_past = abs(x) > abs(goal[0]) and _sign(x) == _sign(goal[0])
-            outcome = int(out[0, 0])
-            up = not (outcome == TIME or (outcome == OFF_TABLE and flew_past))
-            v[2] += 0.3 if up else -0.3
+            v[2] += _nudge(out[0, 0], p_all[0, 0], goal[0])
             nudges += 1
             continue
         step = np.linalg.lstsq(jac, -error, rcond=3.0 * 2.220446049250313e-16)[0]
