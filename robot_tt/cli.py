@@ -604,6 +604,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             f"(95 % interval {100 * lo:.1f} to {100 * hi:.1f} %); returned {r.returned} of "
             f"{r.to_return} balls ({rate})"
         )
+        if r.paired is not None:
+            d, (dlo, dhi) = r.paired, r.paired.ci95
+            print(
+                f"    against {r.against}, point by point: {100 * d.difference:+.1f} % "
+                f"(95 % interval {100 * dlo:+.1f} to {100 * dhi:+.1f} %); it alone won "
+                f"{d.only_this} points, {r.against} alone {d.only_other} "
+                f"(McNemar p = {d.mcnemar_p:.2g})"
+            )
         print(f"    where its returns bounced (rows from the net; {', '.join(COLUMNS)}):")
         for i in range(2, -1, -1):
             cells = "  ".join(f"{int(c):4d}" for c in r.heat_map[i])

@@ -8,7 +8,11 @@ processes. A let is replayed within its point (the same generator goes on).
 
 The point win rate comes with its 95 % Wilson score interval, which stays
 honest near 0 and 1 and for a few dozen points, where the normal
-approximation does not.
+approximation does not. As the points are paired, each file after the first
+is also compared with the first point by point (:func:`paired_difference`):
+only the points that one file won and the other lost carry the difference,
+which gives a narrower interval than two separate intervals do, and
+McNemar's exact test says how likely so lopsided a split is by chance.
 """
 
 from __future__ import annotations
@@ -41,6 +45,42 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[f
     centre = (p + z * z / (2.0 * trials)) / denominator
     half = z * math.sqrt(p * (1.0 - p) / trials + z * z / (4.0 * trials * trials)) / denominator
     return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+@dataclass(frozen=True)
+class PairedDifference:
+    """Point by point, how much more often one weight file won than another.
+
+    Attributes:
+        difference: Its win rate minus the other's.
+        ci95: 95 % interval of the difference (Wald, on the paired points).
+        only_this, only_other: Points that only this file won, and only the other.
+        mcnemar_p: McNemar's exact two-sided p-value: the chance of a split of the
+            discordant points at least this uneven if both files were as good.
+    """
+
+    difference: float
+    ci95: tuple[float, float]
+    only_this: int
+    only_other: int
+    mcnemar_p: float
+
+
+def paired_difference(
+    this: Sequence[bool], other: Sequence[bool], z: float = 1.959964
+) -> PairedDifference:
+    """Compare two files' results on the same points (``this[k]``: this file won point k)."""
+    if len(this) != len(other) or not this:
+        raise SimError("a paired comparison needs the same points, at least one, for both")
+    from scipy.stats import binom
+
+    n = len(this)
+    b = sum(1 for x, y in zip(this, other, strict=True) if x and not y)
+    c = sum(1 for x, y in zip(this, other, strict=True) if y and not x)
+    d = (b - c) / n
+    half = z * math.sqrt(max((b + c) / n - d * d, 0.0) / n)
+    p = 1.0 if b + c == 0 else min(1.0, 2.0 * float(binom.cdf(min(b, c), b + c, 0.5)))
+    return PairedDifference(d, (max(-1.0, d - half), min(1.0, d + half)), b, c, p)
 
 
 def cell_of(xy_m: FloatArray) -> tuple[int, int]:
@@ -84,6 +124,9 @@ class WeightsEvaluation:
         heat_map: (3, 3) counts of its returns' bounces per cell, rows from the
             net (short, mid, long), columns from the backhand side.
         end_reasons: How the robot lost its points, and the opponent its.
+        won_points: Whether the robot won each point, in point order.
+        paired: Against the first file of the evaluation (None for the first).
+        against: The first file's name (None for the first).
     """
 
     weights: str
@@ -94,6 +137,9 @@ class WeightsEvaluation:
     returned: int
     heat_map: NDArray[np.int_]
     end_reasons: dict[str, dict[str, int]] = field(default_factory=dict)
+    won_points: tuple[bool, ...] = ()
+    paired: PairedDifference | None = None
+    against: str | None = None
 
     @property
     def win_rate(self) -> float:
@@ -122,6 +168,17 @@ class WeightsEvaluation:
                 "counts": self.heat_map.tolist(),
             },
             "end_reasons": self.end_reasons,
+            "won_points": [int(w) for w in self.won_points],
+            "paired_vs_first": None
+            if self.paired is None
+            else {
+                "against": self.against,
+                "difference": round(self.paired.difference, 4),
+                "ci95": [round(self.paired.ci95[0], 4), round(self.paired.ci95[1], 4)],
+                "only_this_won": self.paired.only_this,
+                "only_first_won": self.paired.only_other,
+                "mcnemar_p": float(f"{self.paired.mcnemar_p:.3g}"),
+            },
         }
 
 
@@ -206,9 +263,11 @@ def evaluate(
                 if progress is not None:
                     progress(i + 1, len(tasks))
     results = []
+    first = tuple(o.won for o in outcomes[:points])
     for j, name in enumerate(weights):
         mine = outcomes[j * points : (j + 1) * points]
-        won = sum(o.won for o in mine)
+        won_points = tuple(o.won for o in mine)
+        won = sum(won_points)
         heat = np.zeros((3, 3), dtype=int)
         for o in mine:
             for xy in o.landings_xy_m:
@@ -227,6 +286,9 @@ def evaluate(
                 returned=sum(o.returned for o in mine),
                 heat_map=heat,
                 end_reasons={k: dict(sorted(v.items())) for k, v in reasons.items()},
+                won_points=won_points,
+                paired=None if j == 0 else paired_difference(won_points, first),
+                against=None if j == 0 else weights[0],
             )
         )
     return results

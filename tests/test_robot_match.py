@@ -180,12 +180,32 @@ def test_wilson_interval_matches_the_textbook() -> None:
     assert hi - lo == pytest.approx(2 * 1.96 * 0.5 / np.sqrt(400), rel=0.01)
 
 
+def test_the_paired_difference_counts_only_the_split_points() -> None:
+    from sim.evaluate import paired_difference
+
+    # 10 points only the first file won, 2 only the second, 30 both, 58 neither.
+    this = [True] * 10 + [False] * 2 + [True] * 30 + [False] * 58
+    other = [False] * 10 + [True] * 2 + [True] * 30 + [False] * 58
+    d = paired_difference(this, other)
+    assert d.only_this == 10 and d.only_other == 2 and d.difference == pytest.approx(0.08)
+    # McNemar's exact test: 2 P(X <= 2) for X ~ Binomial(12, 1/2) = 2 (1 + 12 + 66) / 4096.
+    assert d.mcnemar_p == pytest.approx(2 * 79 / 4096)
+    se = np.sqrt((12 / 100 - 0.08**2) / 100)
+    assert d.ci95 == pytest.approx((0.08 - 1.959964 * se, 0.08 + 1.959964 * se))
+    same = paired_difference(this, this)
+    assert same.difference == 0.0 and same.mcnemar_p == 1.0 and same.ci95 == (0.0, 0.0)
+
+
 def test_evaluate_is_paired_and_does_not_depend_on_the_processes() -> None:
-    from sim.evaluate import cell_of, evaluate
+    from sim.evaluate import cell_of, evaluate, paired_difference
 
     one = evaluate(["mms", "centre"], "nice", points=2, seed=4, jobs=1)
     two = evaluate(["mms", "centre"], "nice", points=2, seed=4, jobs=2)
     assert [r.to_dict() for r in one] == [r.to_dict() for r in two]
+    first, second = one
+    assert first.paired is None and second.against == "mms" and second.paired is not None
+    assert second.paired == paired_difference(second.won_points, first.won_points)
+    assert len(first.won_points) == 2 and sum(first.won_points) == first.won
     for r in one:
         assert r.points == 2 and 0.0 <= r.ci95[0] <= r.win_rate <= r.ci95[1] <= 1.0
         assert int(r.heat_map.sum()) <= r.returned
