@@ -48,9 +48,11 @@ def test_swapping_weights_moves_the_returns() -> None:
         assert len(landings[cell]) >= 5
     long_fh = [cell_of(p) for p in landings["cell_long_forehand"]]
     assert sum(c == (2, 2) for c in long_fh) > len(long_fh) / 2  # most land in the cell
-    # From behind its end line the robot can barely land a ball in the short third
-    # (the speeds that clear the net and still drop short lie within 0.5 m/s): the
-    # returns go to the backhand side, as short as it can play them.
+    # From behind its end line the robot can rarely land a ball in the short third:
+    # the few speeds that clear the net and still drop short (4.1 to 4.6 m/s with
+    # drag) need a blade opened far upwards, and turning the shoulder there takes
+    # longer than the robot has once it decides. The returns go to the backhand
+    # side, as short as it can play them.
     short_bh = [cell_of(p) for p in landings["cell_short_backhand"]]
     assert sum(c[1] == 0 for c in short_bh) > len(short_bh) / 2
     assert np.all([c[0] <= 1 for c in short_bh])
