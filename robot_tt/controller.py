@@ -56,6 +56,6 @@ class TorqueController:
         )
         tau = self.robot.inverse_dynamics(q, qd, reference)
         limit = self.robot.limits.effort
-        if np.any(np.abs(tau) > limit):
+        if (np.abs(tau) > limit).any():
             self.saturated += 1
         return np.clip(tau, -limit, limit)

@@ -427,8 +427,8 @@ class DrillRobot:
         torques that follow ``reference`` (the arm holds them in between)."""
         lim = self.robot.limits
         o = self.arm.observe()
-        violations["position"] += bool(np.any((o.q < lim.lower) | (o.q > lim.upper)))
-        violations["velocity"] += bool(np.any(np.abs(o.qd) > lim.velocity))
+        violations["position"] += bool(((o.q < lim.lower) | (o.q > lim.upper)).any())
+        violations["velocity"] += bool((np.abs(o.qd) > lim.velocity).any())
         last = self._last_command_s
         if last <= now < last + self.config.control_period_s - 1e-9:
             return

@@ -76,7 +76,7 @@ class RobotInterface:
     def command(self, torque: ArrayLike) -> None:
         """Joint torques (forces for the gantry) for the next steps, clipped to the limits."""
         tau = np.asarray(torque, dtype=float)
-        if tau.shape != (len(JOINTS),) or not np.all(np.isfinite(tau)):
+        if tau.shape != (len(JOINTS),) or not np.isfinite(tau).all():
             raise SimError(f"a torque command has {len(JOINTS)} finite values")
         self.world.data.ctrl[self._act] = np.clip(tau, -self.effort_limit, self.effort_limit)
 

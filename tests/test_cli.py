@@ -182,23 +182,11 @@ def test_rally_prints_strokes_and_the_decision() -> None:
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
 
 
-def test_drill_json_has_every_figure(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_drill_json_has_every_figure(drill_keys: tuple[str, ...]) -> None:
     out = run("drill", "--balls", "2", "--seed", "3", "--json")
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout)
-    for key in (
-        "balls",
-        "legal_incoming",
-        "returned",
-        "return_rate",
-        "racket_hits",
-        "landing_error_m",
-        "limit_violations",
-        "robot_table_contacts",
-        "tracker_error_m",
-        "decision_ms",
-        "seed",
-    ):
+    for key in (*drill_keys, "seed", "wall_s"):
         assert key in doc, key
     assert doc["balls"] == 2 and set(doc["decision_ms"]) >= {"p50", "p99"}
     assert set(doc["tracker_error_m"]) == {"100ms", "300ms"}

@@ -56,3 +56,11 @@ def test_example_3_plays_robot_rallies_with_two_weights() -> None:
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.count(": point ") == 4 and out.stdout.count("returns landed") == 2
+
+
+def test_example_4_compares_two_weight_files_point_by_point() -> None:
+    cmd = [sys.executable, str(ROOT / "examples" / "04_compare_weights.py"), "--points", "2"]
+    out = subprocess.run([*cmd, "--jobs", "1"], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count("won ") == 2 and out.stdout.count("against mms") == 1
+    assert "McNemar p" in out.stdout and "returns per cell" in out.stdout

@@ -162,23 +162,12 @@ def test_a_late_correction_only_turns_the_wrist(striker: Striker) -> None:
     assert striker.correct_stroke(stroke, stroke.plan.at(now), now, far, v_in, w_in) is None
 
 
-def test_the_drill_returns_real_balls_within_the_limits() -> None:
+def test_the_drill_returns_real_balls_within_the_limits(drill_keys: tuple[str, ...]) -> None:
     balls = drill_balls(4, np.random.default_rng(5))
     outcomes = run_drill(balls, expert_weights(), seed=5)
     doc = summarize(outcomes)
-    for key in (
-        "balls",
-        "legal_incoming",
-        "returned",
-        "return_rate",
-        "racket_hits",
-        "landing_error_m",
-        "limit_violations",
-        "robot_table_contacts",
-        "tracker_error_m",
-        "decision_ms",
-    ):
-        assert key in doc
+    for key in drill_keys:
+        assert key in doc, key
     assert doc["balls"] == 4 and doc["legal_incoming"] == 4
     assert doc["return_rate"] >= 0.5  # 3 of 4 here; the 200-ball figure is in the README
     assert doc["limit_violations"]["total"] == 0 and doc["robot_table_contacts"] == 0

@@ -1,0 +1,59 @@
+"""Example 4: compare two reward weight files on the same points, with honest intervals.
+
+``sim.evaluate.evaluate`` plays N points per file in fresh worlds seeded
+``[seed, k]``, so both files meet the same points (the robot serves the even
+ones) and the comparison is paired. Each file gets its point win rate with a
+95 % Wilson interval; the second is also compared with the first point by
+point (only the points one file won and the other lost carry the
+difference), with McNemar's exact p-value. Here the shipped ``mms`` weights
+meet a weight file written on the spot that rewards only the middle cell.
+
+    python examples/04_compare_weights.py [--points 8] [--jobs 2] [--opponent nice]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from sim.evaluate import evaluate
+from strategy.features import FEATURE_NAMES
+from strategy.weights import RewardWeights
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--points", type=int, default=8)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--opponent", default="nice")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    v = np.zeros(len(FEATURE_NAMES))
+    v[FEATURE_NAMES.index("cell_mid_middle")] = 1.0
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "middle_only.json"
+        RewardWeights(v, {"description": "only the middle cell"}).save(path)
+        # A weight file is data (JSON), never code: any path works, as do the shipped names.
+        results = evaluate(["mms", str(path)], args.opponent, args.points, args.seed, args.jobs)
+    for r in results:
+        lo, hi = r.ci95
+        print(
+            f"{Path(r.weights).stem:>12}: won {r.won} of {r.points} points "
+            f"({100 * r.win_rate:.0f} %, 95 % interval {100 * lo:.0f} to {100 * hi:.0f} %), "
+            f"returned {r.returned} of {r.to_return} balls"
+        )
+        if r.paired is not None:
+            d = r.paired
+            print(
+                f"{'':>12}  against {r.against}: {100 * d.difference:+.0f} % point by point "
+                f"(95 % interval {100 * d.ci95[0]:+.0f} to {100 * d.ci95[1]:+.0f} %, "
+                f"McNemar p = {d.mcnemar_p:.2g})"
+            )
+        print(f"{'':>12}  returns per cell (rows short, mid, long): {r.heat_map.tolist()}")
+
+
+if __name__ == "__main__":
+    main()
