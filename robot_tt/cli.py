@@ -576,11 +576,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     step = max(1, total // 10)
 
     def progress(done: int, n: int) -> None:
+        spent = time.perf_counter() - start
+        left = f", about {spent * (n - done) / done / 60.0:.0f} min left" if done < n else ""
         if tty:
             bar = "#" * (30 * done // n)
-            print(f"\r[{bar:<30}] {done}/{n} points", end="", file=sys.stderr, flush=True)
+            line = f"\r[{bar:<30}] {done}/{n} points{left}   "
+            print(line, end="", file=sys.stderr, flush=True)
         elif done % step == 0 or done == n:
-            print(f"{done}/{n} points", file=sys.stderr, flush=True)
+            print(f"{done}/{n} points{left}", file=sys.stderr, flush=True)
 
     start = time.perf_counter()
     results = evaluate(labels, args.opponent, args.points, args.seed, args.jobs, progress)
