@@ -163,15 +163,20 @@ def _sign(x):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _table_bounce(v, w, restitution, friction, r, alpha):  # pragma: no cover - compiled
-    """:func:`robot_tt.ball.impact` on the table (normal +z, at rest), for one ball."""
-    n = (0.0, 0.0, 1.0)
-    un = v[0] * n[0] + v[1] * n[1] + v[2] * n[2]
+def _impact(v, w, n_in, vs, restitution, friction, r, alpha):  # pragma: no cover - compiled
+    """:func:`robot_tt.ball.impact` for one ball, in the same order of operations."""
+    norm_n = np.sqrt(n_in[0] * n_in[0] + n_in[1] * n_in[1] + n_in[2] * n_in[2])
+    n = np.empty(3)
+    u = np.empty(3)
+    for i in range(3):
+        n[i] = n_in[i] / norm_n
+        u[i] = v[i] - vs[i]
+    un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2]
     jn = -(1.0 + restitution) * un if un < 0.0 else 0.0
     c = (w[1] * n[2] - w[2] * n[1], w[2] * n[0] - w[0] * n[2], w[0] * n[1] - w[1] * n[0])
     slip = np.empty(3)
     for i in range(3):
-        slip[i] = (v[i] - un * n[i]) - r * c[i]
+        slip[i] = (u[i] - un * n[i]) - r * c[i]
     slip_speed = np.sqrt(slip[0] * slip[0] + slip[1] * slip[1] + slip[2] * slip[2])
     jt = min(friction * jn, slip_speed / (1.0 + 1.0 / alpha))
     t_hat = np.zeros(3)
@@ -189,6 +194,13 @@ def _table_bounce(v, w, restitution, friction, r, alpha):  # pragma: no cover - 
         v_out[i] = v[i] + jn * n[i] - jt * t_hat[i]
         w_out[i] = w[i] + k * nt[i]
     return v_out, w_out
+
+
+@njit(cache=True)
+def _table_bounce(v, w, restitution, friction, r, alpha):  # pragma: no cover - compiled
+    """:func:`robot_tt.ball.impact` on the table (normal +z, at rest), for one ball."""
+    up, still = np.array([0.0, 0.0, 1.0]), np.zeros(3)
+    return _impact(v, w, up, still, restitution, friction, r, alpha)
 
 
 @njit(cache=True)
@@ -384,40 +396,6 @@ def _launch_kernel(
         v = v + min(1.0, 3.0 / max(size, 1e-12)) * step
     empty = np.full((max_bounces, 3), np.nan)
     return False, v, empty, empty.copy(), np.full(max_bounces, np.nan), 0
-
-
-@njit(cache=True)
-def _impact(v, w, n_in, vs, restitution, friction, r, alpha):  # pragma: no cover - compiled
-    """:func:`robot_tt.ball.impact` for one ball, in the same order of operations."""
-    norm_n = np.sqrt(n_in[0] * n_in[0] + n_in[1] * n_in[1] + n_in[2] * n_in[2])
-    n = np.empty(3)
-    u = np.empty(3)
-    for i in range(3):
-        n[i] = n_in[i] / norm_n
-        u[i] = v[i] - vs[i]
-    un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2]
-    jn = -(1.0 + restitution) * un if un < 0.0 else 0.0
-    c = (w[1] * n[2] - w[2] * n[1], w[2] * n[0] - w[0] * n[2], w[0] * n[1] - w[1] * n[0])
-    slip = np.empty(3)
-    for i in range(3):
-        slip[i] = (u[i] - un * n[i]) - r * c[i]
-    slip_speed = np.sqrt(slip[0] * slip[0] + slip[1] * slip[1] + slip[2] * slip[2])
-    jt = min(friction * jn, slip_speed / (1.0 + 1.0 / alpha))
-    t_hat = np.zeros(3)
-    if slip_speed > 1e-12:
-        for i in range(3):
-            t_hat[i] = slip[i] / slip_speed
-    nt = (
-        n[1] * t_hat[2] - n[2] * t_hat[1],
-        n[2] * t_hat[0] - n[0] * t_hat[2],
-        n[0] * t_hat[1] - n[1] * t_hat[0],
-    )
-    v_out, w_out = np.empty(3), np.empty(3)
-    k = jt / (alpha * r)
-    for i in range(3):
-        v_out[i] = v[i] + jn * n[i] - jt * t_hat[i]
-        w_out[i] = w[i] + k * nt[i]
-    return v_out, w_out
 
 
 @njit(cache=True)
