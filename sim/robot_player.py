@@ -14,9 +14,9 @@ What the robot knows comes from what a real robot could observe:
   carriage and its racket hand is the blade;
 - the ball, only through the camera (a new track starts when the opponent
   strikes: the camera sees the ball turn back);
-- the opponent, through a body tracker, every step while a ball comes to the
-  robot: the position of its racket hand, its elbow and its body's sideways
-  velocity, each with a few centimetres of noise
+- the opponent, through a body tracker, read when the strategy decides a
+  return (and at a serve): the position of its racket hand, its elbow and its
+  body's sideways velocity, each with a few centimetres of noise
   (:attr:`RobotPlayerConfig.opponent_sigma_m`).
 
 A serve: the robot's ball launcher tosses the ball up in front of the blade
