@@ -49,19 +49,33 @@ class Shot:
 
 
 def vacuum_velocity(
-    hit_point_m: ArrayLike, target_xy_m: ArrayLike, bounce_speed_mps: float, model: BallModel
+    hit_point_m: ArrayLike,
+    target_xy_m: ArrayLike,
+    bounce_speed_mps: float,
+    model: BallModel,
+    drag_allowance: float = 1.0,
 ) -> FloatArray:
-    """The drag-free launch velocity (m/s) of the direct shot to ``target_xy_m`` at that
-    bounce speed: a quick estimate, and a start for :func:`outgoing_velocity`'s Newton.
+    """The drag-free launch velocity (m/s) of the low, direct shot to ``target_xy_m``
+    at ``bounce_speed_mps / drag_allowance``: a quick estimate, and a start for
+    :func:`outgoing_velocity`'s Newton.
 
-    Below the slowest drag-free bounce speed to that target (which drag lowers by
-    about 5 %: a short return may need it) there is no drag-free shot: this
-    gives the slowest one, the flight of the least launch speed.
+    Drag slows a ball by 5 to 15 % by its bounce, so a ``drag_allowance`` of
+    about 0.9 aims the drag-free shot at the pace the real one has before drag
+    takes it; Newton then stays on the low branch. Above the fastest drag-free
+    shot that clears the net (:func:`direct_speed_band_mps`), this gives that
+    one, the flattest. Below the slowest drag-free bounce speed to that target
+    there is no drag-free shot: this gives the slowest one, the flight of the
+    least launch speed. From there Newton may well end on the high branch: a
+    lob that leaves at 45 to 50 degrees and needs the blade opened about 30
+    degrees (the shoulder turned 0.4 rad), where the low shot at the same
+    bounce speed leaves at 15 to 25 degrees.
     """
+    if not 0.0 < drag_allowance <= 1.0:
+        raise ShootingError(f"the drag allowance must be in (0, 1], not {drag_allowance}")
     hit = np.asarray(hit_point_m, dtype=float)
     target = np.asarray(target_xy_m, dtype=float)
     g, r = model.gravity_mps2, model.ball.radius_m
-    speed = float(bounce_speed_mps)
+    speed = float(bounce_speed_mps) / drag_allowance
     distance = float(np.linalg.norm(target - hit[:2]))
     drop = float(hit[2]) - r
     # The bounce speed squared, (D/t)^2 + (drop/t + g t/2)^2, is least at this flight time.
@@ -69,6 +83,7 @@ def vacuum_velocity(
     if (distance / t_least) ** 2 + (drop / t_least + 0.5 * g * t_least) ** 2 >= speed**2:
         d = target - hit[:2]
         return np.array([d[0] / t_least, d[1] / t_least, -(drop / t_least) + 0.5 * g * t_least])
+    speed = min(speed, direct_speed_band_mps(hit, target, model=model)[1])
     return _vacuum_guess(hit, target, speed, g, r)
 
 

@@ -147,6 +147,13 @@ class StrikerConfig:
         max_tilt_rad: The screen's largest angle between the blade normal and +x
             (the striking posture's normal): steeper strokes need postures far
             from the ready one, which Ruckig cannot reach in time.
+        drag_allowance: Share of its pace a ball keeps against drag by its
+            bounce: the screen and the shot's Newton start from the low drag-free
+            shot at the bounce speed over this
+            (:func:`robot_tt.shooting.vacuum_velocity`). From the slowest
+            drag-free shot instead, Newton found lobs for the short and middle
+            returns, whose blade opened about 30 degrees and turned the shoulder
+            0.4 rad: too slow to be ready in time.
     """
 
     blade_thickness_m: float = 0.007
@@ -166,6 +173,13 @@ class StrikerConfig:
     handle_length_m: float = 0.10
     correction_tolerance_m: float = 0.015
     correction_tolerance_mps: float = 0.2
+    drag_allowance: float = 0.9
+
+    def __post_init__(self) -> None:
+        if not 0.5 <= self.drag_allowance <= 1.0:
+            raise StrikingError(
+                f"the striker's drag allowance must be in [0.5, 1], not {self.drag_allowance}"
+            )
 
 
 @dataclass(frozen=True)
@@ -332,7 +346,9 @@ class Striker:
         """Whether a return may be playable (a quick, drag-free estimate; see the module)."""
         hit = np.asarray(ball_position_m, dtype=float)
         v_in = np.asarray(ball_velocity_mps, dtype=float)
-        v_out = vacuum_velocity(hit, target.target_xy_m, target.speed_mps, self.model)
+        v_out = vacuum_velocity(
+            hit, target.target_xy_m, target.speed_mps, self.model, self.config.drag_allowance
+        )
         change = v_out - v_in
         n = change / np.linalg.norm(change)
         if float(n[0]) < np.cos(self.config.max_tilt_rad):
@@ -542,8 +558,10 @@ class Striker:
         (each pass starts from the last, so it is cheap)."""
         spin = np.zeros(3) if previous is None else previous.ball_spin_out_world_radps
         guess = None if previous is None else previous.ball_velocity_out_world_mps
-        if guess is None and not target.serve:  # slower than drag-free shots allow: see there
-            guess = vacuum_velocity(hit, target.target_xy_m, target.speed_mps, self.model)
+        if guess is None and not target.serve:  # the low shot, allowing for drag: see there
+            guess = vacuum_velocity(
+                hit, target.target_xy_m, target.speed_mps, self.model, self.config.drag_allowance
+            )
         for _ in range(self.config.spin_passes):
             if target.serve:
                 shot = serve_velocity(

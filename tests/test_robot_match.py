@@ -46,19 +46,12 @@ def test_swapping_weights_moves_the_returns() -> None:
         outcomes = run_drill(balls, only(cell), seed=3)
         landings[cell] = np.array([o.landing_xy_m for o in outcomes if o.returned])
         assert len(landings[cell]) >= 5
-    long_fh = [cell_of(p) for p in landings["cell_long_forehand"]]
-    assert sum(c == (2, 2) for c in long_fh) > len(long_fh) / 2  # most land in the cell
-    # From behind its end line the robot can rarely land a ball in the short third:
-    # the few speeds that clear the net and still drop short (4.1 to 4.6 m/s with
-    # drag) need a blade opened far upwards, and turning the shoulder there takes
-    # longer than the robot has once it decides. The returns go to the backhand
-    # side, as short as it can play them.
-    short_bh = [cell_of(p) for p in landings["cell_short_backhand"]]
-    assert sum(c[1] == 0 for c in short_bh) > len(short_bh) / 2
-    assert np.all([c[0] <= 1 for c in short_bh])
+    for cell, wanted in (("cell_long_forehand", (2, 2)), ("cell_short_backhand", (0, 0))):
+        cells = [cell_of(p) for p in landings[cell]]
+        assert sum(c == wanted for c in cells) > len(cells) / 2, (cell, cells)  # most land there
     assert (
         landings["cell_short_backhand"][:, 0].mean()
-        < landings["cell_long_forehand"][:, 0].mean() - 0.4
+        < landings["cell_long_forehand"][:, 0].mean() - 0.6
     )
 
 

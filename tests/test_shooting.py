@@ -156,12 +156,32 @@ def test_a_short_return_slower_than_any_drag_free_shot_is_found() -> None:
     # From behind the end line, a ball that clears the net and drops into the short
     # third bounces slower than the slowest drag-free shot: drag takes its pace.
     hit, target = np.array([-1.45, -0.3, 0.35]), (0.274, -0.45)
-    slowest, _ = direct_speed_band_mps(hit, target, model=M)
-    start = vacuum_velocity(hit, target, 4.3, M)
-    assert 4.3 < slowest  # no drag-free shot: the start is the slowest one
-    assert np.array_equal(start, vacuum_velocity(hit, target, slowest * 0.9, M))
-    shot = outgoing_velocity(hit, target, 4.3, initial_velocity_mps=start)
-    r = fly_to_first_contact(BallState(hit, shot.velocity_world_mps, np.zeros(3)), M)
-    assert r.events[-1].surface.value == "opponent_court"
-    assert np.allclose(r.events[-1].position_world_m[:2], target, atol=0.006)
-    assert np.linalg.norm(r.events[-1].velocity_in_world_mps) == pytest.approx(4.3, abs=0.06)
+    slowest, fastest = direct_speed_band_mps(hit, target, model=M)
+    assert 4.3 < slowest  # no drag-free shot at that pace
+    least = vacuum_velocity(hit, target, 4.3, M)  # the slowest drag-free one instead
+    assert np.array_equal(least, vacuum_velocity(hit, target, slowest * 0.9, M))
+
+    def elevation_deg(v: np.ndarray) -> float:
+        return float(np.degrees(np.arctan2(v[2], np.hypot(v[0], v[1]))))
+
+    shots = {}
+    for allowance in (1.0, 0.9):
+        start = vacuum_velocity(hit, target, 4.3, M, drag_allowance=allowance)
+        shot = outgoing_velocity(hit, target, 4.3, initial_velocity_mps=start)
+        r = fly_to_first_contact(BallState(hit, shot.velocity_world_mps, np.zeros(3)), M)
+        assert r.events[-1].surface.value == "opponent_court"
+        assert np.allclose(r.events[-1].position_world_m[:2], target, atol=0.006)
+        assert np.linalg.norm(r.events[-1].velocity_in_world_mps) == pytest.approx(4.3, abs=0.06)
+        shots[allowance] = elevation_deg(shot.velocity_world_mps)
+    # Two shots land there at that pace. From the slowest drag-free shot Newton ends
+    # on the lob; allowing for drag, it starts low (in the drag-free band) and stays.
+    assert shots[1.0] > 45.0 and shots[0.9] < 25.0
+    low = vacuum_velocity(hit, target, 4.3, M, drag_allowance=0.9)
+    assert elevation_deg(low) < 25.0
+    assert np.array_equal(low, vacuum_velocity(hit, target, 4.3 / 0.9, M))
+    # Past the fastest shot that clears the net, the start is that one, the flattest.
+    assert np.array_equal(
+        vacuum_velocity(hit, target, 1.5 * fastest, M), vacuum_velocity(hit, target, fastest, M)
+    )
+    with pytest.raises(ShootingError):
+        vacuum_velocity(hit, target, 4.3, M, drag_allowance=0.0)

@@ -13,7 +13,7 @@ from robot_tt.flight import BOUNCED, PLANE, fly
 from robot_tt.geometry import ITTF_TABLE
 from robot_tt.kinematics import RobotModel
 from robot_tt.planner import JointState, Plan
-from robot_tt.striking import REASONS, Striker, StrokeTarget
+from robot_tt.striking import REASONS, Striker, StrikerConfig, StrikingError, StrokeTarget
 from sim.drill import DrillConfig, drill_balls, run_drill, summarize
 from sim.world import TableWorld
 from strategy.synthetic import expert_weights
@@ -136,6 +136,26 @@ def test_an_impossible_deadline_is_refused_with_reasons(striker: Striker) -> Non
     refused = {k: striker.rejections[k] - before[k] for k in REASONS}
     assert sum(refused.values()) == len(CANDIDATES)
     assert refused["late"] > 0
+
+
+def test_a_short_return_is_a_low_shot_the_shoulder_barely_turns_for(striker: Striker) -> None:
+    # A ball met behind the end line, returned to the short backhand third at the
+    # pace of a drop that clears the net: the low shot, not the lob at that pace.
+    hit, v_in = np.array([-1.55, -0.3, 0.25]), np.array([-4.5, 0.3, 0.8])
+    start = JointState.at_rest(striker.ready_posture(float(hit[1])))
+    target = StrokeTarget(np.array([0.41, -0.5]), 4.3)
+    stroke = striker.plan_stroke(start, 0.0, 0.6, hit, v_in, [target])
+    assert stroke is not None
+    v = stroke.ball_velocity_out_world_mps
+    assert np.degrees(np.arctan2(v[2], np.hypot(v[0], v[1]))) < 30.0
+    shoulder = striker.robot.joint_names.index("panda_joint2")
+    assert abs(stroke.q_impact[shoulder] - start.position[shoulder]) < 0.15  # rad
+    flight = fly(BallState(hit, v, stroke.ball_spin_out_world_radps), DEFAULT_BALL_MODEL)
+    assert flight.outcome[0] == BOUNCED
+    landing = flight.bounce_position_world_m[0, 0, :2]
+    assert np.linalg.norm(landing - target.target_xy_m) < 0.01
+    with pytest.raises(StrikingError, match="drag allowance"):
+        StrikerConfig(drag_allowance=0.2)
 
 
 def test_a_late_correction_only_turns_the_wrist(striker: Striker) -> None:
