@@ -349,6 +349,16 @@ def _cmd_rally(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_heat_map(counts: np.ndarray, indent: str) -> None:
+    """Where returns bounced on the opponent's court, long row first (as seen from the robot)."""
+    from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS
+
+    print(f"{indent}where its returns bounced (rows from the net; {', '.join(CELL_COLUMNS)}):")
+    for i in range(2, -1, -1):
+        cells = "  ".join(f"{int(c):4d}" for c in counts[i])
+        print(f"{indent}  {CELL_ROWS[i]:>5}  {cells}")
+
+
 def _cmd_drill(args: argparse.Namespace) -> int:
     import time
 
@@ -360,9 +370,9 @@ def _cmd_drill(args: argparse.Namespace) -> int:
             f"--video writes an MP4 file: give a name ending in .mp4, not {args.video!r}"
         )
     if args.weights:
-        from strategy.weights import load_weights
+        from strategy.weights import resolve_weights
 
-        weights, weights_name = load_weights(args.weights), args.weights
+        weights, weights_name = resolve_weights(args.weights)
     else:
         weights, weights_name = expert_weights(), "synthetic expert (default)"
     balls = drill_balls(args.balls, np.random.default_rng(args.seed))
@@ -421,6 +431,7 @@ def _cmd_drill(args: argparse.Namespace) -> int:
         print(f"  {label}: {doc[key]}")
     print(f"  robot-table contacts: {doc['robot_table_contacts']}")
     print(f"  refused candidate strokes: {doc['rejected_candidates']}")
+    _print_heat_map(np.array(doc["heat_map"]["counts"]), "  ")
     if video is not None:
         print(f"  video: {video.path} ({video.frames} frames)")
     print(f"  wall time {doc['wall_s']} s")
@@ -567,7 +578,7 @@ def _cmd_match(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     import time
 
-    from sim.evaluate import COLUMNS, ROWS, evaluate, plot
+    from sim.evaluate import evaluate, plot
 
     specs = args.weights or ["mms"]
     labels = [_weights_arg(w)[1] for w in specs]  # every file is checked before any point
@@ -615,10 +626,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
                 f"{d.only_this} points, {r.against} alone {d.only_other} "
                 f"(McNemar p = {d.mcnemar_p:.2g})"
             )
-        print(f"    where its returns bounced (rows from the net; {', '.join(COLUMNS)}):")
-        for i in range(2, -1, -1):
-            cells = "  ".join(f"{int(c):4d}" for c in r.heat_map[i])
-            print(f"      {ROWS[i]:>5}  {cells}")
+        _print_heat_map(r.heat_map, "    ")
     for path in written:
         print(f"  wrote {path}")
     return 0

@@ -87,6 +87,32 @@ class TableGeometry:
         side = np.sign(p[..., 0]).astype(np.int8)
         return np.where(self.on_surface(p), side, np.int8(0)).astype(np.int8)
 
+    def cell_of(self, position_world_m: ArrayLike) -> tuple[int, int]:
+        """The 3 x 3 cell of the opponent's court (x > 0) a bounce at (x, y) lies in,
+        in the robot's view: (row from the net, column from the opponent's
+        backhand side, y < 0), each 0 to 2 (:data:`CELL_ROWS`, :data:`CELL_COLUMNS`;
+        the cells of the reward features). Points off the court count for the
+        nearest cell.
+        """
+        p = np.asarray(position_world_m, dtype=float)
+        third_x, third_y = self.half_length_m / 3.0, 2.0 * self.half_width_m / 3.0
+        row = min(max(int(float(p[0]) // third_x), 0), 2)
+        col = min(max(int((float(p[1]) + self.half_width_m) // third_y), 0), 2)
+        return row, col
+
+    def heat_map(self, positions_world_m: ArrayLike) -> NDArray[np.int_]:
+        """(3, 3) counts of bounces per cell of the opponent's court (:meth:`cell_of`)."""
+        counts = np.zeros((3, 3), dtype=int)
+        for p in np.asarray(positions_world_m, dtype=float).reshape(-1, 2):
+            counts[self.cell_of(p)] += 1
+        return counts
+
+
+CELL_ROWS = ("short", "mid", "long")
+"""The rows of :meth:`TableGeometry.cell_of`, from the net."""
+CELL_COLUMNS = ("backhand", "middle", "forehand")
+"""Its columns, from the opponent's backhand side (y < 0)."""
+
 
 @dataclass(frozen=True)
 class BallProperties:

@@ -32,7 +32,7 @@ from robot_tt.ball import BallState
 from robot_tt.ball_data import load_real_ball_states
 from robot_tt.contact import ContactEvent, Surface
 from robot_tt.controller import TorqueController
-from robot_tt.geometry import ITTF_TABLE
+from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE
 from robot_tt.kinematics import RobotModel
 from robot_tt.planner import JointState, Plan
 from robot_tt.striking import Striker, Stroke, StrokeTarget
@@ -599,7 +599,9 @@ def summarize(outcomes: list[BallOutcome]) -> dict[str, object]:
 
     ``return_rate`` is the share of the legal incoming balls (first contact on
     the robot's court) that the robot returned onto the opponent's court.
-    Distances are in m, times in ms.
+    Distances are in m, times in ms. ``heat_map`` counts where the returns
+    bounced on the opponent's court, per cell of the reward features (rows from
+    the net, columns from the opponent's backhand side).
     """
     legal = [o for o in outcomes if o.legal_incoming]
     returned = sum(o.returned for o in legal)
@@ -635,4 +637,11 @@ def summarize(outcomes: list[BallOutcome]) -> dict[str, object]:
             "count": len(decisions),
         },
         "rejected_candidates": dict(sorted(rejected.items())),
+        "heat_map": {
+            "rows": list(CELL_ROWS),
+            "columns": list(CELL_COLUMNS),
+            "counts": ITTF_TABLE.heat_map(
+                [o.landing_xy_m for o in outcomes if o.landing_xy_m is not None]
+            ).tolist(),
+        },
     }

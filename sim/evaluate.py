@@ -26,14 +26,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robot_tt.contact import Surface
-from robot_tt.geometry import ITTF_TABLE, Side
+from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE, Side
 from sim import SimError
 from sim.match import MAX_LETS_IN_A_ROW, returns_of
 
 FloatArray = NDArray[np.float64]
-
-ROWS = ("short", "mid", "long")
-COLUMNS = ("backhand", "middle", "forehand")
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
@@ -81,16 +78,6 @@ def paired_difference(
     half = z * math.sqrt(max((b + c) / n - d * d, 0.0) / n)
     p = 1.0 if b + c == 0 else min(1.0, 2.0 * float(binom.cdf(min(b, c), b + c, 0.5)))
     return PairedDifference(d, (max(-1.0, d - half), min(1.0, d + half)), b, c, p)
-
-
-def cell_of(xy_m: FloatArray) -> tuple[int, int]:
-    """(row from the net, column from the backhand side) of a bounce on the opponent's
-    court, in the robot's view (the 3 x 3 cells of the reward features)."""
-    third_x = ITTF_TABLE.half_length_m / 3.0
-    third_y = 2.0 * ITTF_TABLE.half_width_m / 3.0
-    row = min(max(int(float(xy_m[0]) // third_x), 0), 2)
-    col = min(max(int((float(xy_m[1]) + ITTF_TABLE.half_width_m) // third_y), 0), 2)
-    return row, col
 
 
 @dataclass(frozen=True)
@@ -163,8 +150,8 @@ class WeightsEvaluation:
             "returned": self.returned,
             "return_rate": None if not self.to_return else round(self.return_rate, 4),
             "heat_map": {
-                "rows": list(ROWS),
-                "columns": list(COLUMNS),
+                "rows": list(CELL_ROWS),
+                "columns": list(CELL_COLUMNS),
                 "counts": self.heat_map.tolist(),
             },
             "end_reasons": self.end_reasons,
@@ -268,10 +255,7 @@ def evaluate(
         mine = outcomes[j * points : (j + 1) * points]
         won_points = tuple(o.won for o in mine)
         won = sum(won_points)
-        heat = np.zeros((3, 3), dtype=int)
-        for o in mine:
-            for xy in o.landings_xy_m:
-                heat[cell_of(np.array(xy))] += 1
+        heat = ITTF_TABLE.heat_map([xy for o in mine for xy in o.landings_xy_m])
         reasons: dict[str, dict[str, int]] = {"robot": {}, "opponent": {}}
         for o in mine:
             side = "opponent" if o.won else "robot"
@@ -313,8 +297,8 @@ def plot(results: Sequence[WeightsEvaluation], folder: str) -> list[str]:
         for i in range(3):
             for j in range(3):
                 ax.text(j, 2 - i, f"{r.heat_map[i, j]}", ha="center", va="center", color="w")
-        ax.set_xticks(range(3), COLUMNS)
-        ax.set_yticks(range(3), ROWS[::-1])
+        ax.set_xticks(range(3), CELL_COLUMNS)
+        ax.set_yticks(range(3), CELL_ROWS[::-1])
         stem = Path(r.weights).stem
         ax.set_title(f"{stem}: where the robot's returns bounced", fontsize=9)
         fig.tight_layout()

@@ -19,6 +19,7 @@ _DRILL_KEYS = (
     "tracker_error_m",
     "decision_ms",
     "rejected_candidates",
+    "heat_map",
 )
 
 

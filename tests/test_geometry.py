@@ -41,3 +41,18 @@ def test_rules() -> None:
     assert r.serves_per_turn_at_deuce == 1
     assert r.games_to_win_match == 3
     assert Side.ROBOT.other is Side.OPPONENT
+
+
+def test_the_cells_of_the_opponents_court_split_it_in_thirds() -> None:
+    t = ITTF_TABLE
+    third_x, third_y = t.half_length_m / 3.0, 2.0 * t.half_width_m / 3.0
+    assert t.cell_of((0.01, -t.half_width_m + 0.01)) == (0, 0)  # short, backhand
+    assert t.cell_of((third_x + 1e-6, 0.0)) == (1, 1)
+    assert t.cell_of((third_x - 1e-6, 0.0)) == (0, 1)
+    assert t.cell_of((t.half_length_m, t.half_width_m)) == (2, 2)  # the far corner's edge
+    assert t.cell_of((1.6, 0.9)) == (2, 2) and t.cell_of((-0.2, -0.9)) == (0, 0)  # nearest
+    y_edges = -t.half_width_m + third_y
+    assert t.cell_of((0.5, y_edges + 1e-6))[1] == 1 and t.cell_of((0.5, y_edges - 1e-6))[1] == 0
+    counts = t.heat_map([(0.2, -0.5), (0.25, -0.6), (1.2, 0.5)])
+    assert counts.shape == (3, 3) and counts[0, 0] == 2 and counts[2, 2] == 1 and counts.sum() == 3
+    assert t.heat_map([]).sum() == 0

@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,37 +23,24 @@ from sim.referee import PointResult
 from sim.robot import robot_world
 from sim.robot_player import RobotPlayer
 from strategy.features import FEATURE_NAMES
-from strategy.weights import RewardWeights, resolve_weights
+from strategy.weights import resolve_weights
 
-
-def only(feature: str) -> RewardWeights:
-    v = np.zeros(len(FEATURE_NAMES))
-    v[FEATURE_NAMES.index(feature)] = 1.0
-    return RewardWeights(v)
-
-
-def cell_of(xy: np.ndarray) -> tuple[int, int]:
-    """(row from the net, column from the backhand side) of a point on the far court."""
-    third_x, third_y = ITTF_TABLE.half_length_m / 3.0, 2.0 * ITTF_TABLE.half_width_m / 3.0
-    row = min(int(xy[0] // third_x), 2)
-    col = min(int((xy[1] + ITTF_TABLE.half_width_m) // third_y), 2)
-    return row, col
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def test_swapping_weights_moves_the_returns() -> None:
+    # The example weight files that reward one cell each (README, "Swapping weights").
     balls = drill_balls(8, np.random.default_rng(3))
     landings = {}
-    for cell in ("cell_long_forehand", "cell_short_backhand"):
-        outcomes = run_drill(balls, only(cell), seed=3)
+    for cell in ("long_forehand", "short_backhand"):
+        weights, _ = resolve_weights(str(EXAMPLES / "weights" / f"{cell}.json"))
+        outcomes = run_drill(balls, weights, seed=3)
         landings[cell] = np.array([o.landing_xy_m for o in outcomes if o.returned])
         assert len(landings[cell]) >= 5
-    for cell, wanted in (("cell_long_forehand", (2, 2)), ("cell_short_backhand", (0, 0))):
-        cells = [cell_of(p) for p in landings[cell]]
+    for cell, wanted in (("long_forehand", (2, 2)), ("short_backhand", (0, 0))):
+        cells = [ITTF_TABLE.cell_of(p) for p in landings[cell]]
         assert sum(c == wanted for c in cells) > len(cells) / 2, (cell, cells)  # most land there
-    assert (
-        landings["cell_short_backhand"][:, 0].mean()
-        < landings["cell_long_forehand"][:, 0].mean() - 0.6
-    )
+    assert landings["short_backhand"][:, 0].mean() < landings["long_forehand"][:, 0].mean() - 0.6
 
 
 def _events(*surfaces: Surface) -> tuple[ContactEvent, ...]:
@@ -192,7 +180,7 @@ def test_the_paired_difference_counts_only_the_split_points() -> None:
 
 
 def test_evaluate_is_paired_and_does_not_depend_on_the_processes() -> None:
-    from sim.evaluate import cell_of, evaluate, paired_difference
+    from sim.evaluate import evaluate, paired_difference
 
     one = evaluate(["mms", "centre"], "nice", points=2, seed=4, jobs=1)
     two = evaluate(["mms", "centre"], "nice", points=2, seed=4, jobs=2)
@@ -204,7 +192,7 @@ def test_evaluate_is_paired_and_does_not_depend_on_the_processes() -> None:
     for r in one:
         assert r.points == 2 and 0.0 <= r.ci95[0] <= r.win_rate <= r.ci95[1] <= 1.0
         assert int(r.heat_map.sum()) <= r.returned
-    assert cell_of(np.array([1.2, 0.5])) == (2, 2) and cell_of(np.array([0.2, -0.5])) == (0, 0)
+    assert ITTF_TABLE.cell_of((1.2, 0.5)) == (2, 2) and ITTF_TABLE.cell_of((0.2, -0.5)) == (0, 0)
 
 
 def test_evaluate_json_and_bad_weights() -> None:
