@@ -2,9 +2,10 @@
 
 The robot (camera, Kalman tracker, IK and Ruckig strokes, torque control) and
 a scripted opponent share one MuJoCo world; the referee decides each rally.
-The same points are played with the shipped learned weights and with a file
-that rewards only the opponent's long forehand cell: where the robot's
-returns bounce shows that the weights drive its play.
+The same points are played with the shipped learned weights and with
+``examples/weights/long_forehand.json``, which rewards only the opponent's
+long forehand cell: where the robot's returns bounce shows that the weights
+drive its play.
 
     python examples/03_robot_rallies.py [--points 4] [--seed 0]
 """
@@ -12,25 +13,20 @@ returns bounce shows that the weights drive its play.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 
 from robot_tt.contact import Surface
-from robot_tt.geometry import Side
+from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE, Side
 from robot_tt.kinematics import RobotModel
 from sim.player import VirtualPlayer, scripted_policy
 from sim.rally import play_rally
 from sim.robot import robot_world
 from sim.robot_player import RobotPlayer
-from strategy.features import FEATURE_NAMES
-from strategy.weights import RewardWeights, resolve_weights
+from strategy.weights import resolve_weights
 
-
-def long_forehand_only() -> RewardWeights:
-    """Weights that reward nothing but a bounce in the opponent's long forehand cell."""
-    v = np.zeros(len(FEATURE_NAMES))
-    v[FEATURE_NAMES.index("cell_long_forehand")] = 1.0
-    return RewardWeights(v, {"description": "only the long forehand cell"})
+LONG_FOREHAND = Path(__file__).resolve().parent / "weights" / "long_forehand.json"
 
 
 def main() -> None:
@@ -41,7 +37,7 @@ def main() -> None:
     model = RobotModel()  # pinocchio: kinematics, dynamics and limits of urdf/robot.urdf
     for label, weights in (
         ("mms", resolve_weights("mms")[0]),
-        ("long forehand", long_forehand_only()),
+        ("long forehand", resolve_weights(str(LONG_FOREHAND))[0]),
     ):
         world, arm = robot_world()
         robot = RobotPlayer(model, arm, weights)
@@ -68,9 +64,11 @@ def main() -> None:
                 f"{label:>13}: point {k + 1} ({server.name.lower()} serves) to {winner}, "
                 f"{record.result.reason} after {record.result.strokes} strokes"
             )
-        xy = np.array(landings).reshape(-1, 2)
-        mean = "none" if len(xy) == 0 else np.round(xy.mean(axis=0), 2).tolist()
-        print(f"{label:>13}: {len(xy)} returns landed, mean bounce point (x, y) {mean} m")
+        counts = ITTF_TABLE.heat_map(landings)  # rows from the net, columns from backhand
+        cells = ", ".join(
+            f"{CELL_ROWS[i]} {CELL_COLUMNS[j]} {n}" for (i, j), n in np.ndenumerate(counts) if n
+        )
+        print(f"{label:>13}: {len(landings)} returns landed ({cells or 'none'})")
 
 
 if __name__ == "__main__":

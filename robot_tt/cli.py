@@ -350,13 +350,14 @@ def _cmd_rally(args: argparse.Namespace) -> int:
 
 
 def _print_heat_map(counts: np.ndarray, indent: str) -> None:
-    """Where returns bounced on the opponent's court, long row first (as seen from the robot)."""
-    from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS
+    """Where returns bounced on the opponent's court, as the robot sees it from behind its
+    end line (long row on top, the opponent's forehand on the left)."""
+    from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS, seen_from_the_robot
 
-    print(f"{indent}where its returns bounced (rows from the net; {', '.join(CELL_COLUMNS)}):")
-    for i in range(2, -1, -1):
-        cells = "  ".join(f"{int(c):4d}" for c in counts[i])
-        print(f"{indent}  {CELL_ROWS[i]:>5}  {cells}")
+    print(f"{indent}where the returns bounced, seen from the robot (net at the bottom):")
+    print(f"{indent}  {'':>5}  " + "  ".join(f"{c:>8}" for c in CELL_COLUMNS[::-1]))
+    for row, cells in zip(CELL_ROWS[::-1], seen_from_the_robot(counts), strict=True):
+        print(f"{indent}  {row:>5}  " + "  ".join(f"{int(c):8d}" for c in cells))
 
 
 def _cmd_drill(args: argparse.Namespace) -> int:
@@ -370,9 +371,7 @@ def _cmd_drill(args: argparse.Namespace) -> int:
             f"--video writes an MP4 file: give a name ending in .mp4, not {args.video!r}"
         )
     if args.weights:
-        from strategy.weights import resolve_weights
-
-        weights, weights_name = resolve_weights(args.weights)
+        weights, weights_name = _weights_arg(args.weights)
     else:
         weights, weights_name = expert_weights(), "synthetic expert (default)"
     balls = drill_balls(args.balls, np.random.default_rng(args.seed))
@@ -841,11 +840,15 @@ def build_parser() -> argparse.ArgumentParser:
         "travel towards the robot, are launched in MuJoCo; the robot sees each through a noisy "
         "camera, tracks it with a Kalman filter, picks a return with the reward weights, plans "
         "it with IK and Ruckig and strikes under torque control. Prints the return rate, "
-        "landing and tracker errors, decision times and limit checks.",
+        "landing and tracker errors, decision times, limit checks and where the returns bounced.",
     )
     drill.add_argument("--balls", type=_int_at_least(1), default=20, help="balls (default 20)")
     drill.add_argument("--seed", type=_int_at_least(0), default=0)
-    drill.add_argument("--weights", help="reward weights (default: the synthetic expert's)")
+    drill.add_argument(
+        "--weights",
+        help="a shipped name (mms, mmg, re, centre, random) or a weight file "
+        "(default: the synthetic expert's weights)",
+    )
     drill.add_argument("--json", action="store_true", help="print one JSON object")
     drill.add_argument("--video", metavar="MP4", help="also film the drill off-screen")
     drill.set_defaults(func=_cmd_drill)

@@ -101,10 +101,13 @@ class TableGeometry:
         return row, col
 
     def heat_map(self, positions_world_m: ArrayLike) -> NDArray[np.int_]:
-        """(3, 3) counts of bounces per cell of the opponent's court (:meth:`cell_of`)."""
+        """(3, 3) counts of bounces per cell of the opponent's court (:meth:`cell_of`),
+        from positions of shape (N, 2) or (N, 3), m."""
         counts = np.zeros((3, 3), dtype=int)
-        for p in np.asarray(positions_world_m, dtype=float).reshape(-1, 2):
-            counts[self.cell_of(p)] += 1
+        points = np.asarray(positions_world_m, dtype=float)
+        if points.size:
+            for p in points.reshape(-1, points.shape[-1]):
+                counts[self.cell_of(p)] += 1
         return counts
 
 
@@ -112,6 +115,15 @@ CELL_ROWS = ("short", "mid", "long")
 """The rows of :meth:`TableGeometry.cell_of`, from the net."""
 CELL_COLUMNS = ("backhand", "middle", "forehand")
 """Its columns, from the opponent's backhand side (y < 0)."""
+
+
+def seen_from_the_robot(cells: ArrayLike) -> NDArray[np.float64]:
+    """A (3, 3) array over the cells (rows :data:`CELL_ROWS`, columns
+    :data:`CELL_COLUMNS`) laid out as the robot sees the opponent's court from
+    behind its end line: the long row on top, the opponent's forehand (+y, the
+    robot's left) on the left. Label it with ``CELL_ROWS[::-1]`` and
+    ``CELL_COLUMNS[::-1]``."""
+    return np.asarray(cells)[::-1, ::-1]
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from robot_tt import RobotTTError
-from strategy.features import COLUMNS, FEATURE_NAMES, ROWS
+from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS, seen_from_the_robot
+from strategy.features import FEATURE_NAMES
 from strategy.weights import RewardWeights
 
 
@@ -39,11 +40,11 @@ def plot_weights(weights: RewardWeights, path: Path | str, title: str | None = N
     bars.set_title("reward weights (blue: table cells)")
 
     cells = w[:9].reshape(3, 3) - w[:9].mean()  # rows short..long, columns backhand..forehand
-    view = cells[::-1, ::-1]  # long row on top; seen from the player, backhand (-y) on the right
+    view = seen_from_the_robot(cells)
     limit = max(float(np.abs(view).max()), 1e-9)
     image = heat.imshow(view, cmap="RdBu_r", vmin=-limit, vmax=limit)
-    heat.set_xticks(range(3), list(COLUMNS[::-1]))
-    heat.set_yticks(range(3), list(ROWS[::-1]))
+    heat.set_xticks(range(3), list(CELL_COLUMNS[::-1]))
+    heat.set_yticks(range(3), list(CELL_ROWS[::-1]))
     for (r, c), value in np.ndenumerate(view):
         colour = "white" if abs(value) > 0.6 * limit else "black"
         heat.text(c, r, f"{value:+.2f}", ha="center", va="center", fontsize=9, color=colour)

@@ -54,6 +54,8 @@ def vacuum_velocity(
     bounce_speed_mps: float,
     model: BallModel,
     drag_allowance: float = 1.0,
+    net_clearance_m: float = 0.01,
+    table: TableGeometry = ITTF_TABLE,
 ) -> FloatArray:
     """The drag-free launch velocity (m/s) of the low, direct shot to ``target_xy_m``
     at ``bounce_speed_mps / drag_allowance``: a quick estimate, and a start for
@@ -61,14 +63,16 @@ def vacuum_velocity(
 
     Drag slows a ball by 5 to 15 % by its bounce, so a ``drag_allowance`` of
     about 0.9 aims the drag-free shot at the pace the real one has before drag
-    takes it; Newton then stays on the low branch. Above the fastest drag-free
-    shot that clears the net (:func:`direct_speed_band_mps`), this gives that
-    one, the flattest. Below the slowest drag-free bounce speed to that target
-    there is no drag-free shot: this gives the slowest one, the flight of the
-    least launch speed. From there Newton may well end on the high branch: a
-    lob that leaves at 45 to 50 degrees and needs the blade opened about 30
-    degrees (the shoulder turned 0.4 rad), where the low shot at the same
-    bounce speed leaves at 15 to 25 degrees.
+    takes it; Newton then stays on the low branch. A flight flatter than the
+    flattest that clears the net by ``net_clearance_m``
+    (:func:`direct_speed_band_mps`) gives way to that one. Below the slowest
+    drag-free bounce speed to that target there is no drag-free shot: this
+    gives the slowest one, the flight of the least launch speed (or again the
+    flattest that clears the net, if that is longer). From the slowest shot
+    Newton may well end on the high branch: a lob that leaves at 45 to 50
+    degrees and needs the blade opened about 30 degrees (the shoulder turned
+    0.4 rad), where the low shot at the same bounce speed leaves at 15 to 25
+    degrees.
     """
     if not 0.0 < drag_allowance <= 1.0:
         raise ShootingError(f"the drag allowance must be in (0, 1], not {drag_allowance}")
@@ -76,15 +80,47 @@ def vacuum_velocity(
     target = np.asarray(target_xy_m, dtype=float)
     g, r = model.gravity_mps2, model.ball.radius_m
     speed = float(bounce_speed_mps) / drag_allowance
-    distance = float(np.linalg.norm(target - hit[:2]))
+    d = target - hit[:2]
+    distance = float(np.linalg.norm(d))
     drop = float(hit[2]) - r
-    # The bounce speed squared, (D/t)^2 + (drop/t + g t/2)^2, is least at this flight time.
+    # The bounce speed squared, (D/t)^2 + (drop/t + g t/2)^2, is least at this flight
+    # time and falls all the way to it: the low shot's time is the root below it.
     t_least = float(np.sqrt(2.0 * np.hypot(distance, drop) / g))
-    if (distance / t_least) ** 2 + (drop / t_least + 0.5 * g * t_least) ** 2 >= speed**2:
-        d = target - hit[:2]
-        return np.array([d[0] / t_least, d[1] / t_least, -(drop / t_least) + 0.5 * g * t_least])
-    speed = min(speed, direct_speed_band_mps(hit, target, model=model)[1])
-    return _vacuum_guess(hit, target, speed, g, r)
+    t = t_least
+    if (distance / t_least) ** 2 + (drop / t_least + 0.5 * g * t_least) ** 2 < speed**2:
+        t = _direct_time(distance, drop, speed, g, t_least)
+    t = max(t, _flattest_time(hit, target, net_clearance_m, g, r, table))
+    return np.array([d[0] / t, d[1] / t, -(drop / t) + 0.5 * g * t])
+
+
+def _direct_time(distance: float, drop: float, speed: float, g: float, longest: float) -> float:
+    """The direct flight time below ``longest`` whose drag-free bounce speed is ``speed``
+    (the short branch, where the speed falls as the flight lengthens), by bisection."""
+    lo, hi = 1e-3, longest
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        v2 = (distance / mid) ** 2 + (drop / mid + 0.5 * g * mid) ** 2
+        lo, hi = (mid, hi) if v2 > speed**2 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def _flattest_time(
+    hit: FloatArray,
+    target: FloatArray,
+    net_clearance_m: float,
+    g: float,
+    r: float,
+    table: TableGeometry,
+) -> float:
+    """The shortest drag-free flight from ``hit`` to ``target`` whose ball centre passes
+    ``net_clearance_m`` over the net top (plus a radius) at ``x = 0``, s (1 ms if
+    the flight does not cross the net line): a longer one arcs higher."""
+    if hit[0] * target[0] >= 0.0:
+        return 1e-3
+    z0, z1 = float(hit[2]), r
+    s = -hit[0] / (target[0] - hit[0])  # fraction of the way at the net line
+    need = table.net_height_m + r + net_clearance_m - (z0 + (z1 - z0) * s)
+    return float(np.sqrt(max(2.0 * need / (g * s * (1.0 - s)), 1e-6)))
 
 
 def _vacuum_guess(
@@ -94,12 +130,7 @@ def _vacuum_guess(
     dist = float(np.linalg.norm(d))
     drop = hit[2] - r
     # The direct flight time whose bounce speed matches (short branch), by bisection.
-    lo, hi = 1e-3, max(0.05, 2.0 * dist / max(speed, 0.5) + 0.5)
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        v2 = (dist / mid) ** 2 + (drop / mid + 0.5 * g * mid) ** 2
-        lo, hi = (mid, hi) if v2 > speed**2 else (lo, mid)
-    t = 0.5 * (lo + hi)
+    t = _direct_time(dist, drop, speed, g, max(0.05, 2.0 * dist / max(speed, 0.5) + 0.5))
     horizontal = d / t
     vz = -(drop / t) + 0.5 * g * t
     return np.array([horizontal[0], horizontal[1], vz])
@@ -127,11 +158,7 @@ def direct_speed_band_mps(
     g, r = model.gravity_mps2, model.ball.radius_m
     distance = float(np.linalg.norm(target - hit[:2]))
     z0, z1 = float(hit[2]), r
-    t_flattest = 1e-3
-    if hit[0] * target[0] < 0.0:
-        s = -hit[0] / (target[0] - hit[0])  # fraction of the way at the net line
-        need = table.net_height_m + r + net_clearance_m - (z0 + (z1 - z0) * s)
-        t_flattest = float(np.sqrt(max(2.0 * need / (g * s * (1.0 - s)), 1e-6)))
+    t_flattest = _flattest_time(hit, target, net_clearance_m, g, r, table)
     times = np.linspace(t_flattest, max(3.0, t_flattest), 600)
     speeds = np.hypot(distance / times, (z0 - z1) / times + 0.5 * g * times)
     fastest = float(speeds[0]) if hit[0] * target[0] < 0.0 else float("inf")

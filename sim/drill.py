@@ -35,7 +35,7 @@ from robot_tt.controller import TorqueController
 from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE
 from robot_tt.kinematics import RobotModel
 from robot_tt.planner import JointState, Plan
-from robot_tt.striking import Striker, Stroke, StrokeTarget
+from robot_tt.striking import Striker, StrikerConfig, Stroke, StrokeTarget
 from robot_tt.tracking import BallTracker, Crossing, TrackerConfig
 from sim import SimError
 from sim.camera import BallObservation, Camera, CameraConfig
@@ -84,7 +84,9 @@ class DrillConfig:
         grid: The robot's candidate returns: two depths in each third of the
             court, and the bounce speeds it can give, slow ones included (from
             behind its end line a ball that drops into the short third bounces
-            at 4.1 to 4.6 m/s with drag, slower than any drag-free shot).
+            at 4.1 to 4.6 m/s with drag, slower than any drag-free shot); its
+            ``drag_allowance`` is the striker's (``StrikerConfig.drag_allowance``),
+            so that the strategy screens candidates with the shot the striker plays.
         noise: The robot's landing scatter, for the expected reward (about what
             the drill measures: it keeps the robot's aim off the lines).
         opponent_xy_m: Where the (absent) opponent is assumed to stand, m.
@@ -107,7 +109,7 @@ class DrillConfig:
         default_factory=lambda: CandidateGrid(
             depth_fractions=(0.2, 0.3, 0.42, 0.58, 0.75, 0.9),
             speeds_mps=(4.1, 4.3, 4.5, 5.0, 5.5, 6.0),
-            drag_allowance=0.9,
+            drag_allowance=StrikerConfig().drag_allowance,
         )
     )
     noise: ExecutionNoise = field(default_factory=lambda: ExecutionNoise((0.15, 0.15), 0.5))
@@ -599,7 +601,7 @@ def summarize(outcomes: list[BallOutcome]) -> dict[str, object]:
 
     ``return_rate`` is the share of the legal incoming balls (first contact on
     the robot's court) that the robot returned onto the opponent's court.
-    Distances are in m, times in ms. ``heat_map`` counts where the returns
+    Distances are in m, times in ms. ``heat_map`` counts where those returns
     bounced on the opponent's court, per cell of the reward features (rows from
     the net, columns from the opponent's backhand side).
     """
@@ -641,7 +643,7 @@ def summarize(outcomes: list[BallOutcome]) -> dict[str, object]:
             "rows": list(CELL_ROWS),
             "columns": list(CELL_COLUMNS),
             "counts": ITTF_TABLE.heat_map(
-                [o.landing_xy_m for o in outcomes if o.landing_xy_m is not None]
+                [o.landing_xy_m for o in legal if o.returned and o.landing_xy_m is not None]
             ).tolist(),
         },
     }

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robot_tt.contact import Surface
-from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE, Side
+from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE, Side, seen_from_the_robot
 from sim import SimError
 from sim.match import MAX_LETS_IN_A_ROW, returns_of
 
@@ -292,15 +292,18 @@ def plot(results: Sequence[WeightsEvaluation], folder: str) -> list[str]:
     written = []
     for r in results:
         fig, ax = plt.subplots(figsize=(4.2, 3.6))
-        shares = r.heat_map / max(1, r.heat_map.sum())
-        ax.imshow(shares[::-1], cmap="viridis", vmin=0.0, vmax=max(0.01, float(shares.max())))
-        for i in range(3):
-            for j in range(3):
-                ax.text(j, 2 - i, f"{r.heat_map[i, j]}", ha="center", va="center", color="w")
-        ax.set_xticks(range(3), CELL_COLUMNS)
+        counts = seen_from_the_robot(r.heat_map)
+        shares = counts / max(1, counts.sum())
+        ax.imshow(shares, cmap="viridis", vmin=0.0, vmax=max(0.01, float(shares.max())))
+        for (i, j), n in np.ndenumerate(counts):
+            ax.text(j, i, f"{n}", ha="center", va="center", color="w")
+        ax.set_xticks(range(3), CELL_COLUMNS[::-1])
         ax.set_yticks(range(3), CELL_ROWS[::-1])
         stem = Path(r.weights).stem
-        ax.set_title(f"{stem}: where the robot's returns bounced", fontsize=9)
+        ax.set_title(
+            f"{stem}: where the returns bounced\n(seen from the robot, net at the bottom)",
+            fontsize=9,
+        )
         fig.tight_layout()
         path = out / f"heat_{stem}.png"
         fig.savefig(path, dpi=110)

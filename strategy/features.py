@@ -42,15 +42,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robot_tt.geometry import ITTF_TABLE
+from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE
 from strategy import StrategyError
 from strategy.mdp import Actions, States
 
 FloatArray = NDArray[np.float64]
 
-ROWS = ("short", "mid", "long")
-COLUMNS = ("backhand", "middle", "forehand")
-CELL_NAMES = tuple(f"cell_{r}_{c}" for r in ROWS for c in COLUMNS)
+CELL_NAMES = tuple(f"cell_{r}_{c}" for r in CELL_ROWS for c in CELL_COLUMNS)
 FEATURE_NAMES: tuple[str, ...] = (
     *CELL_NAMES,
     "bounce_angle_y",

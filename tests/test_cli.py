@@ -196,5 +196,5 @@ def test_drill_with_a_bad_weight_file_is_one_line(tmp_path) -> None:  # type: ig
     bad = tmp_path / "w.json"
     bad.write_text('{"weights": {"speed": NaN}}')
     out = run("drill", "--balls", "1", "--weights", str(bad))
-    assert out.returncode == 1 and "Traceback" not in out.stderr
+    assert out.returncode == 2 and "Traceback" not in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1

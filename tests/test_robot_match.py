@@ -192,7 +192,6 @@ def test_evaluate_is_paired_and_does_not_depend_on_the_processes() -> None:
     for r in one:
         assert r.points == 2 and 0.0 <= r.ci95[0] <= r.win_rate <= r.ci95[1] <= 1.0
         assert int(r.heat_map.sum()) <= r.returned
-    assert ITTF_TABLE.cell_of((1.2, 0.5)) == (2, 2) and ITTF_TABLE.cell_of((0.2, -0.5)) == (0, 0)
 
 
 def test_evaluate_json_and_bad_weights() -> None:

@@ -7,6 +7,7 @@ import pytest
 
 from robot_tt.ball import DEFAULT_BALL_MODEL as M
 from robot_tt.ball import BallState, fly_to_first_contact, impact
+from robot_tt.geometry import ITTF_TABLE
 from robot_tt.shooting import (
     ShootingError,
     direct_speed_band_mps,
@@ -156,7 +157,7 @@ def test_a_short_return_slower_than_any_drag_free_shot_is_found() -> None:
     # From behind the end line, a ball that clears the net and drops into the short
     # third bounces slower than the slowest drag-free shot: drag takes its pace.
     hit, target = np.array([-1.45, -0.3, 0.35]), (0.274, -0.45)
-    slowest, fastest = direct_speed_band_mps(hit, target, model=M)
+    slowest, _ = direct_speed_band_mps(hit, target, model=M)
     assert 4.3 < slowest  # no drag-free shot at that pace
     least = vacuum_velocity(hit, target, 4.3, M)  # the slowest drag-free one instead
     assert np.array_equal(least, vacuum_velocity(hit, target, slowest * 0.9, M))
@@ -179,9 +180,53 @@ def test_a_short_return_slower_than_any_drag_free_shot_is_found() -> None:
     low = vacuum_velocity(hit, target, 4.3, M, drag_allowance=0.9)
     assert elevation_deg(low) < 25.0
     assert np.array_equal(low, vacuum_velocity(hit, target, 4.3 / 0.9, M))
-    # Past the fastest shot that clears the net, the start is that one, the flattest.
-    assert np.array_equal(
-        vacuum_velocity(hit, target, 1.5 * fastest, M), vacuum_velocity(hit, target, fastest, M)
-    )
     with pytest.raises(ShootingError):
         vacuum_velocity(hit, target, 4.3, M, drag_allowance=0.0)
+
+
+def drag_free(hit: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    """The drag-free ball's centre height at the net line (m) and its speed when its
+    centre comes down to a radius above the table (m/s)."""
+    g, r = M.gravity_mps2, M.ball.radius_m
+    t_net = -hit[0] / v[0]
+    height = hit[2] + v[2] * t_net - 0.5 * g * t_net**2
+    speed = float(np.sqrt(v @ v + 2.0 * g * (hit[2] - r)))
+    return float(height), speed
+
+
+@pytest.mark.parametrize(
+    ("hit", "target", "speed"),
+    [
+        ((-1.45, -0.3, 0.35), (0.274, -0.45), 4.3),  # a drop: below the drag-free band
+        ((-1.45, -0.3, 0.15), (0.274, 0.65), 4.1),  # just above the least drag-free pace
+        ((-1.55, 0.2, 0.25), (1.2, 0.6), 6.0),  # a long drive
+        ((-1.45, -0.3, 0.35), (0.1, -0.3), 4.3),  # next to the net: a narrow band
+        ((-1.45, 0.0, 0.3), (0.6, 0.0), 12.0),  # far faster than any shot that clears
+    ],
+)
+def test_the_newton_start_is_the_low_shot_over_the_net(
+    hit: tuple[float, ...], target: tuple[float, float], speed: float
+) -> None:
+    hit_m = np.array(hit)
+    net_top = ITTF_TABLE.net_height_m + M.ball.radius_m + 0.01
+    slowest, fastest = direct_speed_band_mps(hit_m, target, model=M)
+    v = vacuum_velocity(hit_m, target, speed, M, drag_allowance=0.9)
+    height, landing = drag_free(hit_m, v)
+    assert height >= net_top - 1e-6  # it clears the net by the margin
+    # It lands at the target (the parabola's end point is exact by construction).
+    t = (target[0] - hit_m[0]) / v[0]
+    assert np.allclose(hit_m[:2] + t * v[:2], target)
+    g, r = M.gravity_mps2, M.ball.radius_m
+    assert hit_m[2] + v[2] * t - 0.5 * g * t**2 == pytest.approx(r, abs=1e-9)
+    wanted = speed / 0.9
+    if slowest <= wanted <= fastest:
+        assert landing == pytest.approx(wanted, rel=1e-6)  # at the pace asked for
+        # ... on the low branch: a longer flight at that pace would arc higher.
+        t_least = np.sqrt(
+            2.0 * np.hypot(np.linalg.norm(np.subtract(target, hit_m[:2])), hit_m[2] - r) / g
+        )
+        assert t <= t_least + 1e-9
+    elif wanted > fastest:
+        assert landing == pytest.approx(fastest, rel=1e-3) and height == pytest.approx(net_top)
+    else:
+        assert landing == pytest.approx(slowest, rel=1e-3) or height == pytest.approx(net_top)
