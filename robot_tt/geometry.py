@@ -117,7 +117,7 @@ CELL_COLUMNS = ("backhand", "middle", "forehand")
 """Its columns, from the opponent's backhand side (y < 0)."""
 
 
-def seen_from_the_robot(cells: ArrayLike) -> NDArray[np.float64]:
+def seen_from_the_robot(cells: ArrayLike) -> np.ndarray:
     """A (3, 3) array over the cells (rows :data:`CELL_ROWS`, columns
     :data:`CELL_COLUMNS`) laid out as the robot sees the opponent's court from
     behind its end line: the long row on top, the opponent's forehand (+y, the
