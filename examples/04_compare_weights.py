@@ -6,7 +6,8 @@ ones) and the comparison is paired. Each file gets its point win rate with a
 95 % Wilson interval; the second is also compared with the first point by
 point (only the points one file won and the other lost carry the
 difference), with McNemar's exact p-value. Here the shipped ``mms`` weights
-meet a weight file written on the spot that rewards only the middle cell.
+meet ``examples/weights/short_backhand.json``, a file that rewards only the
+opponent's short backhand cell (any path works, as do the shipped names).
 
     python examples/04_compare_weights.py [--points 8] [--jobs 2] [--opponent nice]
 """
@@ -14,14 +15,11 @@ meet a weight file written on the spot that rewards only the middle cell.
 from __future__ import annotations
 
 import argparse
-import tempfile
 from pathlib import Path
 
-import numpy as np
-
 from sim.evaluate import evaluate
-from strategy.features import FEATURE_NAMES
-from strategy.weights import RewardWeights
+
+SHORT_BACKHAND = Path(__file__).resolve().parent / "weights" / "short_backhand.json"
 
 
 def main() -> None:
@@ -31,13 +29,9 @@ def main() -> None:
     parser.add_argument("--opponent", default="nice")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    v = np.zeros(len(FEATURE_NAMES))
-    v[FEATURE_NAMES.index("cell_mid_middle")] = 1.0
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "middle_only.json"
-        RewardWeights(v, {"description": "only the middle cell"}).save(path)
-        # A weight file is data (JSON), never code: any path works, as do the shipped names.
-        results = evaluate(["mms", str(path)], args.opponent, args.points, args.seed, args.jobs)
+    # A weight file is data (JSON), never code: it is parsed, not executed.
+    files = ["mms", str(SHORT_BACKHAND)]
+    results = evaluate(files, args.opponent, args.points, args.seed, args.jobs)
     for r in results:
         lo, hi = r.ci95
         print(
