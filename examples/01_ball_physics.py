@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import argparse
 
-from robot_tt.ball import BallState, propagate
+from robot_tt.core.ball import BallState, propagate
 from sim.world import TableWorld
 
 

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from robot_tt.contact import Surface
-from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE, Side
-from robot_tt.kinematics import RobotModel
+from robot_tt.core.contact import Surface
+from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE, Side
+from robot_tt.robot.kinematics import RobotModel
 from sim.player import VirtualPlayer, scripted_policy
 from sim.rally import play_rally
 from sim.robot import robot_world

@@ -1,7 +1,7 @@
 """robot_tt: a simulated table tennis robot with a strategy learned by inverse RL.
 
-The core of the package (``robot_tt.geometry``, ``robot_tt.rules``,
-``robot_tt.ball`` and ``robot_tt.ball_data``) is pure numpy and shared by the
+The core of the package (``robot_tt.core.geometry``, ``robot_tt.core.rules``,
+``robot_tt.core.ball`` and ``robot_tt.core.ball_data``) is pure numpy and shared by the
 simulator, the strategy and the robot's own predictors.
 
 World frame (see DESIGN.md section 3): origin at the centre of the table

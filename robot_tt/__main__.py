@@ -2,6 +2,6 @@
 
 import sys
 
-from robot_tt.cli import main
+from robot_tt.app.cli import main
 
 sys.exit(main())

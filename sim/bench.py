@@ -21,8 +21,8 @@ import time
 
 import numpy as np
 
-from robot_tt.ball import BallState, sample_trajectory
-from robot_tt.tracking import BallTracker, TrackerConfig
+from robot_tt.core.ball import BallState, sample_trajectory
+from robot_tt.robot.tracking import BallTracker, TrackerConfig
 from sim.camera import Camera, CameraConfig
 from sim.drill import DrillConfig
 
@@ -47,8 +47,8 @@ def _bare_step_rate(steps: int) -> tuple[float, float, float]:
 
 def _play(points: int, seed: int) -> tuple[float, float, list[float]]:
     """(simulated s, wall s, decision times in ms) of ``points`` points with the robot."""
-    from robot_tt.geometry import Side
-    from robot_tt.kinematics import RobotModel
+    from robot_tt.core.geometry import Side
+    from robot_tt.robot.kinematics import RobotModel
     from sim.player import VirtualPlayer, scripted_policy
     from sim.rally import play_rally
     from sim.robot import robot_world

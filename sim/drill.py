@@ -1,14 +1,14 @@
 """The return drill: real incoming balls, a camera, the tracker, the strategy, IK, Ruckig, torques.
 
 Each ball is a real post-hit state from the shipped data
-(:mod:`robot_tt.ball_data`), turned to travel towards the robot and launched
+(:mod:`robot_tt.core.ball_data`), turned to travel towards the robot and launched
 in the MuJoCo world with its real spin. The robot's side sees it only through
 the camera (:mod:`sim.camera`) and predicts it with the Kalman tracker
-(:mod:`robot_tt.tracking`, which knows no spin). Once the prediction says the
+(:mod:`robot_tt.robot.tracking`, which knows no spin). Once the prediction says the
 ball will bounce on the robot's court and cross a hitting plane within
 ``decide_margin_s``, the robot picks its return with the reward weights
 (:func:`strategy.selection.select_action`, best first, with the stroke planner
-of :mod:`robot_tt.striking` as the feasibility check), and the computed-torque
+of :mod:`robot_tt.robot.striking` as the feasibility check), and the computed-torque
 controller follows the Ruckig plan. While the ball comes, the same return is
 re-planned from the planned state as the prediction sharpens; after the
 impact the arm follows through back to its ready posture. A ball no stroke
@@ -28,15 +28,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_tt.ball import BallState
-from robot_tt.ball_data import load_real_ball_states
-from robot_tt.contact import ContactEvent, Surface
-from robot_tt.controller import TorqueController
-from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE
-from robot_tt.kinematics import RobotModel
-from robot_tt.planner import JointState, Plan
-from robot_tt.striking import Striker, StrikerConfig, Stroke, StrokeTarget
-from robot_tt.tracking import BallTracker, Crossing, TrackerConfig
+from robot_tt.core.ball import BallState
+from robot_tt.core.ball_data import load_real_ball_states
+from robot_tt.core.contact import ContactEvent, Surface
+from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE
+from robot_tt.robot.controller import TorqueController
+from robot_tt.robot.kinematics import RobotModel
+from robot_tt.robot.planner import JointState, Plan
+from robot_tt.robot.striking import Striker, StrikerConfig, Stroke, StrokeTarget
+from robot_tt.robot.tracking import BallTracker, Crossing, TrackerConfig
 from sim import SimError
 from sim.camera import BallObservation, Camera, CameraConfig
 from sim.robot import RobotInterface, robot_world

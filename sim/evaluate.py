@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_tt.contact import Surface
-from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE, Side, seen_from_the_robot
+from robot_tt.core.contact import Surface
+from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE, Side
 from sim import SimError
 from sim.match import MAX_LETS_IN_A_ROW, returns_of
 
@@ -172,7 +172,7 @@ class WeightsEvaluation:
 def play_point(weights_spec: str, opponent: str, seed: int, k: int) -> PointOutcome:
     """Point ``k``: a fresh world, the robot with ``weights_spec`` (a shipped name or a
     path) against the ``opponent`` style, the generator seeded ``[seed, k]``."""
-    from robot_tt.kinematics import RobotModel
+    from robot_tt.robot.kinematics import RobotModel
     from sim.player import VirtualPlayer, scripted_policy
     from sim.rally import play_rally
     from sim.robot import robot_world
@@ -276,51 +276,3 @@ def evaluate(
             )
         )
     return results
-
-
-def plot(results: Sequence[WeightsEvaluation], folder: str) -> list[str]:
-    """Write a heat map per weight file and a win-rate chart into ``folder``; the paths."""
-    from pathlib import Path
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for r in results:
-        fig, ax = plt.subplots(figsize=(4.2, 3.6))
-        counts = seen_from_the_robot(r.heat_map)
-        shares = counts / max(1, counts.sum())
-        ax.imshow(shares, cmap="viridis", vmin=0.0, vmax=max(0.01, float(shares.max())))
-        for (i, j), n in np.ndenumerate(counts):
-            ax.text(j, i, f"{n}", ha="center", va="center", color="w")
-        ax.set_xticks(range(3), CELL_COLUMNS[::-1])
-        ax.set_yticks(range(3), CELL_ROWS[::-1])
-        stem = Path(r.weights).stem
-        ax.set_title(
-            f"{stem}: where the returns bounced\n(seen from the robot, net at the bottom)",
-            fontsize=9,
-        )
-        fig.tight_layout()
-        path = out / f"heat_{stem}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(str(path))
-    fig, ax = plt.subplots(figsize=(1.2 + 0.9 * len(results), 3.4))
-    rates = [r.win_rate for r in results]
-    lows = [r.win_rate - r.ci95[0] for r in results]
-    highs = [r.ci95[1] - r.win_rate for r in results]
-    labels = [Path(r.weights).stem for r in results]
-    ax.bar(range(len(results)), rates, yerr=[lows, highs], capsize=4, color="tab:blue")
-    ax.set_xticks(range(len(results)), labels)
-    ax.set_ylim(0.0, 1.0)
-    ax.set_ylabel("points won (95 % Wilson)")
-    fig.tight_layout()
-    path = out / "win_rates.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(str(path))
-    return written

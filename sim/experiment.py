@@ -38,8 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from robot_tt.geometry import Side
-from robot_tt.rules import ITTF_RULES
+from robot_tt.core.geometry import Side
+from robot_tt.core.rules import ITTF_RULES
 from sim import SimError
 from sim.match import MatchRecord, play_for, play_match
 from sim.player import (

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_tt.ball import FIRST_CONTACT_SURFACES, BallState, fly_to_first_contact
-from robot_tt.contact import ContactEvent, Surface
-from robot_tt.geometry import TableGeometry
+from robot_tt.core.ball import FIRST_CONTACT_SURFACES, BallState, fly_to_first_contact
+from robot_tt.core.contact import ContactEvent, Surface
+from robot_tt.core.geometry import TableGeometry
 from sim.world import TableWorld
 
 CATEGORIES = ("landed_far_half", "own_half", "net", "long", "wide", "no_contact")

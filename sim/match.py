@@ -12,8 +12,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from robot_tt.geometry import Side
-from robot_tt.rules import ITTF_RULES, Rules
+from robot_tt.core.geometry import Side
+from robot_tt.core.rules import ITTF_RULES, Rules
 from sim import SimError
 from sim.player import VirtualPlayer
 from sim.rally import RallyRecord, play_rally

@@ -35,11 +35,11 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_tt.ball import DEFAULT_BALL_MODEL, BallModel, BallState, impact, propagate
-from robot_tt.contact import ContactEvent, Surface
-from robot_tt.flight import APEX, NET, PLANE, fly
-from robot_tt.geometry import ITTF_TABLE, Side
-from robot_tt.shooting import (
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState, impact, propagate
+from robot_tt.core.contact import ContactEvent, Surface
+from robot_tt.core.flight import APEX, NET, PLANE, fly
+from robot_tt.core.geometry import ITTF_TABLE, Side
+from robot_tt.core.shooting import (
     RacketState,
     ShootingError,
     direct_speed_band_mps,
@@ -312,7 +312,7 @@ class VirtualPlayer:
 
         The racket brushes the ball for ``stroke_topspin_radps`` of topspin, as
         near to it as the rubber's friction allows
-        (:func:`robot_tt.shooting.racket_with_spin`).
+        (:func:`robot_tt.core.shooting.racket_with_spin`).
         """
         wanted = topspin_world_radps(v_out, self.params.stroke_topspin_radps)
         return racket_with_spin(v_in, v_out, w_in, wanted, self.model)[0]

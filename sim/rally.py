@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot_tt.contact import ContactEvent, Surface
-from robot_tt.geometry import Side
+from robot_tt.core.contact import ContactEvent, Surface
+from robot_tt.core.geometry import Side
 from sim import SimError
 from sim.player import StrokeRecord, VirtualPlayer
 from sim.referee import COURT, RACKET, PointResult, decide_rally

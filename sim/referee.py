@@ -42,9 +42,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from robot_tt.contact import ContactEvent, Surface
-from robot_tt.geometry import ITTF_TABLE, Side, TableGeometry
-from robot_tt.rules import ITTF_RULES, Rules
+from robot_tt.core.contact import ContactEvent, Surface
+from robot_tt.core.geometry import ITTF_TABLE, Side, TableGeometry
+from robot_tt.core.rules import ITTF_RULES, Rules
 
 COURT = {Side.ROBOT: Surface.ROBOT_COURT, Side.OPPONENT: Surface.OPPONENT_COURT}
 RACKET = {Side.ROBOT: Surface.ROBOT_RACKET, Side.OPPONENT: Surface.OPPONENT_RACKET}

@@ -21,8 +21,8 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robot_tt.contact import Surface
-from robot_tt.description import URDF_PATH
+from robot_tt.core.contact import Surface
+from robot_tt.robot.description import URDF_PATH
 from sim import SimError
 from sim.world import FLOOR_GEOM, NET_GEOM, TABLE_GEOM, TableWorld, WorldConfig, build_spec
 

@@ -22,7 +22,7 @@ What the robot knows comes from what a real robot could observe:
 A serve: the robot's ball launcher tosses the ball up in front of the blade
 (rising 0.4 m, like a player's toss) and the robot strikes it on the way down,
 so that it bounces once on its own court and then on the opponent's
-(:func:`robot_tt.shooting.serve_velocity`). The serve's target is chosen by
+(:func:`robot_tt.core.shooting.serve_velocity`). The serve's target is chosen by
 the same weights, with the rally state of a serve.
 """
 
@@ -33,12 +33,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_tt.ball import BallState
-from robot_tt.contact import ContactEvent, Surface
-from robot_tt.geometry import Side
-from robot_tt.kinematics import RobotModel
-from robot_tt.planner import JointState
-from robot_tt.striking import StrokeTarget
+from robot_tt.core.ball import BallState
+from robot_tt.core.contact import ContactEvent, Surface
+from robot_tt.core.geometry import Side
+from robot_tt.robot.kinematics import RobotModel
+from robot_tt.robot.planner import JointState
+from robot_tt.robot.striking import StrokeTarget
 from sim import SimError
 from sim.camera import Camera
 from sim.drill import DrillConfig, DrillRobot, Incoming

@@ -5,7 +5,7 @@ How the ball is simulated (DESIGN.md section 4):
 - MuJoCo integrates the ball as a free body under gravity at a 0.5 ms step
   with ``implicitfast``.
 - Drag and Magnus lift act on the ball alone, through ``xfrc_applied``,
-  computed each step by the shared model (:mod:`robot_tt.ball`) at the step's
+  computed each step by the shared model (:mod:`robot_tt.core.ball`) at the step's
   midpoint velocity; MuJoCo's global fluid model is off, since it would also
   drag every arm link. The semi-implicit Euler overshoot of the ball's
   position (dt^2 a / 2 per step) is taken back after each step.
@@ -29,7 +29,7 @@ How the ball is simulated (DESIGN.md section 4):
   from a commanded twist; rackets and links of a simulated robot (added later
   through :meth:`TableWorld.from_spec`) take their velocity from MuJoCo.
 
-Every impact becomes a :class:`robot_tt.contact.ContactEvent`, recorded in time
+Every impact becomes a :class:`robot_tt.core.contact.ContactEvent`, recorded in time
 order.
 """
 
@@ -43,14 +43,14 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robot_tt.ball import (
+from robot_tt.core.ball import (
     DEFAULT_BALL_MODEL,
     BallModel,
     BallState,
     impact,
 )
-from robot_tt.contact import ContactEvent, Surface, classify_table_contact
-from robot_tt.geometry import ITTF_TABLE, TableGeometry
+from robot_tt.core.contact import ContactEvent, Surface, classify_table_contact
+from robot_tt.core.geometry import ITTF_TABLE, TableGeometry
 from sim import SimError
 
 FloatArray = NDArray[np.float64]
@@ -513,7 +513,7 @@ class TableWorld:
         Evaluated at the step's midpoint velocity (estimated with the current
         acceleration), which keeps MuJoCo's first-order velocity update within
         a millimetre of the model over a second of flight. The model's
-        ``-k_d |v| v + k_m (w x v)`` (:func:`robot_tt.ball.aerodynamic_acceleration`) on
+        ``-k_d |v| v + k_m (w x v)`` (:func:`robot_tt.core.ball.aerodynamic_acceleration`) on
         plain floats, as this runs every step; the tests hold the two flights equal.
         """
         model = self.config.ball_model

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robot_tt.geometry import ITTF_BALL, ITTF_TABLE
+from robot_tt.core.geometry import ITTF_BALL, ITTF_TABLE
 
 FloatArray = NDArray[np.float64]
 GRAVITY_MPS2 = 9.81

@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robot_tt.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE
+from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE
 from strategy import StrategyError
 from strategy.mdp import Actions, States
 

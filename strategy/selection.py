@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import ndtr
 
-from robot_tt.geometry import ITTF_TABLE
+from robot_tt.core.geometry import ITTF_TABLE
 from strategy import StrategyError
 from strategy.ballistics import direct_shots
 from strategy.features import TERMINAL, features

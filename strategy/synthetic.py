@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_tt.geometry import ITTF_TABLE
+from robot_tt.core.geometry import ITTF_TABLE
 from strategy.ballistics import direct_shots
 from strategy.demos import CONDITIONS, Demonstrations
 from strategy.features import FEATURE_NAMES, N_FEATURES, features

@@ -175,7 +175,7 @@ def load_weights(path: Path | str) -> RewardWeights:
 
 
 SHIPPED = ("mms", "mmg", "re", "centre", "random")
-"""Weight files that ship with the project (``robot_tt/data/weights``; see its README):
+"""Weight files that ship with the project (``strategy/data/weights``; see its README):
 the three IRL methods' on the shipped simulated experiment and two baselines."""
 
 DEFAULT = "mms"
@@ -186,7 +186,7 @@ def shipped_path(name: str) -> Path:
     """The file of the shipped weights ``name`` (one of :data:`SHIPPED`)."""
     if name not in SHIPPED:
         raise WeightsError(f"no shipped weights {name!r} (shipped: {', '.join(SHIPPED)})")
-    return Path(str(resources.files("robot_tt") / "data" / "weights" / f"{name}.json"))
+    return Path(str(resources.files("strategy") / "data" / "weights" / f"{name}.json"))
 
 
 def resolve_weights(name_or_path: str) -> tuple[RewardWeights, str]:

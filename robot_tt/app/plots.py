@@ -1,0 +1,110 @@
+"""Figures for the command line (matplotlib, drawn off-screen)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from robot_tt import RobotTTError
+from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, seen_from_the_robot
+from sim.evaluate import WeightsEvaluation
+from strategy.features import FEATURE_NAMES
+from strategy.weights import RewardWeights
+
+
+def plot_weights(weights: RewardWeights, path: Path | str, title: str | None = None) -> Path:
+    """Bar chart of all 20 weights and a 3 x 3 heat map of the table-cell preferences.
+
+    The heat map shows the opponent's court as the player sees it from its
+    end: the long row at the top, the opponent's backhand (-y) on the right
+    (for a right-handed opponent facing the player), in the spirit of Fig. 7
+    of Muelling et al. (2014). Cell weights are shown relative to their mean,
+    since a constant added to all nine changes no decision (they sum to one).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    w = weights.vector
+    fig, (bars, heat) = plt.subplots(
+        1, 2, figsize=(13, 5), gridspec_kw={"width_ratios": [2.2, 1]}, layout="constrained"
+    )
+    colours = ["tab:blue" if i < 9 else "tab:orange" for i in range(len(FEATURE_NAMES))]
+    colours[-1] = "tab:gray"
+    bars.barh(range(len(w)), w, color=colours)
+    bars.set_yticks(range(len(w)), FEATURE_NAMES, fontsize=8)
+    bars.invert_yaxis()
+    bars.axvline(0.0, color="black", linewidth=0.8)
+    bars.set_xlabel("weight")
+    bars.set_title("reward weights (blue: table cells)")
+
+    cells = w[:9].reshape(3, 3) - w[:9].mean()  # rows short..long, columns backhand..forehand
+    view = seen_from_the_robot(cells)
+    limit = max(float(np.abs(view).max()), 1e-9)
+    image = heat.imshow(view, cmap="RdBu_r", vmin=-limit, vmax=limit)
+    heat.set_xticks(range(3), list(CELL_COLUMNS[::-1]))
+    heat.set_yticks(range(3), list(CELL_ROWS[::-1]))
+    for (r, c), value in np.ndenumerate(view):
+        colour = "white" if abs(value) > 0.6 * limit else "black"
+        heat.text(c, r, f"{value:+.2f}", ha="center", va="center", fontsize=9, color=colour)
+    heat.set_title("table-cell preference\n(opponent's court, net at the bottom)")
+    fig.colorbar(image, ax=heat, shrink=0.8)
+    if title:
+        fig.suptitle(title)
+    out = Path(path)
+    try:
+        fig.savefig(out, dpi=110)
+    except OSError as exc:
+        raise RobotTTError(f"cannot write {out}: {exc.strerror}") from exc
+    finally:
+        plt.close(fig)
+    return out
+
+
+def plot_evaluation(results: Sequence[WeightsEvaluation], folder: str) -> list[str]:
+    """Write a heat map per weight file and a win-rate chart into ``folder``; the paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for r in results:
+        fig, ax = plt.subplots(figsize=(4.2, 3.6))
+        counts = seen_from_the_robot(r.heat_map)
+        shares = counts / max(1, counts.sum())
+        ax.imshow(shares, cmap="viridis", vmin=0.0, vmax=max(0.01, float(shares.max())))
+        for (i, j), n in np.ndenumerate(counts):
+            ax.text(j, i, f"{n}", ha="center", va="center", color="w")
+        ax.set_xticks(range(3), CELL_COLUMNS[::-1])
+        ax.set_yticks(range(3), CELL_ROWS[::-1])
+        stem = Path(r.weights).stem
+        ax.set_title(
+            f"{stem}: where the returns bounced\n(seen from the robot, net at the bottom)",
+            fontsize=9,
+        )
+        fig.tight_layout()
+        path = out / f"heat_{stem}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(str(path))
+    fig, ax = plt.subplots(figsize=(1.2 + 0.9 * len(results), 3.4))
+    rates = [r.win_rate for r in results]
+    lows = [r.win_rate - r.ci95[0] for r in results]
+    highs = [r.ci95[1] - r.win_rate for r in results]
+    labels = [Path(r.weights).stem for r in results]
+    ax.bar(range(len(results)), rates, yerr=[lows, highs], capsize=4, color="tab:blue")
+    ax.set_xticks(range(len(results)), labels)
+    ax.set_ylim(0.0, 1.0)
+    ax.set_ylabel("points won (95 % Wilson)")
+    fig.tight_layout()
+    path = out / "win_rates.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    written.append(str(path))
+    return written

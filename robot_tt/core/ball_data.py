@@ -1,0 +1,109 @@
+"""The real post-hit ball states shipped with the project, mapped to the world frame.
+
+The states come from the dataset released with D'Ambrosio et al., "Achieving
+Human Level Competitive Robot Table Tennis" (ICRA 2025),
+google-deepmind/competitive_robot_table_tennis; CC-BY 4.0, copyright 2025
+Google LLC (see ``robot_tt/core/data/dm_ball_states/README.md``).
+
+Their frame has x across the table and y along it; the world frame has x
+along and y across. The map ``(x, y, z)_world = (y, -x, z)_data`` is a proper
+rotation (a quarter turn about z), applied alike to position, velocity and
+angular velocity.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robot_tt import RobotTTError
+from robot_tt.core.ball import BallState
+
+R_WORLD_DATA = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+"""Rotation taking a vector in the data frame to the world frame."""
+
+_FIELDS = ("pos_x", "pos_y", "pos_z", "vel_x", "vel_y", "vel_z", "w_vel_x", "w_vel_y", "w_vel_z")
+
+
+class BallDataError(RobotTTError):
+    """The ball-state file is missing or malformed."""
+
+
+@dataclass(frozen=True)
+class RealBallStates:
+    """Real post-hit ball states in the world frame.
+
+    Attributes:
+        ids: Record identifiers from the source file, shape (N,).
+        states: The ball states as one batch (arrays of shape (N, 3)).
+    """
+
+    ids: NDArray[np.int64]
+    states: BallState
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
+
+    def sample(self, n: int, rng: np.random.Generator) -> RealBallStates:
+        """``n`` distinct states drawn uniformly with ``rng``."""
+        if not 1 <= n <= len(self):
+            raise BallDataError(f"can draw between 1 and {len(self)} ball states, not {n}")
+        pick = np.sort(rng.choice(len(self), size=n, replace=False))
+        return RealBallStates(self.ids[pick], self.states[pick])
+
+    def towards(self, side: int) -> RealBallStates:
+        """Only the states travelling towards world -x (``side`` -1) or +x (``side`` +1)."""
+        keep = np.sign(self.states.velocity_world_mps[:, 0]) == side
+        return RealBallStates(self.ids[keep], self.states[keep])
+
+    def mirrored_towards_robot(self) -> RealBallStates:
+        """Every state turned to travel towards the robot (world -x).
+
+        A state travelling to +x is rotated half a turn about the vertical axis
+        through the table's centre, which keeps its physics (a proper rotation).
+        """
+        flip = self.states.velocity_world_mps[:, 0] > 0.0
+        r = np.diag([-1.0, -1.0, 1.0])
+        p, v, w = (
+            np.where(flip[:, None], a @ r.T, a)
+            for a in (
+                self.states.position_world_m,
+                self.states.velocity_world_mps,
+                self.states.spin_world_radps,
+            )
+        )
+        return RealBallStates(self.ids, BallState(p, v, w))
+
+
+def default_path() -> Path:
+    """Path of the shipped ``rallies.json``."""
+    return Path(str(resources.files("robot_tt.core") / "data" / "dm_ball_states" / "rallies.json"))
+
+
+def load_real_ball_states(path: Path | str | None = None) -> RealBallStates:
+    """Load the real ball states (the shipped copy unless ``path`` is given) in the world frame."""
+    file = Path(path) if path is not None else default_path()
+    try:
+        records = json.loads(file.read_text())
+    except OSError as exc:
+        raise BallDataError(f"cannot read ball states from {file}: {exc.strerror}") from exc
+    except json.JSONDecodeError as exc:
+        raise BallDataError(f"{file}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
+    if not isinstance(records, list) or not records:
+        raise BallDataError(f"{file}: expected a non-empty JSON list of ball-state records")
+    try:
+        ids = np.array([int(r["id"]) for r in records], dtype=np.int64)
+        raw = np.array([[float(r[f]) for f in _FIELDS] for r in records], dtype=float)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise BallDataError(
+            f"{file}: every record needs an integer 'id' and numbers {', '.join(_FIELDS)} ({exc})"
+        ) from exc
+    if not np.all(np.isfinite(raw)):
+        raise BallDataError(f"{file}: ball states contain non-finite numbers")
+    p, v, w = (raw[:, 3 * k : 3 * k + 3] @ R_WORLD_DATA.T for k in range(3))
+    return RealBallStates(ids, BallState(p, v, w))

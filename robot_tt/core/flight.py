@@ -1,0 +1,622 @@
+"""A fast flight of the shared ball model for planning: table bounces, the net line, a plane.
+
+:func:`robot_tt.core.ball.propagate` is the reference integrator: it knows every
+obstacle as a box and caps each step at 2 cm so that no ball skips the net,
+which costs hundreds of steps per flight. Shooting and stroke planning ask
+hundreds of flights per stroke, and only need to know where a ball crosses the
+net line, where it meets the playing surface and where it crosses a hitting
+plane. :func:`fly` answers exactly that with the same equations of motion
+(RK4, 10 ms steps: the flight's time scales are about a second, so the
+integration error stays below a micrometre) and finds each crossing on the
+step's cubic Hermite interpolant, then lands on it with an exact partial RK4
+step. Bounces follow the model's :func:`robot_tt.core.ball.impact` on the table.
+
+The flight runs one ball at a time in scalar code compiled by numba (this is
+the only module that uses numba; the first call in a fresh checkout compiles
+it, about ten seconds, and later runs load it from the cache): about 40 us
+per flight against 10 ms for the vectorised numpy loop it replaced, with the
+same arithmetic in the same order, so the results are the same to the bit.
+The two solvers a stroke plan calls for every candidate return are compiled
+here too, on the same terms (bit for bit with the numpy code they replaced):
+:func:`launch`, Newton's method on the launch velocity that reaches a bounce
+(behind :func:`robot_tt.core.shooting.outgoing_velocity` and ``serve_velocity``),
+and :func:`racket_inversion`, the racket that gives a wanted outgoing
+velocity through the model's racket impact (behind
+:func:`robot_tt.core.shooting.racket_for`). Together they took 80 % of a decision's
+time in numpy; now a candidate costs about a millisecond.
+
+What it leaves out, on purpose: the net is a line at ``x = 0`` that a ball
+either clears (its centre more than a radius above the net top, or beside the
+posts) or fails to clear (``"net"``: no net-cord physics); the table's sides and
+the floor are not obstacles (a ball that comes down beside the table stops
+there as ``"off_table"``). The tests hold it to :func:`propagate` wherever both
+apply.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState
+from robot_tt.core.geometry import ITTF_TABLE, TableGeometry
+
+FloatArray = NDArray[np.float64]
+
+OUTCOMES = ("bounced", "plane", "net", "off_table", "time", "apex")
+"""How a flight of :func:`fly` ended, indexed by :attr:`Flight.outcome`:
+
+- ``bounced``: it made ``max_bounces`` bounces on the playing surface;
+- ``plane``: it crossed the stop plane;
+- ``net``: it did not clear the net (stopped at the net line);
+- ``off_table``: it came down to the table's height beside the table;
+- ``time``: ``max_time_s`` ran out;
+- ``apex``: it reached the top of its flight (with ``stop_at_apex``).
+"""
+BOUNCED, PLANE, NET, OFF_TABLE, TIME, APEX = range(6)
+
+
+@dataclass(frozen=True)
+class Flight:
+    """Result of :func:`fly` for a batch of N balls (B = ``max_bounces``).
+
+    Attributes:
+        outcome: (N,) index into :data:`OUTCOMES`.
+        end: Each ball's state where it stopped (after its last bounce for
+            ``bounced``, at the crossing for ``plane``, ``net`` and ``off_table``).
+        end_time_s: (N,) time of the stop from the start, s.
+        bounces: (N,) number of bounces on the playing surface.
+        bounce_position_world_m: (N, B, 3) ball centre at each bounce (NaN after the last).
+        bounce_velocity_in_world_mps: (N, B, 3) velocity just before each bounce.
+        bounce_velocity_out_world_mps: (N, B, 3) velocity just after each bounce.
+        bounce_spin_in_world_radps: (N, B, 3) spin just before each bounce.
+        bounce_spin_out_world_radps: (N, B, 3) spin just after each bounce.
+        bounce_time_s: (N, B) time of each bounce from the start, s.
+        net_clearance_m: (N,) height of the ball's lowest point above the net top
+            where it crossed the net line (NaN if it did not cross, or crossed
+            beside the posts).
+    """
+
+    outcome: NDArray[np.int_]
+    end: BallState
+    end_time_s: FloatArray
+    bounces: NDArray[np.int_]
+    bounce_position_world_m: FloatArray
+    bounce_velocity_in_world_mps: FloatArray
+    bounce_velocity_out_world_mps: FloatArray
+    bounce_spin_in_world_radps: FloatArray
+    bounce_spin_out_world_radps: FloatArray
+    bounce_time_s: FloatArray
+    net_clearance_m: FloatArray
+
+
+# --- the compiled kernel -------------------------------------------------------------------
+# One ball at a time in scalars, compiled by numba (the only module that uses it): a
+# planner asks for thousands of single-ball flights per second, and numpy's per-call
+# overhead on 3-vectors cost 20 to 40 ms per shot. The arithmetic is written in the
+# order of the vectorised reference it replaced, so that results stay bit for bit.
+
+
+@njit(cache=True)
+def _accel(vx, vy, vz, wx, wy, wz, kd, km, g):  # pragma: no cover - compiled
+    speed = np.sqrt(vx**2 + vy**2 + vz**2)
+    ax = km * (wy * vz - wz * vy) - kd * speed * vx
+    ay = km * (wz * vx - wx * vz) - kd * speed * vy
+    az = km * (wx * vy - wy * vx) - g - kd * speed * vz
+    return ax, ay, az
+
+
+@njit(cache=True)
+def _rk4(p, v, w, h, kd, km, g):  # pragma: no cover - compiled
+    """One RK4 step of the flight ODE for one ball: new (position, velocity)."""
+    k1 = _accel(v[0], v[1], v[2], w[0], w[1], w[2], kd, km, g)
+    v2 = np.empty(3)
+    for i in range(3):
+        v2[i] = v[i] + 0.5 * h * k1[i]
+    k2 = _accel(v2[0], v2[1], v2[2], w[0], w[1], w[2], kd, km, g)
+    v3 = np.empty(3)
+    for i in range(3):
+        v3[i] = v[i] + 0.5 * h * k2[i]
+    k3 = _accel(v3[0], v3[1], v3[2], w[0], w[1], w[2], kd, km, g)
+    v4 = np.empty(3)
+    for i in range(3):
+        v4[i] = v[i] + h * k3[i]
+    k4 = _accel(v4[0], v4[1], v4[2], w[0], w[1], w[2], kd, km, g)
+    p1, v1 = np.empty(3), np.empty(3)
+    for i in range(3):
+        p1[i] = p[i] + (h / 6.0) * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
+        v1[i] = v[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return p1, v1
+
+
+@njit(cache=True)
+def _hermite(y0, d0, y1, d1, s):  # pragma: no cover - compiled
+    """Cubic Hermite interpolant at fraction ``s`` (``d`` are derivatives times the step)."""
+    s2, s3 = s * s, s * s * s
+    return (
+        (2 * s3 - 3 * s2 + 1) * y0
+        + (s3 - 2 * s2 + s) * d0
+        + (-2 * s3 + 3 * s2) * y1
+        + (s3 - s2) * d1
+    )
+
+
+@njit(cache=True)
+def _crossing(y0, d0, y1, d1):  # pragma: no cover - compiled
+    """Fraction of the step where the interpolant goes from y0 > 0 to y1 <= 0 (bisection)."""
+    lo, hi = 0.0, 1.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if _hermite(y0, d0, y1, d1, mid) <= 0.0:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+@njit(cache=True)
+def _sign(x):  # pragma: no cover - compiled
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+@njit(cache=True)
+def _impact(v, w, n_in, vs, restitution, friction, r, alpha):  # pragma: no cover - compiled
+    """:func:`robot_tt.core.ball.impact` for one ball, in the same order of operations."""
+    norm_n = np.sqrt(n_in[0] * n_in[0] + n_in[1] * n_in[1] + n_in[2] * n_in[2])
+    n = np.empty(3)
+    u = np.empty(3)
+    for i in range(3):
+        n[i] = n_in[i] / norm_n
+        u[i] = v[i] - vs[i]
+    un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2]
+    jn = -(1.0 + restitution) * un if un < 0.0 else 0.0
+    c = (w[1] * n[2] - w[2] * n[1], w[2] * n[0] - w[0] * n[2], w[0] * n[1] - w[1] * n[0])
+    slip = np.empty(3)
+    for i in range(3):
+        slip[i] = (u[i] - un * n[i]) - r * c[i]
+    slip_speed = np.sqrt(slip[0] * slip[0] + slip[1] * slip[1] + slip[2] * slip[2])
+    jt = min(friction * jn, slip_speed / (1.0 + 1.0 / alpha))
+    t_hat = np.zeros(3)
+    if slip_speed > 1e-12:
+        for i in range(3):
+            t_hat[i] = slip[i] / slip_speed
+    nt = (
+        n[1] * t_hat[2] - n[2] * t_hat[1],
+        n[2] * t_hat[0] - n[0] * t_hat[2],
+        n[0] * t_hat[1] - n[1] * t_hat[0],
+    )
+    v_out, w_out = np.empty(3), np.empty(3)
+    k = jt / (alpha * r)
+    for i in range(3):
+        v_out[i] = v[i] + jn * n[i] - jt * t_hat[i]
+        w_out[i] = w[i] + k * nt[i]
+    return v_out, w_out
+
+
+@njit(cache=True)
+def _table_bounce(v, w, restitution, friction, r, alpha):  # pragma: no cover - compiled
+    """:func:`robot_tt.core.ball.impact` on the table (normal +z, at rest), for one ball."""
+    up, still = np.array([0.0, 0.0, 1.0]), np.zeros(3)
+    return _impact(v, w, up, still, restitution, friction, r, alpha)
+
+
+@njit(cache=True)
+def _fly_kernel(
+    p_all, v_all, w_all, physics, stop, out, bounce, b_count, b_time
+):  # pragma: no cover
+    """Fly each ball of (N, 3) ``p_all``, ``v_all``, ``w_all`` in place (see :func:`fly`).
+
+    ``physics``: drag and Magnus constants, gravity, ball radius, net top (ball
+    centre), net half span, table half length and half width, table
+    restitution and friction, ball inertia factor. ``stop``: max bounces, has
+    a stop plane, its x, direction (-1 towards -x), stop at the apex, max
+    time, step. Outputs: ``out`` (N, 3) outcome, end time, net clearance;
+    ``bounce`` (5, N, B, 3) position, velocity in and out, spin in and out;
+    ``b_count`` (N,); ``b_time`` (N, B).
+    """
+    kd, km, g, r, net_top, net_half_span, half_length, half_width = physics[:8]
+    restitution, friction, alpha = physics[8:]
+    max_bounces, has_stop, stop_x, direction, stop_at_apex, max_time, dt = stop
+    count = b_count
+    b_pos, b_vin, b_vout, b_win, b_wout = bounce[0], bounce[1], bounce[2], bounce[3], bounce[4]
+    inf = np.inf
+    for i in range(p_all.shape[0]):
+        p, v, w = p_all[i].copy(), v_all[i].copy(), w_all[i].copy()
+        t = 0.0
+        result = TIME
+        while True:
+            h = min(dt, max_time - t)
+            p1, v1 = _rk4(p, v, w, h, kd, km, g)
+            s_table = inf
+            if p[2] - r > 0.0 and p1[2] - r <= 0.0:
+                s_table = _crossing(p[2] - r, v[2] * h, p1[2] - r, v1[2] * h)
+            s_net = inf
+            if _sign(p[0]) * _sign(p1[0]) < 0.0:
+                sgn = _sign(p[0])
+                s_net = _crossing(sgn * p[0], sgn * v[0] * h, sgn * p1[0], sgn * v1[0] * h)
+            s_plane = inf
+            if has_stop > 0.0:
+                d0 = direction * (stop_x - p[0])  # > 0 before the crossing
+                d1 = direction * (stop_x - p1[0])
+                if d0 > 0.0 and d1 <= 0.0:
+                    s_plane = _crossing(d0, -direction * v[0] * h, d1, -direction * v1[0] * h)
+            kind = PLANE
+            if stop_at_apex > 0.0 and v[2] > 0.0 and v1[2] <= 0.0:
+                a0 = _accel(v[0], v[1], v[2], w[0], w[1], w[2], kd, km, g)[2]
+                a1 = _accel(v1[0], v1[1], v1[2], w[0], w[1], w[2], kd, km, g)[2]
+                s_top = _crossing(v[2], a0 * h, v1[2], a1 * h)
+                if s_top < s_plane:
+                    s_plane, kind = s_top, APEX
+            # The net line: judged where the ball crosses it, whatever else the step holds.
+            if np.isfinite(s_net) and s_net <= min(s_table, s_plane):
+                y = _hermite(p[1], v[1] * h, p1[1], v1[1] * h, s_net)
+                z = _hermite(p[2], v[2] * h, p1[2], v1[2] * h, s_net)
+                beside = abs(y) > net_half_span + r
+                out[i, 2] = np.nan if beside else z - net_top
+                if not beside and z < net_top:
+                    p, v = _rk4(p, v, w, s_net * h, kd, km, g)
+                    t = t + s_net * h
+                    result = NET
+                    break
+            # Otherwise the earliest of the table's plane and the stop plane.
+            table_first = np.isfinite(s_table) and s_table <= s_plane
+            plane_first = np.isfinite(s_plane) and s_plane < s_table
+            if plane_first:
+                p, v = _rk4(p, v, w, s_plane * h, kd, km, g)
+                t = t + s_plane * h
+                result = kind
+                break
+            if table_first:
+                pe, ve = _rk4(p, v, w, s_table * h, kd, km, g)
+                pe[2] = r  # exactly on the surface
+                t = t + s_table * h
+                if not (abs(pe[0]) <= half_length and abs(pe[1]) <= half_width):
+                    p, v = pe, ve
+                    result = OFF_TABLE
+                    break
+                v_out, w_out = _table_bounce(ve, w, restitution, friction, r, alpha)
+                c = count[i]
+                b_pos[i, c], b_vin[i, c], b_win[i, c] = pe, ve, w
+                b_vout[i, c], b_wout[i, c], b_time[i, c] = v_out, w_out, t
+                p, v, w = pe, v_out, w_out
+                count[i] += 1
+                if count[i] >= max_bounces:
+                    result = BOUNCED
+                    break
+            else:
+                p, v = p1, v1
+                t = t + h
+            if t >= max_time - 1e-12:
+                result = TIME
+                break
+        p_all[i], v_all[i], w_all[i] = p, v, w
+        out[i, 0], out[i, 1] = result, t
+
+
+DIRECT, SERVE = 0, 1
+"""What :func:`launch` aims at: ``DIRECT``, the first bounce's (x, y) and speed;
+``SERVE``, the first bounce's (x, y) on the own court and the second's x."""
+
+
+@njit(cache=True)
+def _measured(mode, side, net_clearance, out, b_pos, b_vin, i, row):  # pragma: no cover
+    """What ball ``i`` of a flown batch reached (see :data:`DIRECT`), NaN if it failed."""
+    c = out[i, 2]
+    ok = out[i, 0] == BOUNCED and (np.isnan(c) or c >= net_clearance)
+    if mode == DIRECT:
+        ok = ok and _sign(b_pos[i, 0, 0]) == side
+        vin = b_vin[i, 0]
+        row[0], row[1] = b_pos[i, 0, 0], b_pos[i, 0, 1]
+        row[2] = np.sqrt(vin[0] * vin[0] + vin[1] * vin[1] + vin[2] * vin[2])
+    else:
+        ok = ok and _sign(b_pos[i, 0, 0]) == side and _sign(b_pos[i, 1, 0]) == -side
+        row[0], row[1], row[2] = b_pos[i, 0, 0], b_pos[i, 0, 1], b_pos[i, 1, 0]
+    if not ok:
+        row[0], row[1], row[2] = np.nan, np.nan, np.nan
+
+
+@njit(cache=True)
+def _all_finite(x):  # pragma: no cover - compiled
+    for value in x.ravel():
+        if not np.isfinite(value):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _nudge(outcome, x, goal_x):  # pragma: no cover - compiled
+    """The launch's vertical step for a failed flight: down if it flew long, else up."""
+    flew_past = abs(x) > abs(goal_x) and _sign(x) == _sign(goal_x)
+    return -0.3 if int(outcome) == TIME or (int(outcome) == OFF_TABLE and flew_past) else 0.3
+
+
+@njit(cache=True)
+def _launch_kernel(
+    hit, spin, v0, goal, tolerances, mode, side, net_clearance, max_iterations, physics, stop
+):  # pragma: no cover - compiled
+    """Newton's method on the launch velocity (see :func:`launch`).
+
+    Returns whether it converged, the velocity, and probe 0's bounces of the
+    last batch (positions, velocities in, times, count).
+    """
+    eps = 1e-3
+    max_bounces = int(stop[0])
+    v = v0.copy()
+    nudges = 0
+    values = np.empty((7, 3))
+    for _ in range(max_iterations):
+        if nudges > 3:
+            break  # it keeps falling back into the net or out: no such shot
+        p_all = np.empty((7, 3))
+        v_all = np.empty((7, 3))
+        w_all = np.empty((7, 3))
+        for k in range(7):
+            for j in range(3):
+                p_all[k, j] = hit[j]
+                w_all[k, j] = spin[j]
+                v_all[k, j] = v[j]
+            if k >= 1:
+                j = (k - 1) % 3
+                v_all[k, j] = v[j] + eps if k <= 3 else v[j] - eps
+        out = np.full((7, 3), np.nan)
+        bounce = np.full((5, 7, max_bounces, 3), np.nan)
+        count = np.zeros(7, dtype=np.int64)
+        b_time = np.full((7, max_bounces), np.nan)
+        _fly_kernel(p_all, v_all, w_all, physics, stop, out, bounce, count, b_time)
+        for k in range(7):
+            _measured(mode, side, net_clearance, out, bounce[0], bounce[1], k, values[k])
+        f0 = values[0]
+        if not _all_finite(f0):
+            v[2] += _nudge(out[0, 0], p_all[0, 0], goal[0])
+            nudges += 1
+            continue
+        error = f0 - goal
+        if np.all(np.abs(error) < tolerances):
+            return True, v, bounce[0, 0].copy(), bounce[1, 0].copy(), b_time[0].copy(), count[0]
+        jac = np.empty((3, 3))
+        for j in range(3):
+            plus, minus = values[1 + j], values[4 + j]
+            if _all_finite(plus) and _all_finite(minus):
+                jac[:, j] = (plus - minus) / (2 * eps)
+            elif _all_finite(plus):
+                jac[:, j] = (plus - f0) / eps
+            elif _all_finite(minus):
+                jac[:, j] = (f0 - minus) / eps
+            else:
+                jac[:, j] = np.nan
+        if not _all_finite(jac):
+            v[2] += _nudge(out[0, 0], p_all[0, 0], goal[0])
+            nudges += 1
+            continue
+        step = np.linalg.lstsq(jac, -error, rcond=3.0 * 2.220446049250313e-16)[0]
+        size = np.sqrt(np.dot(step, step))  # as numpy's norm does it: same bits
+        v = v + min(1.0, 3.0 / max(size, 1e-12)) * step
+    empty = np.full((max_bounces, 3), np.nan)
+    return False, v, empty, empty.copy(), np.full(max_bounces, np.nan), 0
+
+
+@njit(cache=True)
+def _racket_kernel(v_in, v_want, w_in, contact, iterations):  # pragma: no cover - compiled
+    """The fixed-point racket inversion of :func:`racket_inversion`."""
+    restitution, friction, r, alpha = contact
+    e = restitution
+    aim = v_want.copy()
+    n = np.zeros(3)
+    speed_n = 0.0
+    for _ in range(iterations):
+        change = aim - v_in
+        length = np.sqrt(np.dot(change, change))  # as numpy's norm does it: same bits
+        if length < 1e-9:
+            return False, n, speed_n * n
+        n = change / length
+        speed_n = (np.dot(aim, n) + e * np.dot(v_in, n)) / (1.0 + e)
+        v_out, _ = _impact(v_in, w_in, n, speed_n * n, restitution, friction, r, alpha)
+        miss = v_want - v_out
+        if np.sqrt(np.dot(miss, miss)) < 1e-4:
+            break
+        aim = aim + miss
+    return True, n, speed_n * n
+
+
+def racket_inversion(
+    velocity_in_world_mps: FloatArray,
+    velocity_out_world_mps: FloatArray,
+    spin_in_world_radps: FloatArray,
+    model: BallModel = DEFAULT_BALL_MODEL,
+    iterations: int = 8,
+) -> tuple[FloatArray, FloatArray] | None:
+    """The racket normal and velocity (m/s) that send the ball out at ``velocity_out_world_mps``.
+
+    The frictionless inversion (normal along the velocity change, normal
+    speed from the restitution), corrected by fixed-point iteration through
+    the model's racket impact (with friction) until it gives the wanted
+    velocity within 0.1 mm/s or ``iterations`` run out. None if the ball
+    already leaves as wanted (no stroke). Compiled; the reference is
+    :func:`robot_tt.core.shooting.racket_for`'s description.
+    """
+    contact = (
+        float(model.racket.restitution),
+        float(model.racket.friction),
+        float(model.ball.radius_m),
+        float(model.ball.inertia_factor),
+    )
+    ok, n, velocity = _racket_kernel(
+        np.asarray(velocity_in_world_mps, dtype=float),
+        np.asarray(velocity_out_world_mps, dtype=float),
+        np.asarray(spin_in_world_radps, dtype=float),
+        contact,
+        int(iterations),
+    )
+    return (n, velocity) if ok else None
+
+
+@dataclass(frozen=True)
+class Launch:
+    """A solved launch of :func:`launch`: the velocity and its flight's bounces.
+
+    Attributes:
+        velocity_world_mps: (3,) launch velocity, m/s.
+        bounce_position_world_m: (B, 3) ball centre at each bounce, m.
+        bounce_velocity_in_world_mps: (B, 3) velocity just before each bounce, m/s.
+        bounce_time_s: (B,) time of each bounce from the launch, s.
+        bounces: Bounces made (B).
+    """
+
+    velocity_world_mps: FloatArray
+    bounce_position_world_m: FloatArray
+    bounce_velocity_in_world_mps: FloatArray
+    bounce_time_s: FloatArray
+    bounces: int
+
+
+def launch(
+    hit_point_m: FloatArray,
+    spin_world_radps: FloatArray,
+    initial_velocity_mps: FloatArray,
+    goal: FloatArray,
+    mode: int,
+    tolerances: FloatArray,
+    max_iterations: int,
+    net_clearance_m: float,
+    model: BallModel = DEFAULT_BALL_MODEL,
+    dt_s: float = 0.01,
+    table: TableGeometry = ITTF_TABLE,
+) -> Launch | None:
+    """The launch velocity whose flight reaches ``goal``, by Newton's method; None if not found.
+
+    Each iteration flies the current velocity and a step of 1 mm/s either
+    way along each axis (a finite-difference Jacobian; near the net or an
+    edge one side of a difference may fail and the other not). A flight that
+    fails (into the net, off the table, out of time) is nudged up, or down if
+    it flew long; more than three nudges give up.
+
+    Args:
+        hit_point_m: (3,) where the ball leaves, m.
+        spin_world_radps: (3,) its spin, rad/s.
+        initial_velocity_mps: (3,) Newton's start, m/s.
+        goal: With ``mode`` :data:`DIRECT`, the first bounce's x and y (m, on
+            the far side of the net) and speed just before it (m/s); with
+            :data:`SERVE`, the first bounce's x and y (on the hit point's side)
+            and the second bounce's x, m.
+        mode: :data:`DIRECT` or :data:`SERVE`.
+        tolerances: (3,) how near each goal component must come (m, m/s).
+        max_iterations: Newton iterations at most.
+        net_clearance_m: The ball's centre must pass at least this far above
+            the net top (plus a radius) where it crosses the net line, m.
+        model, dt_s, table: As for :func:`fly`.
+    """
+    hit = np.asarray(hit_point_m, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    side = float(np.sign(goal[0]) if mode == DIRECT else np.sign(hit[0]))
+    bounces = 1 if mode == DIRECT else 2
+    ok, v, b_pos, b_vin, b_time, count = _launch_kernel(
+        hit,
+        np.asarray(spin_world_radps, dtype=float),
+        np.asarray(initial_velocity_mps, dtype=float),
+        goal,
+        np.asarray(tolerances, dtype=float),
+        mode,
+        side,
+        float(net_clearance_m),
+        int(max_iterations),
+        _physics(model, table),
+        _stop(bounces, None, True, False, 3.0, dt_s),
+    )
+    if not ok:
+        return None
+    return Launch(v, b_pos, b_vin, b_time, int(count))
+
+
+def _physics(model: BallModel, table: TableGeometry) -> tuple[float, ...]:
+    """The kernel's ``physics`` tuple (see :func:`_fly_kernel`)."""
+    return (
+        float(model.drag_k_per_m),
+        float(model.magnus_k_per_rad),
+        float(model.gravity_mps2),
+        float(model.ball.radius_m),
+        float(table.net_height_m + model.ball.radius_m),
+        float(table.net_half_span_m),
+        float(table.half_length_m),
+        float(table.half_width_m),
+        float(model.table.restitution),
+        float(model.table.friction),
+        float(model.ball.inertia_factor),
+    )
+
+
+def _stop(
+    max_bounces: int,
+    stop_x_m: float | None,
+    stop_towards_negative_x: bool,
+    stop_at_apex: bool,
+    max_time_s: float,
+    dt_s: float,
+) -> tuple[float, ...]:
+    """The kernel's ``stop`` tuple (see :func:`_fly_kernel`)."""
+    return (
+        float(max_bounces),
+        float(stop_x_m is not None),
+        0.0 if stop_x_m is None else float(stop_x_m),
+        -1.0 if stop_towards_negative_x else 1.0,
+        float(stop_at_apex),
+        float(max_time_s),
+        float(dt_s),
+    )
+
+
+def fly(
+    state: BallState,
+    model: BallModel = DEFAULT_BALL_MODEL,
+    *,
+    max_bounces: int = 1,
+    stop_x_m: float | None = None,
+    stop_towards_negative_x: bool = True,
+    stop_at_apex: bool = False,
+    max_time_s: float = 3.0,
+    dt_s: float = 0.01,
+    table: TableGeometry = ITTF_TABLE,
+) -> Flight:
+    """Fly balls through up to ``max_bounces`` table bounces, or to the plane ``x = stop_x_m``.
+
+    Args:
+        state: A batch of N balls (a single ball is treated as a batch of one).
+        model: The ball model.
+        max_bounces: Stop right after this many bounces on the playing surface.
+        stop_x_m: If given, stop where the ball crosses ``x = stop_x_m`` moving
+            towards -x (or +x if ``stop_towards_negative_x`` is False).
+        stop_at_apex: Stop where the ball stops rising (its vertical velocity
+            turns negative), whichever stop comes first.
+        max_time_s: Longest flight, s.
+        dt_s: Integration step, s.
+        table: The table.
+
+    Returns:
+        A :class:`Flight` (see :data:`OUTCOMES` for how each ball's flight ended).
+    """
+    p = np.atleast_2d(np.asarray(state.position_world_m, dtype=float)).copy()
+    v = np.atleast_2d(np.asarray(state.velocity_world_mps, dtype=float)).copy()
+    w = np.atleast_2d(np.asarray(state.spin_world_radps, dtype=float)).copy()
+    n = p.shape[0]
+    out = np.full((n, 3), np.nan)
+    bounce = np.full((5, n, max_bounces, 3), np.nan)
+    count = np.zeros(n, dtype=np.int64)
+    b_time = np.full((n, max_bounces), np.nan)
+    physics = _physics(model, table)
+    stop = _stop(max_bounces, stop_x_m, stop_towards_negative_x, stop_at_apex, max_time_s, dt_s)
+    _fly_kernel(p, v, w, physics, stop, out, bounce, count, b_time)
+    return Flight(
+        outcome=out[:, 0].astype(int),
+        end=BallState(p, v, w),
+        end_time_s=out[:, 1].copy(),
+        bounces=count,
+        bounce_position_world_m=bounce[0],
+        bounce_velocity_in_world_mps=bounce[1],
+        bounce_velocity_out_world_mps=bounce[2],
+        bounce_spin_in_world_radps=bounce[3],
+        bounce_spin_out_world_radps=bounce[4],
+        bounce_time_s=b_time,
+        net_clearance_m=out[:, 2].copy(),
+    )

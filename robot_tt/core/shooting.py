@@ -1,0 +1,425 @@
+"""Inverse ballistics and impact inversion on the shared ball model (DESIGN section 7).
+
+Given where the ball is struck and where and how fast it should bounce on the
+other court, :func:`outgoing_velocity` (for a serve, :func:`serve_velocity`)
+finds the velocity it must leave the racket with, shooting on the full flight
+model (drag, Magnus with the given spin; flown by :mod:`robot_tt.core.flight`).
+:func:`racket_for` finds the racket normal and velocity that turn the incoming
+ball into that outgoing one: first with the frictionless closed form of DESIGN
+section 7, then corrected through the model's own impact (which has friction),
+so that the ball really leaves as wanted. Pure numpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from robot_tt import RobotTTError
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, impact
+from robot_tt.core.flight import DIRECT, SERVE, Launch, launch, racket_inversion
+from robot_tt.core.geometry import ITTF_TABLE, TableGeometry
+
+FloatArray = NDArray[np.float64]
+
+
+class ShootingError(RobotTTError):
+    """No shot reaches the requested target (too slow, too far, or into the net)."""
+
+
+@dataclass(frozen=True)
+class Shot:
+    """A solved shot.
+
+    Attributes:
+        velocity_world_mps: Ball velocity just after the racket.
+        bounce_xy_m: Where the model says it bounces (within tolerance of the target).
+        bounce_speed_mps: Its speed there.
+        flight_time_s: Time from the racket to the bounce.
+        bounce_velocity_world_mps: Velocity just before the bounce.
+    """
+
+    velocity_world_mps: FloatArray
+    bounce_xy_m: FloatArray
+    bounce_speed_mps: float
+    flight_time_s: float
+    bounce_velocity_world_mps: FloatArray
+
+
+def vacuum_velocity(
+    hit_point_m: ArrayLike,
+    target_xy_m: ArrayLike,
+    bounce_speed_mps: float,
+    model: BallModel,
+    drag_allowance: float = 1.0,
+    net_clearance_m: float = 0.01,
+    table: TableGeometry = ITTF_TABLE,
+) -> FloatArray:
+    """The drag-free launch velocity (m/s) of the low, direct shot to ``target_xy_m``
+    at ``bounce_speed_mps / drag_allowance``: a quick estimate, and a start for
+    :func:`outgoing_velocity`'s Newton.
+
+    Drag slows a ball by 5 to 15 % by its bounce, so a ``drag_allowance`` of
+    about 0.9 aims the drag-free shot at the pace the real one has before drag
+    takes it; Newton then stays on the low branch. A flight flatter than the
+    flattest that clears the net by ``net_clearance_m``
+    (:func:`direct_speed_band_mps`) gives way to that one. Below the slowest
+    drag-free bounce speed to that target there is no drag-free shot: this
+    gives the slowest one, the flight of the least launch speed (or again the
+    flattest that clears the net, if that is longer). From the slowest shot
+    Newton may well end on the high branch: a lob that leaves at 45 to 50
+    degrees and needs the blade opened about 30 degrees (the shoulder turned
+    0.4 rad), where the low shot at the same bounce speed leaves at 15 to 25
+    degrees.
+    """
+    if not 0.0 < drag_allowance <= 1.0:
+        raise ShootingError(f"the drag allowance must be in (0, 1], not {drag_allowance}")
+    hit = np.asarray(hit_point_m, dtype=float)
+    target = np.asarray(target_xy_m, dtype=float)
+    g, r = model.gravity_mps2, model.ball.radius_m
+    speed = float(bounce_speed_mps) / drag_allowance
+    d = target - hit[:2]
+    distance = float(np.linalg.norm(d))
+    drop = float(hit[2]) - r
+    # The bounce speed squared, (D/t)^2 + (drop/t + g t/2)^2, is least at this flight
+    # time and falls all the way to it: the low shot's time is the root below it.
+    t_least = float(np.sqrt(2.0 * np.hypot(distance, drop) / g))
+    t = t_least
+    if (distance / t_least) ** 2 + (drop / t_least + 0.5 * g * t_least) ** 2 < speed**2:
+        t = _direct_time(distance, drop, speed, g, t_least)
+    t = max(t, _flattest_time(hit, target, net_clearance_m, g, r, table))
+    return np.array([d[0] / t, d[1] / t, -(drop / t) + 0.5 * g * t])
+
+
+def _direct_time(distance: float, drop: float, speed: float, g: float, longest: float) -> float:
+    """The direct flight time below ``longest`` whose drag-free bounce speed is ``speed``
+    (the short branch, where the speed falls as the flight lengthens), by bisection."""
+    lo, hi = 1e-3, longest
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        v2 = (distance / mid) ** 2 + (drop / mid + 0.5 * g * mid) ** 2
+        lo, hi = (mid, hi) if v2 > speed**2 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def _flattest_time(
+    hit: FloatArray,
+    target: FloatArray,
+    net_clearance_m: float,
+    g: float,
+    r: float,
+    table: TableGeometry,
+) -> float:
+    """The shortest drag-free flight from ``hit`` to ``target`` whose ball centre passes
+    ``net_clearance_m`` over the net top (plus a radius) at ``x = 0``, s (1 ms if
+    the flight does not cross the net line): a longer one arcs higher."""
+    if hit[0] * target[0] >= 0.0:
+        return 1e-3
+    z0, z1 = float(hit[2]), r
+    s = -hit[0] / (target[0] - hit[0])  # fraction of the way at the net line
+    need = table.net_height_m + r + net_clearance_m - (z0 + (z1 - z0) * s)
+    return float(np.sqrt(max(2.0 * need / (g * s * (1.0 - s)), 1e-6)))
+
+
+def _vacuum_guess(
+    hit: FloatArray, target_xy: FloatArray, speed: float, g: float, r: float
+) -> FloatArray:
+    d = target_xy - hit[:2]
+    dist = float(np.linalg.norm(d))
+    drop = hit[2] - r
+    # The direct flight time whose bounce speed matches (short branch), by bisection.
+    t = _direct_time(dist, drop, speed, g, max(0.05, 2.0 * dist / max(speed, 0.5) + 0.5))
+    horizontal = d / t
+    vz = -(drop / t) + 0.5 * g * t
+    return np.array([horizontal[0], horizontal[1], vz])
+
+
+def direct_speed_band_mps(
+    hit_point_m: ArrayLike,
+    target_xy_m: ArrayLike,
+    net_clearance_m: float = 0.01,
+    model: BallModel = DEFAULT_BALL_MODEL,
+    table: TableGeometry = ITTF_TABLE,
+) -> tuple[float, float]:
+    """Drag-free estimate of the slowest and fastest bounce speeds of shots that clear the net.
+
+    For fixed end points, a longer flight arcs higher: the vacuum parabola whose
+    centre passes ``net_clearance_m`` above the net top (plus a ball radius) at
+    ``x = 0`` is the flattest allowed one, and its bounce speed the fastest;
+    the slowest is the least bounce speed over all longer flights (up to 3 s).
+    A shot that does not cross the net line has no fastest (infinity). Drag
+    makes both true bounds lower: on this table by about 5 % (slowest) and
+    10 to 15 % (fastest).
+    """
+    hit = np.asarray(hit_point_m, dtype=float)
+    target = np.asarray(target_xy_m, dtype=float)
+    g, r = model.gravity_mps2, model.ball.radius_m
+    distance = float(np.linalg.norm(target - hit[:2]))
+    z0, z1 = float(hit[2]), r
+    t_flattest = _flattest_time(hit, target, net_clearance_m, g, r, table)
+    times = np.linspace(t_flattest, max(3.0, t_flattest), 600)
+    speeds = np.hypot(distance / times, (z0 - z1) / times + 0.5 * g * times)
+    fastest = float(speeds[0]) if hit[0] * target[0] < 0.0 else float("inf")
+    return float(speeds.min()), fastest
+
+
+def outgoing_velocity(
+    hit_point_m: ArrayLike,
+    target_xy_m: ArrayLike,
+    bounce_speed_mps: float,
+    spin_world_radps: ArrayLike = (0.0, 0.0, 0.0),
+    model: BallModel = DEFAULT_BALL_MODEL,
+    tolerance_m: float = 0.005,
+    max_iterations: int = 12,
+    initial_velocity_mps: ArrayLike | None = None,
+    net_clearance_m: float = 0.01,
+    dt_s: float = 0.01,
+) -> Shot:
+    """The velocity off the racket that lands the ball at ``target_xy_m`` with ``bounce_speed_mps``.
+
+    Newton's method on (bounce x, bounce y, bounce speed), every evaluation a
+    flight of the shared model (compiled: :func:`robot_tt.core.flight.launch`), from
+    ``initial_velocity_mps`` (for example the solution without spin) or the
+    drag-free solution. The ball must pass at least ``net_clearance_m`` over
+    the net, so that a small execution error does not put it into the net.
+    ``dt_s`` is the flights' RK4 step: a planner in a hurry can take 40 ms
+    and still land within a fraction of a millimetre (``tests/test_shooting.py``).
+
+    Raises:
+        ShootingError: if no such shot is found (for example, it would hit the net).
+    """
+    hit = np.asarray(hit_point_m, dtype=float)
+    target = np.asarray(target_xy_m, dtype=float)
+    slowest, fastest = direct_speed_band_mps(hit, target, net_clearance_m, model)
+    if not 0.9 * slowest <= bounce_speed_mps <= 1.02 * fastest:
+        raise ShootingError(
+            f"no shot from {np.round(hit, 3).tolist()} to {np.round(target, 3).tolist()} clears "
+            f"the net at {bounce_speed_mps:.1f} m/s (about {slowest:.1f} to {fastest:.1f} m/s "
+            "without drag)"
+        )
+
+    g, r = model.gravity_mps2, model.ball.radius_m
+    solved = launch(
+        hit,
+        np.asarray(spin_world_radps, dtype=float),
+        (
+            np.asarray(initial_velocity_mps, dtype=float)
+            if initial_velocity_mps is not None
+            else _vacuum_guess(hit, target, float(bounce_speed_mps), g, r)
+        ),
+        np.array([target[0], target[1], float(bounce_speed_mps)]),
+        DIRECT,
+        np.array([tolerance_m, tolerance_m, 0.05]),
+        max_iterations,
+        net_clearance_m,
+        model,
+        dt_s,
+    )
+    if solved is None:
+        raise ShootingError(
+            f"no shot from {np.round(hit, 3).tolist()} lands at {np.round(target, 3).tolist()} "
+            f"at {bounce_speed_mps:.1f} m/s"
+        )
+    return _shot(solved)
+
+
+def serve_velocity(
+    hit_point_m: ArrayLike,
+    target_xy_m: ArrayLike,
+    first_bounce_depth_m: float = 0.4,
+    spin_world_radps: ArrayLike = (0.0, 0.0, 0.0),
+    model: BallModel = DEFAULT_BALL_MODEL,
+    tolerance_m: float = 0.005,
+    max_iterations: int = 15,
+    initial_velocity_mps: ArrayLike | None = None,
+    net_clearance_m: float = 0.01,
+) -> Shot:
+    """A serve: first bounce on the server's own court, second bounce at ``target_xy_m``.
+
+    The first bounce is placed ``first_bounce_depth_m`` in front of the
+    hitting point along the line to the target (a serve is struck down onto
+    the own court near its end); Newton's method matches that bounce point
+    and the second bounce's distance along x. The speed follows from them.
+    """
+    hit = np.asarray(hit_point_m, dtype=float)
+    target = np.asarray(target_xy_m, dtype=float)
+    direction = (target - hit[:2]) / max(float(np.linalg.norm(target - hit[:2])), 1e-9)
+    first = hit[:2] + first_bounce_depth_m * direction
+
+    g, r = model.gravity_mps2, model.ball.radius_m
+    starts = [_vacuum_guess(hit, first, speed, g, r) for speed in (6.0, 8.0, 5.0, 10.0)]
+    if initial_velocity_mps is not None:
+        starts.insert(0, np.asarray(initial_velocity_mps, dtype=float))
+    for start in starts:  # drag-free starts onto the first bounce point
+        solved = launch(
+            hit,
+            np.asarray(spin_world_radps, dtype=float),
+            start,
+            np.array([first[0], first[1], target[0]]),
+            SERVE,
+            np.array([tolerance_m, tolerance_m, 2 * tolerance_m]),
+            max_iterations,
+            net_clearance_m,
+            model,
+        )
+        if solved is not None:
+            return _shot(solved)
+    raise ShootingError(
+        f"no serve from {np.round(hit, 3).tolist()} bounces at {np.round(first, 3).tolist()} "
+        f"and then at x = {target[0]:.2f} m"
+    )
+
+
+def _shot(solved: Launch) -> Shot:
+    k = solved.bounces - 1
+    v_in = solved.bounce_velocity_in_world_mps[k]
+    return Shot(
+        velocity_world_mps=solved.velocity_world_mps,
+        bounce_xy_m=solved.bounce_position_world_m[k, :2].copy(),
+        bounce_speed_mps=float(np.linalg.norm(v_in)),
+        flight_time_s=float(solved.bounce_time_s[k]),
+        bounce_velocity_world_mps=v_in.copy(),
+    )
+
+
+@dataclass(frozen=True)
+class RacketState:
+    """The racket at impact.
+
+    Attributes:
+        normal_world: Unit normal of the face that meets the ball (pointing to it).
+        velocity_world_mps: Racket velocity at impact.
+    """
+
+    normal_world: FloatArray
+    velocity_world_mps: FloatArray
+
+
+def racket_for(
+    velocity_in_world_mps: ArrayLike,
+    velocity_out_world_mps: ArrayLike,
+    spin_in_world_radps: ArrayLike = (0.0, 0.0, 0.0),
+    model: BallModel = DEFAULT_BALL_MODEL,
+    iterations: int = 8,
+) -> RacketState:
+    """Racket normal and velocity that send the ball out at ``velocity_out_world_mps``.
+
+    Frictionless inversion (DESIGN section 7): ``n = (v_out - v_in) / |v_out -
+    v_in|``, normal racket speed ``(v_out . n + e v_in . n) / (1 + e)``, no
+    tangential racket velocity. The model's racket has friction, so the wanted
+    outgoing velocity is then corrected by fixed-point iteration through
+    :func:`robot_tt.core.ball.impact` until the simulated impact gives it
+    (compiled: :func:`robot_tt.core.flight.racket_inversion`).
+    """
+    solved = racket_inversion(
+        velocity_in_world_mps, velocity_out_world_mps, spin_in_world_radps, model, iterations
+    )
+    if solved is None:
+        raise ShootingError("the ball already leaves as wanted: no stroke needed")
+    return RacketState(*solved)
+
+
+def topspin_world_radps(velocity_out_world_mps: ArrayLike, topspin_radps: float) -> FloatArray:
+    """Spin of ``topspin_radps`` about the horizontal axis across the ball's direction of travel.
+
+    Positive is topspin (the ball's top turns forwards, and the Magnus force
+    pulls it down); negative is backspin.
+    """
+    v = np.asarray(velocity_out_world_mps, dtype=float)
+    across = np.cross(np.array([0.0, 0.0, 1.0]), v)
+    length = float(np.linalg.norm(across))
+    if length < 1e-9:
+        return np.zeros(3)
+    return topspin_radps * across / length
+
+
+def racket_with_spin(
+    velocity_in_world_mps: ArrayLike,
+    velocity_out_world_mps: ArrayLike,
+    spin_in_world_radps: ArrayLike,
+    spin_out_world_radps: ArrayLike,
+    model: BallModel = DEFAULT_BALL_MODEL,
+    iterations: int = 30,
+    tolerance_mps: float = 1e-4,
+) -> tuple[RacketState, bool]:
+    """Racket normal and velocity that send the ball out with a given velocity and, if it can, spin.
+
+    A racket that moves along its face as well as along its normal brushes the
+    ball: the friction impulse sets the outgoing spin across the normal,
+    within the friction cone (the spin about the normal itself cannot change).
+    Gauss-Newton on the normal (two angles) and the racket velocity (three
+    components) through :func:`robot_tt.core.ball.impact`, from the frictionless
+    inversion, matches the outgoing velocity and the spin across the normal
+    (scaled by the ball's radius, so both are in m/s). Where the rubber's grip
+    cannot give that spin, the velocity is matched and the spin brought as
+    near as friction allows.
+
+    Returns:
+        The racket, and whether the wanted spin was reached (if not, the
+        racket that matches the velocity with the spin nearest to it found).
+    """
+    v_in = np.asarray(velocity_in_world_mps, dtype=float)
+    v_want = np.asarray(velocity_out_world_mps, dtype=float)
+    w_in = np.asarray(spin_in_world_radps, dtype=float)
+    w_want = np.asarray(spin_out_world_radps, dtype=float)
+    r = model.ball.radius_m
+    start = racket_for(v_in, v_want, w_in, model)
+    n0 = start.normal_world
+    helper = np.array([0.0, 0.0, 1.0]) if abs(n0[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    e1 = np.cross(n0, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n0, e1)
+
+    def unpack(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        n = n0 + x[0] * e1 + x[1] * e2
+        return n / np.linalg.norm(n), x[2:]
+
+    def residual(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        n, vel = unpack(x)
+        v_out, w_out = impact(v_in, w_in, n, model.racket, model.ball, vel)
+        miss = w_out - w_want
+        return v_out - v_want, r * (miss - (miss @ n) * n)
+
+    def jacobians(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        jv, js = np.empty((3, 5)), np.empty((3, 5))
+        for j in range(5):
+            h = 1e-6 if j < 2 else 1e-5
+            dx = np.zeros(5)
+            dx[j] = h
+            (pv, ps), (mv, ms) = residual(x + dx), residual(x - dx)
+            jv[:, j], js[:, j] = (pv - mv) / (2 * h), (ps - ms) / (2 * h)
+        return jv, js
+
+    # Alternate: restore the outgoing velocity by Gauss-Newton, then take a step
+    # for the spin along the moves that keep the velocity (the Jacobian's null space).
+    x = np.concatenate([[0.0, 0.0], start.velocity_world_mps])
+    fv, fs = residual(x)
+    best, best_miss = x, float(np.linalg.norm(fs))  # the frictionless start matches v_out
+    for _ in range(iterations):
+        for _ in range(6):
+            if float(np.linalg.norm(fv)) < tolerance_mps:
+                break
+            x = x + np.linalg.lstsq(jacobians(x)[0], -fv, rcond=None)[0]
+            fv, fs = residual(x)
+        if float(np.linalg.norm(fv)) >= tolerance_mps:
+            break  # the spin step left the velocity behind: keep the best so far
+        miss = float(np.linalg.norm(fs))
+        if miss < best_miss:
+            best, best_miss = x, miss
+        if miss < tolerance_mps:
+            break
+        jv, js = jacobians(x)
+        null = np.linalg.svd(jv)[2][3:].T  # (5, 2): moves that keep the velocity
+        step = null @ np.linalg.lstsq(js @ null, -fs, rcond=None)[0]
+        step *= min(1.0, 0.1 / max(float(np.linalg.norm(step[:2])), 1e-12))  # <= 0.1 rad
+        for scale in 0.5 ** np.arange(8):  # the impact is not smooth where slip stops
+            trial = x + scale * step
+            tv, ts = residual(trial)
+            if float(np.linalg.norm(ts)) < miss:
+                x, fv, fs = trial, tv, ts
+                break
+        else:
+            break
+    return RacketState(*unpack(best)), best_miss < 10 * tolerance_mps

@@ -1,0 +1,178 @@
+"""Inverse kinematics of the racket as a sequence of QPs on OSQP: the one module that imports osqp.
+
+The task is 5-D: the blade centre's position and the blade normal (the spin
+about the normal is free). Each iteration solves, for a joint step ``dq``::
+
+    min  w_p |J_p dq - e_p|^2 + w_n |(I - n n^T) J_w dq - e_n|^2 + lambda |dq|^2
+    s.t. lower + margin - q <= dq <= upper - margin - q,   |dq| <= max_step
+
+where ``e_p`` is the position error (m), ``e_n`` the rotation (rad) that
+turns the current normal ``n`` onto the wanted one, ``J_p`` and ``J_w`` the
+linear and angular rows of the racket Jacobian, and the bounds keep every
+joint inside its limits (with a margin) at every iterate. Damping only, no
+posture term (DESIGN section 7: a posture term in the objective ruined
+convergence). Warm-started from the previous iterate's solution.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sparse
+from numpy.typing import ArrayLike, NDArray
+
+from robot_tt import RobotTTError
+from robot_tt.robot.kinematics import RobotModel
+
+FloatArray = NDArray[np.float64]
+
+
+class IKError(RobotTTError):
+    """The QP solver failed (not: the target is out of reach, which is a result)."""
+
+
+@dataclass(frozen=True)
+class IKConfig:
+    """Weights, damping and stopping rules.
+
+    Attributes:
+        position_weight, normal_weight: Task weights (per m^2 and per rad^2).
+        damping: lambda, per rad^2 (or m^2 for the gantry).
+        max_step: Largest change of any joint in one iteration (rad or m).
+        limit_margin: Distance kept from every position limit (rad or m).
+        position_tolerance_m, normal_tolerance_rad: Success when both errors are below.
+        max_iterations: Give up after this many QPs.
+    """
+
+    position_weight: float = 1.0
+    normal_weight: float = 0.1
+    damping: float = 1e-4
+    max_step: float = 0.3
+    limit_margin: float = 0.02
+    position_tolerance_m: float = 1e-4
+    normal_tolerance_rad: float = 1e-3
+    max_iterations: int = 60
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """The IK's answer.
+
+    Attributes:
+        q: The last iterate (inside the limits less the margin).
+        success: Both errors within tolerance.
+        iterations: QPs solved.
+        position_error_m: Distance of the blade centre from the target.
+        normal_error_rad: Angle between the blade normal and the wanted one.
+    """
+
+    q: FloatArray
+    success: bool
+    iterations: int
+    position_error_m: float
+    normal_error_rad: float
+
+
+def rotation_onto(n: FloatArray, target: FloatArray) -> FloatArray:
+    """The rotation vector (axis times angle, rad) that turns unit vector ``n`` onto ``target``."""
+    axis = np.cross(n, target)
+    s, c = float(np.linalg.norm(axis)), float(n @ target)
+    if s < 1e-12:
+        if c > 0.0:
+            return np.zeros(3)
+        helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        axis, s = np.cross(n, helper), 1.0
+        axis /= np.linalg.norm(axis)
+        return np.pi * axis
+    return axis / s * np.arctan2(s, c)
+
+
+class RacketIK:
+    """Solves for joint positions that put the racket's blade at a position and normal.
+
+    Args:
+        robot: The robot model.
+        config: Weights and tolerances.
+    """
+
+    def __init__(self, robot: RobotModel, config: IKConfig = IKConfig()) -> None:
+        self.robot = robot
+        self.config = config
+        n = robot.nq
+        self._triu = np.triu_indices(n)
+        pattern = sparse.csc_matrix(np.triu(np.ones((n, n))))
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            P=pattern,
+            q=np.zeros(n),
+            A=sparse.identity(n, format="csc"),
+            l=-np.ones(n),
+            u=np.ones(n),
+            verbose=False,
+            eps_abs=1e-7,
+            eps_rel=1e-7,
+            polishing=False,
+            warm_starting=True,
+        )
+        # The CSC data order of an upper triangle: column by column, rows ascending.
+        cols = [(i, j) for j in range(n) for i in range(j + 1)]
+        self._order = np.array([i * n + j for i, j in cols])
+
+    def solve(
+        self,
+        position_m: ArrayLike,
+        normal: ArrayLike,
+        q_start: ArrayLike,
+        hold: tuple[int, ...] = (),
+    ) -> IKResult:
+        """Iterate from ``q_start`` towards the blade centre ``position_m`` with ``normal``.
+
+        Joints whose indices are in ``hold`` keep their start positions (for
+        example a gantry axis that must stay where it has room to move).
+        """
+        c, robot = self.config, self.robot
+        target_p = np.asarray(position_m, dtype=float)
+        target_n = np.asarray(normal, dtype=float)
+        target_n = target_n / np.linalg.norm(target_n)
+        lo = robot.limits.lower + c.limit_margin
+        hi = robot.limits.upper - c.limit_margin
+        q = np.clip(np.asarray(q_start, dtype=float), lo, hi)
+        n_joints = robot.nq
+        it = 0
+        for it in range(1, c.max_iterations + 1):
+            p, rot = robot.racket_pose(q)
+            n = rot[:, 2]
+            e_p = target_p - p
+            e_n = rotation_onto(n, target_n)
+            if (
+                float(np.linalg.norm(e_p)) < c.position_tolerance_m
+                and float(np.linalg.norm(e_n)) < c.normal_tolerance_rad
+            ):
+                it -= 1
+                break
+            jac = robot.racket_jacobian(q)
+            j_p = jac[:3]
+            j_n = (np.eye(3) - np.outer(n, n)) @ jac[3:]
+            hessian = 2.0 * (
+                c.position_weight * j_p.T @ j_p
+                + c.normal_weight * j_n.T @ j_n
+                + c.damping * np.eye(n_joints)
+            )
+            gradient = -2.0 * (c.position_weight * j_p.T @ e_p + c.normal_weight * j_n.T @ e_n)
+            lower = np.maximum(lo - q, -c.max_step)
+            upper = np.minimum(hi - q, c.max_step)
+            if hold:
+                lower[list(hold)] = upper[list(hold)] = 0.0
+            self._solver.update(Px=hessian.reshape(-1)[self._order], q=gradient, l=lower, u=upper)
+            result = self._solver.solve(raise_error=False)
+            status = str(result.info.status)
+            if result.x is None or not np.all(np.isfinite(result.x)) or "solved" not in status:
+                raise IKError(f"OSQP did not solve the IK step ({status}); check the target")
+            q = np.clip(q + np.asarray(result.x, dtype=float), lo, hi)
+        p, rot = robot.racket_pose(q)
+        pos_err = float(np.linalg.norm(target_p - p))
+        n_err = float(np.arccos(np.clip(rot[:, 2] @ target_n, -1.0, 1.0)))
+        success = pos_err < c.position_tolerance_m and n_err < c.normal_tolerance_rad
+        return IKResult(q, success, it, pos_err, n_err)

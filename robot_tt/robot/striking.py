@@ -1,0 +1,643 @@
+"""From a predicted ball and a chosen return to a checked joint plan (DESIGN section 7).
+
+For one candidate return (bounce point and speed on the opponent's court),
+:meth:`Striker.plan_stroke`:
+
+0. screens it cheaply (:meth:`Striker.screen`): the drag-free shot, the
+   frictionless impact and the striking posture's Jacobian say whether the
+   blade velocity is within reach and the blade tilt within a bound, so that
+   the costly steps below run only for returns that may pass;
+1. finds the ball's velocity off the racket by inverse ballistics on the full
+   model (:func:`robot_tt.core.shooting.outgoing_velocity`), with the spin the
+   racket will give the ball (solved again until that spin settles);
+2. inverts the impact to the blade's normal and velocity
+   (:func:`robot_tt.core.shooting.racket_for`, with the rubber's friction);
+3. puts the blade centre one ball radius plus half a blade behind the ball
+   with that normal, by IK on OSQP within the joint limits
+   (:class:`robot_tt.robot.ik.RacketIK`), started from a striking posture whose
+   slide sits where it has room to speed up and to brake;
+4. takes the joint velocity at impact as the least-norm one, weighted by the
+   joints' acceleration limits, that gives the blade centre its velocity (the
+   Jacobian's linear rows), refused if a joint would pass a share of its
+   speed limit;
+5. asks Ruckig for a move that arrives exactly at the impact time, refused if
+   late or past a position limit (:class:`robot_tt.robot.planner.JointPlanner`);
+6. checks the move's torque by inverse dynamics against a share of the
+   effort limits (the feedback needs the rest), every 10 ms and at every
+   knot of the Ruckig profiles, where the accelerations peak (with the
+   Panda's jerk limits an acceleration can change by 20 rad/s^2 in 3 ms);
+7. plans the follow-through from the impact state back to the ready posture
+   (gently where there is room: the arm carries the slide's deceleration),
+   refused if the arm could not brake inside its position and torque limits;
+8. keeps the racket clear of the table through both moves: its blade rim
+   and handle, sampled along the moves, stay ``table_clearance_m`` out of
+   the table top.
+
+A candidate that fails a check is refused with the reason (counted in
+:attr:`Striker.rejections`); the caller falls back to the next one, and lets
+the ball go if none passes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from robot_tt import RobotTTError
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, impact
+from robot_tt.core.geometry import ITTF_TABLE
+from robot_tt.core.shooting import (
+    RacketState,
+    ShootingError,
+    Shot,
+    outgoing_velocity,
+    racket_for,
+    serve_velocity,
+    vacuum_velocity,
+)
+from robot_tt.robot.ik import IKError, IKResult, RacketIK, rotation_onto
+from robot_tt.robot.kinematics import RobotModel
+from robot_tt.robot.planner import JointPlanner, JointState, Plan, PlanningError, Refusal
+
+FloatArray = NDArray[np.float64]
+
+REASONS = (
+    "screened",
+    "no_shot",
+    "unreachable",
+    "too_fast",
+    "late",
+    "position_limits",
+    "no_follow_through",
+    "torque",
+    "table",
+    "planner_error",
+)
+"""Why a candidate stroke can be refused (see the module's steps)."""
+
+
+def _plan(planner: JointPlanner, *args: object, **kwargs: object) -> Plan | Refusal:
+    """``planner.plan``, with a Ruckig failure on one candidate taken as a refusal
+    (``planner_error``): the next candidate may well be fine."""
+    try:
+        return planner.plan(*args, **kwargs)  # type: ignore[arg-type]
+    except PlanningError as exc:
+        return Refusal("planner_error", str(exc))
+
+
+class StrikingError(RobotTTError):
+    """The robot cannot take its ready posture (check the robot description)."""
+
+
+@dataclass(frozen=True)
+class StrokeTarget:
+    """Where the robot wants its return to bounce, in the world frame.
+
+    Attributes:
+        target_xy_m: Bounce point on the opponent's court (x > 0), m.
+        speed_mps: Ball speed at the bounce, m/s (for a serve, the speed follows
+            from the two bounces and this is not used).
+        serve: A serve: the ball bounces first on the robot's own court,
+            ``serve_bounce_depth_m`` in front of the hitting point, then at the
+            target (:func:`robot_tt.core.shooting.serve_velocity`).
+    """
+
+    target_xy_m: FloatArray
+    speed_mps: float
+    serve: bool = False
+
+
+@dataclass(frozen=True)
+class StrikerConfig:
+    """How the robot strikes.
+
+    Attributes:
+        blade_thickness_m: Its blade's thickness (wood and two rubbers), m.
+        nominal_hit_m: A typical hitting point (world, m): the striking posture
+            meets a ball there with the blade facing +x (its y is where the
+            carriage then stands; each stroke's carriage seed is the ball's y).
+        strike_slide_m: The x slide's position in the striking posture, m (room
+            to speed up before the impact and to brake after it); each stroke's
+            IK starts from this posture.
+        ready_slide_m: The slide's position in the ready posture, m (well back:
+            the run-up). The ready posture is the striking one drawn back.
+        velocity_fraction: Share of each joint's speed limit allowed at impact.
+        torque_fraction: Share of each effort limit the planned moves may need.
+        torque_check_step_s: Sampling step of the torque check, s.
+        spin_passes, spin_tolerance_radps: The shot is solved again with the spin
+            the racket gives the ball until that spin changes by less than the
+            tolerance (rad/s) between passes; no settling in that many passes is
+            a refused shot.
+        ready_fractions: Shares of the limits a hurried move to a ready posture
+            tries, fastest first, until one passes the torque check; each joint
+            then moves on its own (the carriage does not wait for the arm).
+        table_clearance_m: Least distance kept between the racket (its blade rim
+            and handle) and the table top, m.
+        blade_radius_m, handle_length_m: The racket's blade and handle (as in
+            the robot description), m.
+        serve_bounce_depth_m: How far in front of the hitting point a serve's
+            first bounce is, m.
+        correction_tolerance_m, correction_tolerance_mps: How far a late wrist
+            correction (:meth:`Striker.correct_stroke`) may leave the blade
+            centre from where the new prediction needs it (m), and its
+            velocity from the new shot's (m/s).
+        max_tilt_rad: The screen's largest angle between the blade normal and +x
+            (the striking posture's normal): steeper strokes need postures far
+            from the ready one, which Ruckig cannot reach in time.
+        drag_allowance: Share of its pace a ball keeps against drag by its
+            bounce: the screen and the shot's Newton start from the low drag-free
+            shot at the bounce speed over this
+            (:func:`robot_tt.core.shooting.vacuum_velocity`). From the slowest
+            drag-free shot instead, Newton found lobs for the short and middle
+            returns, whose blade opened about 30 degrees and turned the shoulder
+            0.4 rad: too slow to be ready in time.
+    """
+
+    blade_thickness_m: float = 0.007
+    nominal_hit_m: tuple[float, float, float] = (-1.55, 0.0, 0.25)
+    strike_slide_m: float = -0.3
+    ready_slide_m: float = -0.65
+    velocity_fraction: float = 0.9
+    torque_fraction: float = 0.9
+    torque_check_step_s: float = 0.01
+    max_tilt_rad: float = 0.6
+    spin_passes: int = 6
+    spin_tolerance_radps: float = 3.0
+    ready_fractions: tuple[float, ...] = (0.9, 0.7, 0.5)
+    serve_bounce_depth_m: float = 0.9
+    table_clearance_m: float = 0.02
+    blade_radius_m: float = 0.076
+    handle_length_m: float = 0.10
+    correction_tolerance_m: float = 0.015
+    correction_tolerance_mps: float = 0.2
+    drag_allowance: float = 0.9
+
+    def __post_init__(self) -> None:
+        if not 0.5 <= self.drag_allowance <= 1.0:
+            raise StrikingError(
+                f"the striker's drag allowance must be in [0.5, 1], not {self.drag_allowance}"
+            )
+
+
+@dataclass(frozen=True)
+class Stroke:
+    """A planned stroke that passed every check.
+
+    Attributes:
+        target: The return it plays.
+        impact_time_s: When the blade meets the ball, s (absolute).
+        hit_point_m: The predicted ball centre at impact, m.
+        q_impact, qd_impact: Joint state at impact (m and rad, per second).
+        racket_normal_world: Blade normal at impact (towards the ball).
+        racket_velocity_world_mps: Blade centre velocity at impact, m/s.
+        ball_velocity_out_world_mps: The ball's planned velocity off the racket, m/s.
+        ball_spin_out_world_radps: Its planned spin off the racket, rad/s.
+        plan: The joint trajectory to the impact.
+        follow_through: The trajectory from the impact back to the ready posture.
+    """
+
+    target: StrokeTarget
+    impact_time_s: float
+    hit_point_m: FloatArray
+    q_impact: FloatArray
+    qd_impact: FloatArray
+    racket_normal_world: FloatArray
+    racket_velocity_world_mps: FloatArray
+    ball_velocity_out_world_mps: FloatArray
+    ball_spin_out_world_radps: FloatArray
+    plan: Plan
+    follow_through: Plan
+
+
+class Striker:
+    """Plans strokes for the robot.
+
+    Args:
+        robot: Kinematics, dynamics and limits.
+        model: The ball model its returns are planned with (the full one: it knows
+            the spin its own rubber gives the ball).
+        config: How it strikes.
+
+    Raises:
+        StrikingError: if the ready posture is out of reach.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        model: BallModel | None = None,
+        config: StrikerConfig = StrikerConfig(),
+    ) -> None:
+        self.robot, self.config = robot, config
+        self.model = model or DEFAULT_BALL_MODEL
+        self.ik = RacketIK(robot)
+        self.planner = JointPlanner(robot.limits)
+        self._braking = tuple(
+            JointPlanner(robot.limits, speed_fraction=f) for f in (0.45, 0.6, 0.8)
+        )
+        self._hurry = tuple(
+            JointPlanner(robot.limits, speed_fraction=f, synchronize=False)
+            for f in config.ready_fractions
+        )
+        self._offset = self.model.ball.radius_m + 0.5 * config.blade_thickness_m
+        # The racket in its blade frame (z: the normal; the handle runs along +x):
+        # both faces of the blade rim, its centre, and the handle to the flange.
+        angles = np.linspace(0.0, 2.0 * np.pi, 16, endpoint=False)
+        rim = config.blade_radius_m * np.column_stack([np.cos(angles), np.sin(angles)])
+        half = 0.5 * config.blade_thickness_m
+        faces = [np.column_stack([rim, np.full(len(rim), z)]) for z in (-half, half)]
+        handle = np.outer(
+            np.linspace(config.blade_radius_m, config.blade_radius_m + config.handle_length_m, 4),
+            [1.0, 0.0, 0.0],
+        )
+        self._racket_points = np.vstack([*faces, np.zeros((1, 3)), handle])
+        self._weights2 = robot.limits.acceleration**2
+        slide = robot.joint_names.index("gantry_x")
+        self._slide = slide
+        self._wrist = np.array([robot.joint_names.index(f"panda_joint{k}") for k in (5, 6, 7)])
+        seed = robot.neutral()
+        seed[0], seed[slide] = 0.0, config.strike_slide_m
+        facing = np.array([1.0, 0.0, 0.0])
+        nominal = np.array([config.nominal_hit_m[0], 0.0, config.nominal_hit_m[2]])
+        strike = self.ik.solve(nominal - self._offset * facing, facing, seed, hold=(0, slide))
+        if not strike.success:
+            raise StrikingError(
+                f"the striking posture (a ball at {config.nominal_hit_m}) is out of reach: "
+                "check the robot description"
+            )
+        self._strike_seed: FloatArray = strike.q
+        self.ready: FloatArray = strike.q.copy()
+        self.ready[slide] = config.ready_slide_m
+        self.rejections: dict[str, int] = dict.fromkeys(REASONS, 0)
+        """Every candidate refused so far, by reason."""
+
+    def ready_posture(self, carriage_y_m: float = 0.0) -> FloatArray:
+        """The ready posture with the carriage at ``carriage_y_m`` (clipped to its travel)."""
+        q = self.ready.copy()
+        lim = self.robot.limits
+        q[0] = float(np.clip(carriage_y_m, lim.lower[0] + 0.05, lim.upper[0] - 0.05))
+        return q
+
+    def _refuse(self, reason: str) -> None:
+        self.rejections[reason] += 1
+
+    def _torque_ok(self, plan: Plan) -> bool:
+        lim, step = self.robot.limits, self.config.torque_check_step_s
+        allowed = self.config.torque_fraction * lim.effort
+        grid = np.arange(plan.start_time_s, plan.end_time_s, step)
+        for t in np.union1d(grid, plan.knot_times()):
+            s = plan.at(float(t))
+            tau = self.robot.inverse_dynamics(s.position, s.velocity, s.acceleration)
+            if np.any(np.abs(tau) > allowed):
+                return False
+        return True
+
+    def _clear_of_table(self, plan: Plan) -> bool:
+        """Whether the racket stays clear of the table top along ``plan`` (sampled
+        like the torque check, at the profile knots and every step)."""
+        c, table = self.config, ITTF_TABLE
+        grid = np.arange(plan.start_time_s, plan.end_time_s, c.torque_check_step_s)
+        m = c.table_clearance_m
+        for t in np.union1d(grid, [plan.end_time_s]):
+            centre, rot = self.robot.racket_pose(plan.at(float(t)).position)
+            points = centre + self._racket_points @ rot.T
+            inside = (
+                (np.abs(points[:, 0]) <= table.half_length_m + m)
+                & (np.abs(points[:, 1]) <= table.half_width_m + m)
+                & (points[:, 2] <= m)
+                & (points[:, 2] >= -table.thickness_m - m)
+            )
+            if np.any(inside):
+                return False
+        return True
+
+    def impact_velocity(
+        self,
+        q: ArrayLike,
+        blade_velocity_mps: ArrayLike,
+        fixed: dict[int, float] | None = None,
+    ) -> FloatArray:
+        """The joint velocity giving the blade centre ``blade_velocity_mps`` at ``q``.
+
+        The least-norm solution in a metric of the acceleration limits (each
+        joint contributes in proportion to the square of its acceleration
+        limit: a joint that speeds up slowly needs a long run-up for its
+        share, so the gantry's axes carry the pace and the shoulder little;
+        weighting by the speed limits instead left more strokes late). Joints
+        in ``fixed`` (index: velocity) keep the given velocity and the others
+        make up the rest.
+        """
+        jac = self.robot.racket_jacobian(q)[:3]
+        w2 = self._weights2.copy()
+        qd = np.zeros(self.robot.nq)
+        want = np.asarray(blade_velocity_mps, dtype=float).copy()
+        for j, v in (fixed or {}).items():
+            qd[j], w2[j] = v, 0.0
+            want -= jac[:, j] * v
+        gram = (jac * w2) @ jac.T + 1e-9 * np.eye(3)
+        return qd + w2 * (jac.T @ np.linalg.solve(gram, want))
+
+    def screen(
+        self, ball_position_m: ArrayLike, ball_velocity_mps: ArrayLike, target: StrokeTarget
+    ) -> bool:
+        """Whether a return may be playable (a quick, drag-free estimate; see the module)."""
+        hit = np.asarray(ball_position_m, dtype=float)
+        v_in = np.asarray(ball_velocity_mps, dtype=float)
+        v_out = vacuum_velocity(
+            hit, target.target_xy_m, target.speed_mps, self.model, self.config.drag_allowance
+        )
+        change = v_out - v_in
+        n = change / np.linalg.norm(change)
+        if float(n[0]) < np.cos(self.config.max_tilt_rad):
+            return False
+        e = self.model.racket.restitution
+        blade = n * (float(v_out @ n) + e * float(v_in @ n)) / (1.0 + e)
+        seed = self._strike_seed.copy()
+        lim = self.robot.limits
+        seed[0] = float(np.clip(hit[1], lim.lower[0], lim.upper[0]))  # the posture meets y = q[0]
+        qd = self.impact_velocity(seed, blade)
+        return bool(
+            np.all(np.abs(qd) <= self.config.velocity_fraction * self.robot.limits.velocity)
+        )
+
+    def plan_stroke(
+        self,
+        now: JointState,
+        now_s: float,
+        impact_time_s: float,
+        ball_position_m: ArrayLike,
+        ball_velocity_mps: ArrayLike,
+        candidates: Iterable[StrokeTarget],
+        previous: Stroke | None = None,
+        max_candidates: int = 8,
+        ball_spin_radps: ArrayLike = (0.0, 0.0, 0.0),
+    ) -> Stroke | None:
+        """The first candidate that can be played from ``now`` at ``impact_time_s``, or None.
+
+        Args:
+            now, now_s: The arm's planned state and the time, s.
+            impact_time_s: When the ball reaches the hitting point, s (absolute).
+            ball_position_m, ball_velocity_mps: The predicted ball there.
+            candidates: Returns to try, best first.
+            ball_spin_radps: The ball's expected spin there (the tracker's bounce
+                spin): the racket's friction turns it into a change of direction.
+            previous: The stroke planned before for this ball, if any. For the
+                same return, its shot and posture start the solvers, and the
+                gantry's two axes keep their impact velocity (their run-up is
+                under way: they shift where they meet the ball a little, and the
+                arm makes up the rest of the blade's velocity).
+            max_candidates: Try at most this many.
+        """
+        hit = np.asarray(ball_position_m, dtype=float)
+        v_in = np.asarray(ball_velocity_mps, dtype=float)
+        w_in = np.asarray(ball_spin_radps, dtype=float)
+        lim, c = self.robot.limits, self.config
+        arrive_in = impact_time_s - now_s
+        for k, target in enumerate(candidates):
+            if k >= max_candidates:
+                break
+            if previous is None and not target.serve and not self.screen(hit, v_in, target):
+                self._refuse("screened")
+                continue
+            same = previous is not None and np.array_equal(
+                previous.target.target_xy_m, target.target_xy_m
+            )
+            try:
+                shot, racket, spin_out = self._shot(
+                    hit, v_in, w_in, target, previous if same else None
+                )
+            except ShootingError:
+                self._refuse("no_shot")
+                continue
+            normal = racket.normal_world
+            try:
+                ik = self._solve_ik(
+                    hit - self._offset * normal, normal, hit, previous if same else None
+                )
+            except IKError:  # OSQP gave up on this target: the next candidate may be fine
+                ik = None
+            if ik is None or not ik.success:
+                self._refuse("unreachable")
+                continue
+            gantry = (0, self._slide) if same and previous is not None else ()
+            qd = self.impact_velocity(
+                ik.q,
+                racket.velocity_world_mps,
+                {j: float(previous.qd_impact[j]) for j in gantry} if previous is not None else None,
+            )
+            if np.any(np.abs(qd) > c.velocity_fraction * lim.velocity):
+                self._refuse("too_fast")
+                continue
+            plan = _plan(self.planner, now, ik.q, qd, arrive_in_s=arrive_in, start_time_s=now_s)
+            if isinstance(plan, Refusal):
+                self._refuse(plan.reason)
+                continue
+            if not self._torque_ok(plan):
+                self._refuse("torque")
+                continue
+            follow = self._follow_through(ik.q, qd, impact_time_s)
+            if isinstance(follow, str):
+                self._refuse(follow)
+                continue
+            if not (self._clear_of_table(plan) and self._clear_of_table(follow)):
+                self._refuse("table")
+                continue
+            return Stroke(
+                target=target,
+                impact_time_s=impact_time_s,
+                hit_point_m=hit,
+                q_impact=ik.q,
+                qd_impact=qd,
+                racket_normal_world=normal,
+                racket_velocity_world_mps=racket.velocity_world_mps,
+                ball_velocity_out_world_mps=shot.velocity_world_mps,
+                ball_spin_out_world_radps=spin_out,
+                plan=plan,
+                follow_through=follow,
+            )
+        return None
+
+    def correct_stroke(
+        self,
+        previous: Stroke,
+        now: JointState,
+        now_s: float,
+        ball_position_m: ArrayLike,
+        ball_velocity_mps: ArrayLike,
+        ball_spin_radps: ArrayLike = (0.0, 0.0, 0.0),
+    ) -> Stroke | None:
+        """A late correction of ``previous``: only the wrist turns the blade.
+
+        Close to the impact a full re-plan is often too late for the gantry and
+        the shoulder, but the prediction is then at its sharpest, and what it
+        changes most is the direction the ball must leave in. This keeps every
+        other joint's impact position and velocity and the impact time,
+        re-solves the shot and the blade normal for the new prediction, and
+        turns the normal with the three wrist joints (Gauss-Newton on the
+        angular Jacobian). Refused (None) if the turn is not reached, if the
+        blade centre then misses the new hitting point or its velocity the new
+        shot's by more than ``correction_tolerance_m`` and
+        ``correction_tolerance_mps`` (the wrist cannot carry the blade to a
+        ball that has moved), or if the move fails a check.
+        """
+        hit = np.asarray(ball_position_m, dtype=float)
+        v_in = np.asarray(ball_velocity_mps, dtype=float)
+        w_in = np.asarray(ball_spin_radps, dtype=float)
+        c = self.config
+        if np.linalg.norm(hit - previous.hit_point_m) > 2.0 * c.correction_tolerance_m:
+            return None  # far beyond what turning the blade can make up
+        try:
+            shot, racket, spin_out = self._shot(hit, v_in, w_in, previous.target, previous)
+        except ShootingError:
+            return None
+        lim, margin = self.robot.limits, self.ik.config.limit_margin
+        wrist = self._wrist
+        q = previous.q_impact.copy()
+        for _ in range(4):
+            _, rot = self.robot.racket_pose(q)
+            n = rot[:, 2]
+            turn = rotation_onto(n, racket.normal_world)
+            if float(np.linalg.norm(turn)) < 2e-3:
+                break
+            across = np.eye(3) - np.outer(n, n)
+            jac = across @ self.robot.racket_jacobian(q)[3:, wrist]
+            q[wrist] += np.linalg.lstsq(jac, across @ turn, rcond=None)[0]
+            q[wrist] = np.clip(q[wrist], lim.lower[wrist] + margin, lim.upper[wrist] - margin)
+        else:
+            return None
+        centre, _ = self.robot.racket_pose(q)
+        blade_velocity = self.robot.racket_jacobian(q)[:3] @ previous.qd_impact
+        if (
+            np.linalg.norm(centre - (hit - self._offset * racket.normal_world))
+            > c.correction_tolerance_m
+            or np.linalg.norm(blade_velocity - racket.velocity_world_mps)
+            > c.correction_tolerance_mps
+        ):
+            return None
+        plan = _plan(
+            self.planner,
+            now,
+            q,
+            previous.qd_impact,
+            arrive_in_s=previous.impact_time_s - now_s,
+            start_time_s=now_s,
+        )
+        if isinstance(plan, Refusal) or not self._torque_ok(plan):
+            return None
+        follow = self._follow_through(q, previous.qd_impact, previous.impact_time_s)
+        if isinstance(follow, str):
+            return None
+        if not (self._clear_of_table(plan) and self._clear_of_table(follow)):
+            return None
+        return replace(
+            previous,
+            hit_point_m=hit,
+            q_impact=q,
+            racket_normal_world=racket.normal_world,
+            racket_velocity_world_mps=blade_velocity,
+            ball_velocity_out_world_mps=shot.velocity_world_mps,
+            ball_spin_out_world_radps=spin_out,
+            plan=plan,
+            follow_through=follow,
+        )
+
+    def _shot(
+        self,
+        hit: FloatArray,
+        v_in: FloatArray,
+        w_in: FloatArray,
+        target: StrokeTarget,
+        previous: Stroke | None,
+    ) -> tuple[Shot, RacketState, FloatArray]:
+        """The ball's velocity off the racket and the racket for it, with the spin the
+        racket gives the ball: solve the shot, find the racket and the spin it
+        imparts, and solve the shot again with that spin until the spin settles
+        (each pass starts from the last, so it is cheap)."""
+        spin = np.zeros(3) if previous is None else previous.ball_spin_out_world_radps
+        guess = None if previous is None else previous.ball_velocity_out_world_mps
+        if guess is None and not target.serve:  # the low shot, allowing for drag: see there
+            guess = vacuum_velocity(
+                hit, target.target_xy_m, target.speed_mps, self.model, self.config.drag_allowance
+            )
+        for _ in range(self.config.spin_passes):
+            if target.serve:
+                shot = serve_velocity(
+                    hit,
+                    target.target_xy_m,
+                    self.config.serve_bounce_depth_m,
+                    spin,
+                    model=self.model,
+                    initial_velocity_mps=guess,
+                )
+            else:
+                shot = outgoing_velocity(
+                    hit,
+                    target.target_xy_m,
+                    target.speed_mps,
+                    spin,
+                    model=self.model,
+                    initial_velocity_mps=guess,
+                    dt_s=0.02,
+                )
+            racket = racket_for(v_in, shot.velocity_world_mps, w_in, model=self.model)
+            _, spin_now = impact(
+                v_in,
+                w_in,
+                racket.normal_world,
+                self.model.racket,
+                self.model.ball,
+                racket.velocity_world_mps,
+            )
+            settled = float(np.linalg.norm(spin_now - spin)) < self.config.spin_tolerance_radps
+            spin, guess = spin_now, shot.velocity_world_mps
+            if settled:
+                break
+        else:
+            raise ShootingError("the shot and the spin the racket gives it do not settle")
+        return shot, racket, spin
+
+    def _follow_through(self, q: FloatArray, qd: FloatArray, impact_time_s: float) -> Plan | str:
+        """The brake from the impact back to ready: as gently as the room allows
+        (the arm's shoulder carries the slide's deceleration, on top of gravity)."""
+        start, ready = JointState(q, qd, np.zeros_like(qd)), self.ready_posture(float(q[0]))
+        reason = "no_follow_through"
+        for planner in self._braking:
+            follow = _plan(planner, start, ready, start_time_s=impact_time_s)
+            if isinstance(follow, Refusal):
+                continue
+            if self._torque_ok(follow):
+                return follow
+            reason = "torque"
+        return reason
+
+    def _solve_ik(
+        self, centre: FloatArray, normal: FloatArray, hit: FloatArray, previous: Stroke | None
+    ) -> IKResult:
+        if previous is not None:  # a re-plan starts from the stroke it corrects
+            return self.ik.solve(centre, normal, previous.q_impact)
+        seed = self._strike_seed.copy()
+        lim = self.robot.limits
+        seed[0] = float(np.clip(hit[1], lim.lower[0], lim.upper[0]))
+        return self.ik.solve(centre, normal, seed)
+
+    def plan_return(
+        self,
+        now: JointState,
+        now_s: float,
+        carriage_y_m: float | None = None,
+        hurry: bool = False,
+    ) -> Plan | None:
+        """The move to the ready posture with the carriage at ``carriage_y_m``
+        (default: where it is), as gently as it can be made within the limits
+        and torques; with ``hurry``, as fast (each joint on its own, so that
+        the carriage does not wait for the arm: see ``ready_fractions``). None
+        if no such move was found (keep the current plan)."""
+        y = float(now.position[0]) if carriage_y_m is None else carriage_y_m
+        for planner in self._hurry if hurry else self._braking:
+            plan = _plan(planner, now, self.ready_posture(y), start_time_s=now_s)
+            if isinstance(plan, Plan) and self._torque_ok(plan):
+                return plan
+        return None

@@ -1,0 +1,113 @@
+"""The fast planning flight against the reference integrator."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallState, Plane, fly_to_plane, propagate
+from robot_tt.core.contact import Surface
+from robot_tt.core.flight import APEX, BOUNCED, NET, OFF_TABLE, PLANE, TIME, fly
+
+STOPS = frozenset(
+    {Surface.ROBOT_COURT, Surface.OPPONENT_COURT, Surface.NET, Surface.FLOOR, Surface.TABLE_SIDE}
+)
+
+
+def random_shots(rng: np.random.Generator, n: int) -> BallState:
+    """Strokes from behind the robot's end line, fast and slow, with spin."""
+    p = np.column_stack(
+        [rng.uniform(-1.6, -1.4, n), rng.uniform(-0.7, 0.7, n), rng.uniform(0.1, 0.4, n)]
+    )
+    v = np.column_stack([rng.uniform(4, 12, n), rng.uniform(-2, 2, n), rng.uniform(-1, 3, n)])
+    return BallState(p, v, rng.normal(0.0, 80.0, (n, 3)))
+
+
+def test_first_bounce_matches_the_reference_integrator(rng: np.random.Generator) -> None:
+    shots = random_shots(rng, 200)
+    fast = fly(shots, max_bounces=1)
+    ref = propagate(shots, 3.0, stop_surfaces=STOPS)
+    compared = 0
+    for i in range(200):
+        surface = ref.stopped_at[i]
+        if fast.outcome[i] == BOUNCED and surface in ("robot_court", "opponent_court"):
+            e = ref.events[i][-1]
+            assert np.linalg.norm(fast.bounce_position_world_m[i, 0] - e.position_world_m) < 1e-6
+            assert (
+                np.linalg.norm(fast.bounce_velocity_in_world_mps[i, 0] - e.velocity_in_world_mps)
+                < 1e-6
+            )
+            assert abs(fast.bounce_time_s[i, 0] - ref.time_s[i]) < 1e-6
+            compared += 1
+        elif surface == "net":
+            # Only a ball grazing the net's top or a post may be judged otherwise.
+            assert fast.outcome[i] == NET or np.nan_to_num(fast.net_clearance_m[i], nan=0.0) < 0.01
+        elif surface == "floor":
+            assert fast.outcome[i] in (OFF_TABLE, NET)
+    assert compared > 80
+
+
+def test_bounces_follow_the_impact_model(rng: np.random.Generator) -> None:
+    shots = random_shots(rng, 50)
+    fast = fly(shots, max_bounces=2, max_time_s=4.0)
+    ref = propagate(shots, 4.0, stop_surfaces={Surface.NET, Surface.FLOOR, Surface.TABLE_SIDE})
+    for i in np.nonzero(fast.bounces == 2)[0]:
+        courts = [e for e in ref.events[i] if e.surface.is_court]
+        assert len(courts) >= 2
+        for k in range(2):
+            assert (
+                np.linalg.norm(fast.bounce_position_world_m[i, k] - courts[k].position_world_m)
+                < 1e-5
+            )
+            assert (
+                np.linalg.norm(
+                    fast.bounce_velocity_out_world_mps[i, k] - courts[k].velocity_out_world_mps
+                )
+                < 1e-5
+            )
+            assert (
+                np.linalg.norm(
+                    fast.bounce_spin_out_world_radps[i, k] - courts[k].spin_out_world_radps
+                )
+                < 1e-3
+            )
+
+
+def test_stop_plane_and_time_match_the_reference(rng: np.random.Generator) -> None:
+    incoming = BallState([1.2, 0.1, 0.3], [-7.0, -0.5, 0.5], [0.0, -60.0, 0.0])
+    fast = fly(incoming, max_bounces=3, stop_x_m=-1.57)
+    ref = fly_to_plane(incoming, Plane.x_equals(-1.57))
+    assert fast.outcome[0] == PLANE and ref.stopped_at == "plane"
+    assert fast.bounces[0] == 1
+    assert abs(fast.end_time_s[0] - float(ref.time_s)) < 1e-6
+    assert np.linalg.norm(fast.end.position_world_m[0] - ref.state.position_world_m) < 1e-6
+    timed = fly(incoming, max_time_s=0.123)
+    assert timed.outcome[0] == TIME and abs(timed.end_time_s[0] - 0.123) < 1e-12
+    ref_t = propagate(incoming, 0.123)
+    assert np.linalg.norm(timed.end.position_world_m[0] - ref_t.state.position_world_m) < 1e-6
+
+
+def test_net_clearance_is_the_height_over_the_net_top() -> None:
+    # A slow lob straight over the middle of the net, in vacuum: the parabola's height.
+    vacuum = replace(DEFAULT_BALL_MODEL, drag_coefficient=0.0, magnus_coefficient=0.0)
+    start = BallState([-0.5, 0.0, 0.3], [2.0, 0.0, 1.0], [0.0, 0.0, 0.0])
+    f = fly(start, vacuum)
+    t = 0.25
+    z_net = 0.3 + 1.0 * t - 0.5 * 9.81 * t**2
+    assert abs(f.net_clearance_m[0] - (z_net - 0.1525 - 0.02)) < 1e-9
+    into = fly(BallState([-0.5, 0.0, 0.1], [6.0, 0.0, 0.0], [0.0, 0.0, 0.0]))
+    assert into.outcome[0] == NET and into.net_clearance_m[0] < 0.0
+
+
+def test_apex_is_where_the_ball_stops_rising() -> None:
+    vacuum = replace(DEFAULT_BALL_MODEL, drag_coefficient=0.0, magnus_coefficient=0.0)
+    f = fly(
+        BallState([-1.0, 0.0, 0.3], [3.0, 0.0, 2.0], [0.0, 0.0, 0.0]), vacuum, stop_at_apex=True
+    )
+    assert f.outcome[0] == APEX
+    assert abs(f.end_time_s[0] - 2.0 / 9.81) < 1e-9
+    assert abs(f.end.position_world_m[0, 2] - (0.3 + 2.0**2 / (2 * 9.81))) < 1e-9
+    # Topspin pulls the ball down: its apex comes earlier and lower.
+    spun = fly(BallState([-1.0, 0.0, 0.3], [3.0, 0.0, 2.0], [0.0, 150.0, 0.0]), stop_at_apex=True)
+    assert spun.end_time_s[0] < f.end_time_s[0]

@@ -1,0 +1,232 @@
+"""Inverse ballistics and impact inversion against the forward model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot_tt.core.ball import DEFAULT_BALL_MODEL as M
+from robot_tt.core.ball import BallState, fly_to_first_contact, impact
+from robot_tt.core.geometry import ITTF_TABLE
+from robot_tt.core.shooting import (
+    ShootingError,
+    direct_speed_band_mps,
+    outgoing_velocity,
+    racket_for,
+    vacuum_velocity,
+)
+
+HIT = np.array([-1.6, 0.1, 0.25])
+
+
+@pytest.mark.parametrize(
+    ("target", "speed"), [((1.0, -0.5), 7.0), ((0.4, 0.6), 5.0), ((1.2, 0.0), 11.0)]
+)
+def test_shot_lands_on_target_at_speed(target: tuple[float, float], speed: float) -> None:
+    spin = np.array([0.0, 30.0, 0.0])  # topspin on the way out
+    shot = outgoing_velocity(HIT, target, speed, spin)
+    r = fly_to_first_contact(BallState(HIT, shot.velocity_world_mps, spin), M)
+    bounce = r.events[-1]
+    assert bounce.surface.value == "opponent_court"
+    assert np.allclose(bounce.position_world_m[:2], target, atol=0.006)
+    assert np.linalg.norm(bounce.velocity_in_world_mps) == pytest.approx(speed, abs=0.06)
+
+
+def test_impossible_shot_is_refused() -> None:
+    with pytest.raises(ShootingError, match="no shot"):
+        outgoing_velocity(HIT, (1.2, 0.0), 1.0)  # far too slow to get there
+
+
+def test_racket_inversion_reproduces_the_wanted_outgoing_velocity(rng: np.random.Generator) -> None:
+    for _ in range(20):
+        v_in = rng.uniform([-8.0, -1.0, -1.0], [-3.0, 1.0, 2.0])
+        w_in = rng.normal(0.0, 60.0, 3)
+        v_want = rng.uniform([3.0, -2.0, -0.5], [12.0, 2.0, 2.5])
+        racket = racket_for(v_in, v_want, w_in)
+        v_out, _ = impact(
+            v_in, w_in, racket.normal_world, M.racket, M.ball, racket.velocity_world_mps
+        )
+        assert np.linalg.norm(v_out - v_want) < 1e-3
+        assert np.linalg.norm(racket.normal_world) == pytest.approx(1.0)
+
+
+def test_frictionless_inversion_is_the_closed_form() -> None:
+    from dataclasses import replace
+
+    frictionless = replace(M, racket=replace(M.racket, friction=0.0))
+    v_in, v_out = np.array([-5.0, 0.0, 1.0]), np.array([7.0, 1.0, 1.0])
+    racket = racket_for(v_in, v_out, model=frictionless, iterations=1)
+    n = (v_out - v_in) / np.linalg.norm(v_out - v_in)
+    e = M.racket.restitution
+    assert np.allclose(racket.normal_world, n)
+    assert racket.velocity_world_mps @ n == pytest.approx((v_out @ n + e * (v_in @ n)) / (1 + e))
+
+
+@pytest.mark.parametrize("target", [(0.8, 0.3), (1.2, 0.0), (0.3, -0.4), (0.6, 0.6)])
+def test_serve_bounces_on_own_court_then_on_target(target: tuple[float, float]) -> None:
+    from robot_tt.core.shooting import serve_velocity
+
+    hit = np.array([-1.55, 0.0, 0.22])
+    shot = serve_velocity(hit, target, first_bounce_depth_m=0.4)
+    events = fly_to_first_contact(BallState(hit, shot.velocity_world_mps), M).events
+    assert events[-1].surface.value == "robot_court"
+    assert events[-1].position_world_m[0] == pytest.approx(
+        -1.55 + 0.4 * (target[0] + 1.55) / np.hypot(target[0] + 1.55, target[1]), abs=0.01
+    )
+    from robot_tt.core.ball import propagate
+
+    full = propagate(BallState(hit, shot.velocity_world_mps), 1.5, M).events
+    assert [e.surface.value for e in full[:2]] == ["robot_court", "opponent_court"]
+    assert np.allclose(full[1].position_world_m[:2], target, atol=0.02)
+
+
+def test_shots_clear_the_net_by_the_margin() -> None:
+    from robot_tt.core.flight import fly
+
+    hit, target = np.array([-1.57, 0.49, 0.12]), np.array([0.94, -0.36])
+    shot = outgoing_velocity(hit, target, 6.5, net_clearance_m=0.03)
+    f = fly(BallState(hit, shot.velocity_world_mps, np.zeros(3)))
+    assert f.net_clearance_m[0] >= 0.03
+    slowest, fastest = direct_speed_band_mps(hit, target, 0.03)
+    with pytest.raises(ShootingError, match="clears the net"):
+        outgoing_velocity(hit, target, 1.1 * fastest, net_clearance_m=0.03)
+    with pytest.raises(ShootingError, match="clears the net"):
+        outgoing_velocity(hit, target, 0.8 * slowest, net_clearance_m=0.03)
+
+
+def test_topspin_pulls_the_ball_down() -> None:
+    from robot_tt.core.ball import aerodynamic_acceleration
+    from robot_tt.core.shooting import topspin_world_radps
+
+    for v in ([8.0, 1.0, 1.0], [-6.0, 2.0, 0.5]):
+        w = topspin_world_radps(v, 100.0)
+        assert abs(np.linalg.norm(w) - 100.0) < 1e-9 and abs(w[2]) < 1e-12
+        assert aerodynamic_acceleration(v, w)[2] < aerodynamic_acceleration(v, np.zeros(3))[2]
+
+
+def test_racket_with_spin_gives_the_velocity_and_the_spin_within_friction(
+    rng: np.random.Generator,
+) -> None:
+    from robot_tt.core.shooting import racket_with_spin, topspin_world_radps
+
+    reached = 0
+    for _ in range(40):
+        v_in = np.array([-rng.uniform(3, 7), rng.uniform(-1, 1), rng.uniform(-1.5, 0.8)])
+        w_in = rng.normal(0.0, 150.0, 3)
+        v_out = np.array([rng.uniform(5, 11), rng.uniform(-2, 2), rng.uniform(-1, 2.5)])
+        w_want = topspin_world_radps(v_out, rng.uniform(-50.0, 150.0))
+        racket, ok = racket_with_spin(v_in, v_out, w_in, w_want)
+        got_v, got_w = impact(
+            v_in, w_in, racket.normal_world, M.racket, M.ball, racket.velocity_world_mps
+        )
+        assert np.allclose(got_v, v_out, atol=1e-3)  # the velocity always
+        n = racket.normal_world
+        miss = got_w - w_want
+        across = miss - (miss @ n) * n
+        if ok:
+            reached += 1
+            assert np.linalg.norm(across) < 0.1
+        # Without brushing the spin would be what the frictionless face gives: never closer.
+        plain = racket_for(v_in, v_out, w_in)
+        _, w_plain = impact(
+            v_in, w_in, plain.normal_world, M.racket, M.ball, plain.velocity_world_mps
+        )
+        plain_miss = w_plain - w_want
+        plain_across = plain_miss - (plain_miss @ plain.normal_world) * plain.normal_world
+        assert np.linalg.norm(across) <= np.linalg.norm(plain_across) + 1e-6
+    assert reached >= 25
+
+
+def test_the_compiled_impact_is_the_reference_impact_to_the_bit(rng: np.random.Generator) -> None:
+    from robot_tt.core.flight import _impact
+
+    c, b = M.racket, M.ball
+    for _ in range(200):
+        v, w, n, vs = (
+            rng.normal(0, 5, 3),
+            rng.normal(0, 80, 3),
+            rng.normal(size=3),
+            rng.normal(size=3),
+        )
+        want = impact(v, w, n, c, b, vs)
+        got = _impact(v, w, n, vs, c.restitution, c.friction, b.radius_m, b.inertia_factor)
+        assert np.array_equal(want[0], got[0]) and np.array_equal(want[1], got[1])
+
+
+def test_a_short_return_slower_than_any_drag_free_shot_is_found() -> None:
+    # From behind the end line, a ball that clears the net and drops into the short
+    # third bounces slower than the slowest drag-free shot: drag takes its pace.
+    hit, target = np.array([-1.45, -0.3, 0.35]), (0.274, -0.45)
+    slowest, _ = direct_speed_band_mps(hit, target, model=M)
+    assert 4.3 < slowest  # no drag-free shot at that pace
+    least = vacuum_velocity(hit, target, 4.3, M)  # the slowest drag-free one instead
+    assert np.array_equal(least, vacuum_velocity(hit, target, slowest * 0.9, M))
+
+    def elevation_deg(v: np.ndarray) -> float:
+        return float(np.degrees(np.arctan2(v[2], np.hypot(v[0], v[1]))))
+
+    shots = {}
+    for allowance in (1.0, 0.9):
+        start = vacuum_velocity(hit, target, 4.3, M, drag_allowance=allowance)
+        shot = outgoing_velocity(hit, target, 4.3, initial_velocity_mps=start)
+        r = fly_to_first_contact(BallState(hit, shot.velocity_world_mps, np.zeros(3)), M)
+        assert r.events[-1].surface.value == "opponent_court"
+        assert np.allclose(r.events[-1].position_world_m[:2], target, atol=0.006)
+        assert np.linalg.norm(r.events[-1].velocity_in_world_mps) == pytest.approx(4.3, abs=0.06)
+        shots[allowance] = elevation_deg(shot.velocity_world_mps)
+    # Two shots land there at that pace. From the slowest drag-free shot Newton ends
+    # on the lob; allowing for drag, it starts low (in the drag-free band) and stays.
+    assert shots[1.0] > 45.0 and shots[0.9] < 25.0
+    low = vacuum_velocity(hit, target, 4.3, M, drag_allowance=0.9)
+    assert elevation_deg(low) < 25.0
+    assert np.array_equal(low, vacuum_velocity(hit, target, 4.3 / 0.9, M))
+    with pytest.raises(ShootingError):
+        vacuum_velocity(hit, target, 4.3, M, drag_allowance=0.0)
+
+
+def drag_free(hit: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    """The drag-free ball's centre height at the net line (m) and its speed when its
+    centre comes down to a radius above the table (m/s)."""
+    g, r = M.gravity_mps2, M.ball.radius_m
+    t_net = -hit[0] / v[0]
+    height = hit[2] + v[2] * t_net - 0.5 * g * t_net**2
+    speed = float(np.sqrt(v @ v + 2.0 * g * (hit[2] - r)))
+    return float(height), speed
+
+
+@pytest.mark.parametrize(
+    ("hit", "target", "speed"),
+    [
+        ((-1.45, -0.3, 0.35), (0.274, -0.45), 4.3),  # a drop: below the drag-free band
+        ((-1.45, -0.3, 0.15), (0.274, 0.65), 4.1),  # just above the least drag-free pace
+        ((-1.55, 0.2, 0.25), (1.2, 0.6), 6.0),  # a long drive
+        ((-1.45, -0.3, 0.35), (0.1, -0.3), 4.3),  # next to the net: a narrow band
+        ((-1.45, 0.0, 0.3), (0.6, 0.0), 12.0),  # far faster than any shot that clears
+    ],
+)
+def test_the_newton_start_is_the_low_shot_over_the_net(
+    hit: tuple[float, ...], target: tuple[float, float], speed: float
+) -> None:
+    hit_m = np.array(hit)
+    net_top = ITTF_TABLE.net_height_m + M.ball.radius_m + 0.01
+    slowest, fastest = direct_speed_band_mps(hit_m, target, model=M)
+    v = vacuum_velocity(hit_m, target, speed, M, drag_allowance=0.9)
+    height, landing = drag_free(hit_m, v)
+    assert height >= net_top - 1e-6  # it clears the net by the margin
+    # It lands at the target (the parabola's end point is exact by construction).
+    t = (target[0] - hit_m[0]) / v[0]
+    assert np.allclose(hit_m[:2] + t * v[:2], target)
+    g, r = M.gravity_mps2, M.ball.radius_m
+    assert hit_m[2] + v[2] * t - 0.5 * g * t**2 == pytest.approx(r, abs=1e-9)
+    wanted = speed / 0.9
+    if slowest <= wanted <= fastest:
+        assert landing == pytest.approx(wanted, rel=1e-6)  # at the pace asked for
+        # ... on the low branch: a longer flight at that pace would arc higher.
+        t_least = np.sqrt(
+            2.0 * np.hypot(np.linalg.norm(np.subtract(target, hit_m[:2])), hit_m[2] - r) / g
+        )
+        assert t <= t_least + 1e-9
+    elif wanted > fastest:
+        assert landing == pytest.approx(fastest, rel=1e-3) and height == pytest.approx(net_top)
+    else:
+        assert landing == pytest.approx(slowest, rel=1e-3) or height == pytest.approx(net_top)

@@ -1,0 +1,89 @@
+"""Kinematics, dynamics and IK of the robot against finite differences, limits and physics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot_tt.robot.ik import RacketIK
+from robot_tt.robot.kinematics import KinematicsError, RobotModel
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return RobotModel()
+
+
+def random_q(robot: RobotModel, rng: np.random.Generator, inner: float = 0.1) -> np.ndarray:
+    lo, hi = robot.limits.lower, robot.limits.upper
+    return lo + (hi - lo) * rng.uniform(inner, 1.0 - inner, robot.nq)
+
+
+def test_jacobian_matches_finite_differences(robot: RobotModel, rng: np.random.Generator) -> None:
+    h = 1e-6
+    for _ in range(10):
+        q = random_q(robot, rng)
+        jac = robot.racket_jacobian(q)
+        _, r0 = robot.racket_pose(q)
+        for j in range(robot.nq):
+            dq = np.zeros(robot.nq)
+            dq[j] = h
+            p1, r1 = robot.racket_pose(q + dq)
+            pm, rm = robot.racket_pose(q - dq)
+            assert np.allclose((p1 - pm) / (2 * h), jac[:3, j], atol=1e-6)
+            # Angular velocity from dR R^T (skew-symmetric).
+            w = ((r1 - rm) / (2 * h)) @ r0.T
+            assert np.allclose([w[2, 1], w[0, 2], w[1, 0]], jac[3:, j], atol=1e-6)
+
+
+def test_limits_are_realistic(robot: RobotModel) -> None:
+    lim = robot.limits
+    assert robot.joint_names[:2] == ("gantry_y", "gantry_x")
+    assert np.all(lim.lower < lim.upper)
+    assert np.allclose(lim.velocity[2:], [2.175] * 4 + [2.61] * 3)  # Franka's datasheet
+    assert np.allclose(lim.effort[2:], [87.0] * 4 + [12.0] * 3)
+    assert np.all(lim.acceleration > 0.0) and np.all(lim.jerk > lim.acceleration)
+
+
+def test_gravity_torque_is_the_weight_on_the_gantry(robot: RobotModel) -> None:
+    q = robot.neutral()
+    tau = robot.inverse_dynamics(q, np.zeros(9), np.zeros(9))
+    assert np.all(np.abs(tau[:2]) < 1e-9)  # the axes are horizontal: gravity does not load them
+    # Accelerating an axis needs the mass it carries: all but the rail for the
+    # carriage (y), all but the rail and the carriage for the slide (x).
+    total, rail, carriage = 48.872, 20.0, 8.0
+    push_y = robot.inverse_dynamics(q, np.zeros(9), np.eye(9)[0]) - tau
+    push_x = robot.inverse_dynamics(q, np.zeros(9), np.eye(9)[1]) - tau
+    assert push_y[0] == pytest.approx(total - rail, rel=1e-4)
+    assert push_x[1] == pytest.approx(total - rail - carriage, rel=1e-4)
+
+
+def test_ik_reaches_reachable_targets_within_limits(
+    robot: RobotModel, rng: np.random.Generator
+) -> None:
+    ik = RacketIK(robot)
+    start = robot.neutral()
+    solved = 0
+    for _ in range(40):
+        p, r = robot.racket_pose(random_q(robot, rng))
+        result = ik.solve(p, r[:, 2], start)
+        assert np.all(result.q >= robot.limits.lower) and np.all(result.q <= robot.limits.upper)
+        if result.success:
+            solved += 1
+            got_p, got_r = robot.racket_pose(result.q)
+            assert np.linalg.norm(got_p - p) < 1e-4 and got_r[:, 2] @ r[:, 2] > np.cos(1e-3)
+    assert solved >= 36
+
+
+def test_out_of_reach_is_a_result_not_an_error(robot: RobotModel) -> None:
+    result = RacketIK(robot).solve([2.0, 0.0, 0.3], [-1.0, 0.0, 0.0], robot.neutral())
+    assert not result.success and result.position_error_m > 1.0
+
+
+def test_bad_configurations_and_descriptions_are_refused(robot: RobotModel, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(KinematicsError):
+        robot.racket_pose(np.zeros(3))
+    with pytest.raises(KinematicsError):
+        robot.racket_pose(np.full(9, np.nan))
+    with pytest.raises(KinematicsError, match="cannot load"):
+        RobotModel(tmp_path / "missing.urdf")

@@ -1,0 +1,94 @@
+"""Ruckig plans, checked against every limit by sampling, and against their deadline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot_tt.robot.kinematics import RobotModel
+from robot_tt.robot.planner import JointPlanner, JointState, Plan, PlanningError, Refusal
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return RobotModel()
+
+
+def sample(plan: Plan, dt: float = 5e-4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    times = np.append(np.arange(plan.start_time_s, plan.end_time_s, dt), plan.end_time_s)
+    states = [plan.at(t) for t in times]
+    return (
+        np.array([s.position for s in states]),
+        np.array([s.velocity for s in states]),
+        np.array([s.acceleration for s in states]),
+    )
+
+
+def test_every_accepted_plan_respects_every_limit(
+    robot: RobotModel, rng: np.random.Generator
+) -> None:
+    planner = JointPlanner(robot.limits)
+    lim = robot.limits
+    accepted = refused = 0
+    for _ in range(80):
+        start = JointState(
+            lim.lower + (lim.upper - lim.lower) * rng.uniform(0.15, 0.85, robot.nq),
+            lim.velocity * rng.uniform(-0.3, 0.3, robot.nq),
+            np.zeros(robot.nq),
+        )
+        target = lim.lower + (lim.upper - lim.lower) * rng.uniform(0.02, 0.98, robot.nq)
+        velocity = lim.velocity * rng.uniform(-0.6, 0.6, robot.nq)
+        deadline = float(rng.uniform(0.4, 2.0))
+        plan = planner.plan(start, target, velocity, arrive_in_s=deadline, start_time_s=1.0)
+        if isinstance(plan, Refusal):
+            refused += 1
+            assert plan.reason in ("late", "position_limits")
+            continue
+        accepted += 1
+        assert plan.duration_s == pytest.approx(deadline, abs=1e-6)  # on time, exactly
+        end = plan.at(plan.end_time_s)
+        assert np.allclose(end.position, target, atol=1e-8)
+        assert np.allclose(end.velocity, velocity, atol=1e-8)
+        q, v, a = sample(plan)
+        assert np.all(q >= lim.lower + planner.margin - 1e-9)
+        assert np.all(q <= lim.upper - planner.margin + 1e-9)
+        assert np.all(np.abs(v) <= lim.velocity + 1e-9)
+        assert np.all(np.abs(a) <= lim.acceleration + 1e-9)
+        jerk = np.diff(a, axis=0) / 5e-4
+        assert np.all(np.abs(jerk) <= lim.jerk * 1.01)
+    assert accepted >= 10 and refused >= 10  # both cases were exercised
+
+
+def test_an_impossible_deadline_is_refused_not_silently_late(robot: RobotModel) -> None:
+    planner = JointPlanner(robot.limits)
+    start = JointState.at_rest(robot.neutral())
+    target = robot.neutral() + np.r_[0.6, 0.1, 0.8, 0.5, 0.8, 0.5, 0.8, 0.5, 0.8]
+    quick = planner.plan(start, target)
+    assert isinstance(quick, Plan)
+    refused = planner.plan(start, target, arrive_in_s=0.5 * quick.duration_s)
+    assert isinstance(refused, Refusal) and refused.reason == "late"
+    slower = planner.plan(start, target, arrive_in_s=1.5 * quick.duration_s)
+    assert isinstance(slower, Plan) and slower.duration_s == pytest.approx(1.5 * quick.duration_s)
+
+
+def test_a_plan_that_overshoots_a_position_limit_is_refused(robot: RobotModel) -> None:
+    planner = JointPlanner(robot.limits)
+    lim = robot.limits
+    q = robot.neutral()
+    q[2] = lim.upper[2] - 0.05  # near joint 1's upper limit, arriving fast towards it
+    velocity = np.zeros(robot.nq)
+    velocity[2] = 0.9 * lim.velocity[2]
+    plan = planner.plan(JointState.at_rest(q - np.eye(robot.nq)[2] * 0.5), q, velocity)
+    # It cannot stop after the target: the move itself is fine, it ends inside ...
+    assert isinstance(plan, Plan)
+    # ... but from there, stopping overshoots the limit: Ruckig alone would allow it.
+    after = planner.plan(plan.at(plan.end_time_s), q)
+    assert isinstance(after, Refusal) and after.reason == "position_limits"
+
+
+def test_invalid_input_is_an_error(robot: RobotModel) -> None:
+    planner = JointPlanner(robot.limits)
+    with pytest.raises(PlanningError):
+        planner.plan(
+            JointState.at_rest(robot.neutral()), robot.neutral(), robot.limits.velocity * 2
+        )

@@ -1,0 +1,215 @@
+"""Stroke planning against the physics and the limits, and the return drill end to end."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallState, impact
+from robot_tt.core.ball_data import load_real_ball_states
+from robot_tt.core.flight import BOUNCED, PLANE, fly
+from robot_tt.core.geometry import ITTF_TABLE
+from robot_tt.robot.kinematics import RobotModel
+from robot_tt.robot.planner import JointState, Plan
+from robot_tt.robot.striking import REASONS, Striker, StrikerConfig, StrikingError, StrokeTarget
+from sim.drill import DrillConfig, drill_balls, run_drill, summarize
+from sim.world import TableWorld
+from strategy.synthetic import expert_weights
+
+CANDIDATES = [
+    StrokeTarget(np.array([x, y]), v)
+    for v in (6.0, 5.5, 5.0)
+    for x in (0.9, 0.7)
+    for y in (-0.3, 0.3)
+]
+
+
+@pytest.fixture(scope="module")
+def striker() -> Striker:
+    return Striker(RobotModel())
+
+
+def real_hits(n: int, plane_x_m: float = -1.55) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Where ``n`` real incoming balls cross the hitting plane after their bounce."""
+    balls = load_real_ball_states().mirrored_towards_robot().sample(4 * n, np.random.default_rng(7))
+    f = fly(balls.states, DEFAULT_BALL_MODEL, max_bounces=2, stop_x_m=plane_x_m)
+    ok = np.flatnonzero((f.outcome == PLANE) & (f.bounces == 1))[:n]
+    e = f.end
+    return [(e.position_world_m[i], e.velocity_world_mps[i], e.spin_world_radps[i]) for i in ok]
+
+
+def sample(plan: Plan, dt: float = 1e-3) -> list[JointState]:
+    times = np.append(np.arange(plan.start_time_s, plan.end_time_s, dt), plan.end_time_s)
+    return [plan.at(float(t)) for t in times]
+
+
+def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: Striker) -> None:
+    robot, lim = striker.robot, striker.robot.limits
+    accepted = 0
+    for hit, v_in, w_in in real_hits(12):
+        start = JointState.at_rest(striker.ready_posture(float(hit[1])))
+        stroke = striker.plan_stroke(start, 0.0, 0.5, hit, v_in, CANDIDATES, ball_spin_radps=w_in)
+        if stroke is None:
+            continue
+        accepted += 1
+        # The blade is where the ball will be, facing the planned normal, at the impact time.
+        assert stroke.plan.end_time_s == pytest.approx(stroke.impact_time_s, abs=1e-9)
+        end = stroke.plan.at(stroke.impact_time_s)
+        centre, rot = robot.racket_pose(end.position)
+        assert np.allclose(end.position, stroke.q_impact) and np.allclose(
+            end.velocity, stroke.qd_impact
+        )
+        offset = DEFAULT_BALL_MODEL.ball.radius_m + 0.5 * striker.config.blade_thickness_m
+        assert np.linalg.norm(centre + offset * rot[:, 2] - hit) < 2e-3
+        assert rot[:, 2] @ stroke.racket_normal_world > np.cos(2e-3)
+        blade_v = robot.racket_jacobian(stroke.q_impact)[:3] @ stroke.qd_impact
+        assert np.allclose(blade_v, stroke.racket_velocity_world_mps, atol=1e-6)
+        # The impact model then sends the ball where the shot was solved to go.
+        v_out, _ = impact(
+            v_in,
+            w_in,
+            stroke.racket_normal_world,
+            DEFAULT_BALL_MODEL.racket,
+            DEFAULT_BALL_MODEL.ball,
+            blade_v,
+        )
+        assert np.allclose(v_out, stroke.ball_velocity_out_world_mps, atol=0.02)
+        out = fly(BallState(hit, v_out, stroke.ball_spin_out_world_radps), DEFAULT_BALL_MODEL)
+        assert out.outcome[0] == BOUNCED
+        landing = out.bounce_position_world_m[0, 0, :2]
+        assert np.linalg.norm(landing - stroke.target.target_xy_m) < 0.03
+        # Both moves stay inside every limit, the torques included, and the blade off
+        # the table (its lowest rim point over the table top stays above the surface).
+        radius = striker.config.blade_radius_m
+        for plan in (stroke.plan, stroke.follow_through):
+            for s in sample(plan):
+                c, r = robot.racket_pose(s.position)
+                if abs(c[0]) <= ITTF_TABLE.half_length_m + radius:
+                    lowest = c[2] - radius * np.sqrt(max(0.0, 1.0 - r[2, 2] ** 2))
+                    assert lowest > 0.0
+                assert np.all(s.position >= lim.lower) and np.all(s.position <= lim.upper)
+                assert np.all(np.abs(s.velocity) <= lim.velocity + 1e-9)
+                tau = robot.inverse_dynamics(s.position, s.velocity, s.acceleration)
+                assert np.all(np.abs(tau) <= striker.config.torque_fraction * lim.effort + 1e-6)
+        assert stroke.follow_through.at(stroke.follow_through.end_time_s).velocity == pytest.approx(
+            np.zeros(robot.nq), abs=1e-9
+        )
+    assert accepted >= 8  # most real balls are playable half a second ahead
+
+
+def test_a_served_ball_bounces_on_the_own_court_then_on_the_target(striker: Striker) -> None:
+    g = DEFAULT_BALL_MODEL.gravity_mps2
+    up = float(np.sqrt(2.0 * g * 0.4))  # tossed from 0.1 m to rise 0.4 m, struck at 0.3 m
+    t_hit = up / g + float(np.sqrt(2.0 * 0.2 / g))
+    hit, v_in = np.array([-1.55, 0.2, 0.3]), np.array([0.0, 0.0, up - g * t_hit])
+    targets = [
+        StrokeTarget(np.array([x, y]), 0.0, serve=True) for x in (0.5, 0.8) for y in (-0.3, 0.3)
+    ]
+    start = JointState.at_rest(striker.ready_posture(0.2))
+    stroke = striker.plan_stroke(start, 0.0, t_hit, hit, v_in, targets, max_candidates=4)
+    assert stroke is not None
+    v_out, w_out = impact(
+        v_in,
+        np.zeros(3),
+        stroke.racket_normal_world,
+        DEFAULT_BALL_MODEL.racket,
+        DEFAULT_BALL_MODEL.ball,
+        stroke.racket_velocity_world_mps,
+    )
+    f = fly(BallState(hit, v_out, w_out), DEFAULT_BALL_MODEL, max_bounces=2)
+    assert f.outcome[0] == BOUNCED
+    first, second = f.bounce_position_world_m[0, 0], f.bounce_position_world_m[0, 1]
+    assert first[0] < 0.0 < second[0]  # own court, then the opponent's
+    assert np.linalg.norm(second[:2] - stroke.target.target_xy_m) < 0.03
+
+
+def test_an_impossible_deadline_is_refused_with_reasons(striker: Striker) -> None:
+    hit, v_in, w_in = real_hits(1)[0]
+    before = dict(striker.rejections)
+    start = JointState.at_rest(striker.ready_posture(float(hit[1])))
+    stroke = striker.plan_stroke(
+        start, 0.0, 0.05, hit, v_in, CANDIDATES, ball_spin_radps=w_in, max_candidates=99
+    )
+    assert stroke is None
+    refused = {k: striker.rejections[k] - before[k] for k in REASONS}
+    assert sum(refused.values()) == len(CANDIDATES)
+    assert refused["late"] > 0
+
+
+def test_a_short_return_is_a_low_shot_the_shoulder_barely_turns_for(striker: Striker) -> None:
+    # A ball met behind the end line, returned to the short backhand third at the
+    # pace of a drop that clears the net: the low shot, not the lob at that pace.
+    hit, v_in = np.array([-1.55, -0.3, 0.25]), np.array([-4.5, 0.3, 0.8])
+    start = JointState.at_rest(striker.ready_posture(float(hit[1])))
+    target = StrokeTarget(np.array([0.41, -0.5]), 4.3)
+    stroke = striker.plan_stroke(start, 0.0, 0.6, hit, v_in, [target])
+    assert stroke is not None
+    v = stroke.ball_velocity_out_world_mps
+    assert np.degrees(np.arctan2(v[2], np.hypot(v[0], v[1]))) < 30.0
+    shoulder = striker.robot.joint_names.index("panda_joint2")
+    assert abs(stroke.q_impact[shoulder] - start.position[shoulder]) < 0.15  # rad
+    flight = fly(BallState(hit, v, stroke.ball_spin_out_world_radps), DEFAULT_BALL_MODEL)
+    assert flight.outcome[0] == BOUNCED
+    landing = flight.bounce_position_world_m[0, 0, :2]
+    assert np.linalg.norm(landing - target.target_xy_m) < 0.01
+    with pytest.raises(StrikingError, match="drag allowance"):
+        StrikerConfig(drag_allowance=0.2)
+
+
+def test_a_late_correction_only_turns_the_wrist(striker: Striker) -> None:
+    hit, v_in, w_in = real_hits(3)[2]
+    start = JointState.at_rest(striker.ready_posture(float(hit[1])))
+    stroke = striker.plan_stroke(start, 0.0, 0.5, hit, v_in, CANDIDATES, ball_spin_radps=w_in)
+    assert stroke is not None
+    now = 0.4
+    # The prediction, sharper: the ball a little elsewhere, coming in a little differently.
+    moved, v_new = hit + np.array([0.0, 0.003, 0.003]), v_in + np.array([0.0, 0.3, 0.2])
+    fixed = striker.correct_stroke(stroke, stroke.plan.at(now), now, moved, v_new, w_in)
+    assert fixed is not None and fixed.impact_time_s == stroke.impact_time_s
+    assert np.array_equal(fixed.qd_impact, stroke.qd_impact)
+    assert np.allclose(fixed.q_impact[:6], stroke.q_impact[:6])  # gantry, joints 1-4
+    centre, rot = striker.robot.racket_pose(fixed.q_impact)
+    assert rot[:, 2] @ fixed.racket_normal_world > np.cos(3e-3)
+    assert rot[:, 2] @ stroke.racket_normal_world < np.cos(0.01)  # it did turn
+    offset = striker.model.ball.radius_m + 0.5 * striker.config.blade_thickness_m
+    wanted = moved - offset * fixed.racket_normal_world
+    assert np.linalg.norm(centre - wanted) <= striker.config.correction_tolerance_m
+    assert np.array_equal(fixed.hit_point_m, moved)
+    # A ball that has moved away cannot be met by turning the wrist: refused.
+    far = hit + np.array([0.0, 0.1, 0.0])
+    assert striker.correct_stroke(stroke, stroke.plan.at(now), now, far, v_in, w_in) is None
+
+
+def test_the_drill_returns_real_balls_within_the_limits(drill_keys: tuple[str, ...]) -> None:
+    balls = drill_balls(4, np.random.default_rng(5))
+    outcomes = run_drill(balls, expert_weights(), seed=5)
+    doc = summarize(outcomes)
+    for key in drill_keys:
+        assert key in doc, key
+    assert doc["balls"] == 4 and doc["legal_incoming"] == 4
+    assert doc["return_rate"] >= 0.5  # 3 of 4 here; the 200-ball figure is in the README
+    assert doc["limit_violations"]["total"] == 0 and doc["robot_table_contacts"] == 0
+    # The same seed plays the same drill.
+    again = summarize(run_drill(balls, expert_weights(), seed=5))
+    assert {k: v for k, v in again.items() if k != "decision_ms"} == {
+        k: v for k, v in doc.items() if k != "decision_ms"
+    }
+
+
+def test_searches_that_find_nothing_back_off_and_torques_come_at_1_khz() -> None:
+    balls = drill_balls(1, np.random.default_rng(5))
+    never = replace(DrillConfig(), max_checks=0)  # every search finds nothing
+    torques: list[np.ndarray] = []
+
+    def record(world: TableWorld) -> None:
+        torques.append(world.data.ctrl.copy())
+
+    backed_off = run_drill(balls, expert_weights(), seed=5, config=never, on_step=record)[0]
+    every = replace(never, search_backoff_max_s=0.0)  # a search at every re-plan
+    eager = run_drill(balls, expert_weights(), seed=5, config=every)[0]
+    assert not backed_off.racket_hit and not eager.racket_hit
+    assert 3 <= len(backed_off.decision_ms) < len(eager.decision_ms) / 2
+    changed = np.flatnonzero(np.any(np.diff(np.array(torques), axis=0) != 0.0, axis=1))
+    assert len(changed) > 100 and np.all(np.diff(changed) % 2 == 0)  # every other 0.5 ms step

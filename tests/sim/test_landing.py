@@ -1,0 +1,59 @@
+"""Real rally states rolled out land where real balls do (DESIGN section 4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, fly_to_first_contact
+from robot_tt.core.ball_data import load_real_ball_states
+from robot_tt.core.contact import ContactEvent, Surface
+from robot_tt.core.geometry import ITTF_TABLE
+from sim.landing import CATEGORIES, classify_first_contact, roll_out_landings
+from sim.world import TableWorld, WorldConfig
+
+
+def event(surface: Surface, x: float, y: float = 0.0, z: float = 0.02) -> ContactEvent:
+    v = np.zeros(3)
+    return ContactEvent(0.0, surface, np.array([x, y, z]), np.array([0, 0, 1.0]), v, v, v, v)
+
+
+def test_classification() -> None:
+    t = ITTF_TABLE
+    assert classify_first_contact(event(Surface.ROBOT_COURT, -0.5), -1.0, t) == "landed_far_half"
+    assert classify_first_contact(event(Surface.OPPONENT_COURT, 0.5), -1.0, t) == "own_half"
+    assert classify_first_contact(event(Surface.NET, 0.0), 1.0, t) == "net"
+    assert classify_first_contact(event(Surface.FLOOR, 2.0, z=-0.74), 1.0, t) == "long"
+    assert classify_first_contact(event(Surface.FLOOR, 0.5, y=1.2, z=-0.74), 1.0, t) == "wide"
+    assert classify_first_contact(None, 1.0, t) == "no_contact"
+
+
+def test_model_alone_lands_all_real_states_on_the_far_half() -> None:
+    data = load_real_ball_states()
+    r = fly_to_first_contact(data.states, DEFAULT_BALL_MODEL, dt_s=2e-3)
+    direction = np.sign(data.states.velocity_world_mps[:, 0])
+    cats = [
+        classify_first_contact(ev[0] if ev else None, d, ITTF_TABLE)
+        for ev, d in zip(r.events, direction, strict=True)
+    ]
+    assert np.mean([c == "landed_far_half" for c in cats]) >= 0.97
+
+
+def check_report(n: int, seed: int) -> None:
+    sample = load_real_ball_states().sample(n, np.random.default_rng(seed))
+    report = roll_out_landings(TableWorld(WorldConfig(mocap_rackets=())), sample.states)
+    assert report.n == n
+    assert sum(report.fractions[c] for c in CATEGORIES) == pytest.approx(1.0)
+    assert report.fractions["landed_far_half"] >= 0.97
+    assert report.model_agreement >= 0.97
+    assert report.model_landing_error_m["median"] < 0.005
+    assert report.steps > 0 and report.steps_per_second > 0
+
+
+def test_1000_real_states_land_on_the_far_half_in_mujoco() -> None:
+    check_report(1000, seed=0)
+
+
+@pytest.mark.slow
+def test_all_real_states_land_on_the_far_half_in_mujoco() -> None:
+    check_report(13088, seed=0)

@@ -1,0 +1,140 @@
+"""Action selection: best-first feasibility, expected reward under execution noise."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot_tt.core.geometry import ITTF_TABLE
+from strategy import StrategyError
+from strategy.ballistics import direct_shots
+from strategy.features import FEATURE_NAMES
+from strategy.mdp import Actions
+from strategy.selection import (
+    CandidateGrid,
+    ExecutionNoise,
+    candidate_actions,
+    score_candidates,
+    select_action,
+)
+from strategy.synthetic import expert_weights, hitting_points, random_states
+from strategy.weights import RewardWeights
+
+HIT = np.array([-1.5, 0.0, 0.25])
+
+
+def only(feature: str, value: float = 1.0, terminal: float = 1.0) -> RewardWeights:
+    w = dict.fromkeys(FEATURE_NAMES, 0.0)
+    w[feature] = value
+    w["terminal"] = terminal
+    return RewardWeights.from_mapping(w)
+
+
+def test_vacuum_shot_lands_where_aimed() -> None:
+    shots = direct_shots(HIT, [[0.8, 0.3]], [8.0])
+    t = shots.flight_time_s[0]
+    # Recover the launch velocity from the shot and fly it: it lands on the target.
+    d = np.array([0.8 - HIT[0], 0.3 - HIT[1]])
+    u = d / t
+    drop = HIT[2] - 0.02
+    vz0 = -(drop / t) + 0.5 * 9.81 * t
+    z_end = HIT[2] + vz0 * t - 0.5 * 9.81 * t**2
+    assert z_end == pytest.approx(0.02, abs=1e-9)
+    speed = np.hypot(np.linalg.norm(u), vz0 - 9.81 * t)
+    assert speed == pytest.approx(8.0, rel=1e-6)
+    assert shots.angle_y_rad[0] == pytest.approx(np.arctan2(0.3, 2.3))
+    assert not direct_shots(HIT, [[0.8, 0.3]], [1.0]).feasible[0]  # too slow to get there
+
+
+def test_candidates_land_in_and_clear_the_net() -> None:
+    a = candidate_actions(HIT)
+    assert len(a) > 20
+    assert np.all((a.target_xy_m[:, 0] > 0) & (a.target_xy_m[:, 0] < ITTF_TABLE.half_length_m))
+    assert np.all(np.abs(a.target_xy_m[:, 1]) < ITTF_TABLE.half_width_m)
+    clearance = direct_shots(HIT, a.target_xy_m, a.speed_mps).net_clearance_m
+    assert np.all(clearance >= CandidateGrid().net_margin_m)
+
+
+def test_highest_reward_feasible_action_is_chosen_best_first() -> None:
+    state = random_states(1, np.random.default_rng(0))
+    w = only("edge_x")
+    checked_rewards: list[float] = []
+
+    def feasible(a: Actions) -> bool:
+        checked_rewards.append(float(score_candidates(state, a, w)[0][0]))
+        return len(checked_rewards) >= 3  # the first two are infeasible
+
+    sel = select_action(state, w, HIT, feasible=feasible)
+    assert sel is not None and sel.checked == 3 and sel.rank == 2
+    # Best-first: the first checked is the best of all, and rewards never increase.
+    reward, _, _ = score_candidates(state, candidate_actions(HIT), w)
+    assert checked_rewards[0] == pytest.approx(reward.max())
+    assert checked_rewards == sorted(checked_rewards, reverse=True)
+    assert sel.reward == pytest.approx(checked_rewards[-1])
+    best = select_action(state, w, HIT)
+    assert best is not None and best.rank == 0 and best.checked == 0
+    assert best.action.target_xy_m[0, 0] == pytest.approx(0.92 * ITTF_TABLE.half_length_m)
+
+
+def test_no_feasible_action_returns_none() -> None:
+    state = random_states(1, np.random.default_rng(0))
+    assert select_action(state, expert_weights(), HIT, feasible=lambda a: False) is None
+    assert (
+        select_action(state, expert_weights(), HIT, feasible=lambda a: False, max_checks=2) is None
+    )
+
+
+def test_noise_makes_the_player_aim_away_from_the_edges() -> None:
+    state = random_states(1, np.random.default_rng(0))
+    w = only("edge_y", 1.0, terminal=3.0)
+    exact = select_action(state, w, HIT)
+    noisy = select_action(state, w, HIT, noise=ExecutionNoise((0.12, 0.12), 0.5))
+    assert exact is not None and noisy is not None
+    assert abs(noisy.action.target_xy_m[0, 1]) < abs(exact.action.target_xy_m[0, 1])
+    assert noisy.p_in > 0.9 > exact_p_in(exact)
+
+
+def exact_p_in(sel) -> float:  # type: ignore[no-untyped-def]
+    return float(ExecutionNoise((0.12, 0.12), 0.5).p_in(sel.action.target_xy_m)[0])
+
+
+def test_p_in_of_the_court_centre_and_beyond_the_edge() -> None:
+    n = ExecutionNoise((0.05, 0.05), 0.0)
+    p = n.p_in(np.array([[0.7, 0.0], [ITTF_TABLE.half_length_m, 0.0], [3.0, 0.0]]))
+    assert p[0] == pytest.approx(1.0, abs=1e-6)
+    assert p[1] == pytest.approx(0.5, abs=1e-6)
+    assert p[2] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_selection_uses_the_state(rng: np.random.Generator) -> None:
+    # With a weight on the distance from the opponent in y, the target moves away from it.
+    w = only("opponent_distance_y")
+    states = random_states(40, rng)
+    for i in range(40):
+        s = states.take([i])
+        sel = select_action(s, w, hitting_points(s)[0])
+        assert sel is not None
+        assert (
+            np.sign(sel.action.target_xy_m[0, 1]) != np.sign(s.opponent_xy_m[0, 1])
+            or abs(s.opponent_xy_m[0, 1]) < 0.05
+        )
+
+
+def test_speed_noise_matters_at_the_smash_threshold() -> None:
+    state = random_states(1, np.random.default_rng(0))
+    actions = Actions([[0.8, 0.0], [0.8, 0.0]], [9.9, 6.0], [0.0, 0.0], [0.2, 0.2])
+    w = only("smash")
+    _, quiet, _ = score_candidates(state, actions, w, ExecutionNoise((0.05, 0.05), 0.0))
+    _, noisy, _ = score_candidates(state, actions, w, ExecutionNoise((0.05, 0.05), 1.0))
+    assert quiet[0] == pytest.approx(0.0, abs=1e-6)  # 9.9 m/s is no smash ...
+    assert noisy[0] > 0.1  # ... but with 1 m/s of scatter it often is
+    assert noisy[1] == pytest.approx(0.0, abs=1e-3)  # 6 m/s never gets there
+
+
+def test_a_drag_allowance_admits_the_slow_short_returns() -> None:
+    short = CandidateGrid(depth_fractions=(0.3,), speeds_mps=(4.3,))
+    assert len(candidate_actions(HIT, short)) == 0  # no drag-free shot is that slow
+    allowed = candidate_actions(HIT, CandidateGrid((0.3,), speeds_mps=(4.3,), drag_allowance=0.9))
+    assert len(allowed) > 0 and np.all(allowed.speed_mps == 4.3)
+    with pytest.raises(StrategyError, match="drag_allowance"):
+        CandidateGrid(drag_allowance=1.5)
