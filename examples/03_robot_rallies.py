@@ -20,10 +20,8 @@ import numpy as np
 from robot_tt.core.contact import Surface
 from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE, Side
 from robot_tt.robot.kinematics import RobotModel
-from sim.player import VirtualPlayer, scripted_policy
 from sim.rally import play_rally
-from sim.robot import robot_world
-from sim.robot_player import RobotPlayer
+from sim.scenario import robot_vs_opponent
 from strategy.weights import resolve_weights
 
 LONG_FOREHAND = Path(__file__).resolve().parent / "weights" / "long_forehand.json"
@@ -39,15 +37,12 @@ def main() -> None:
         ("mms", resolve_weights("mms")[0]),
         ("long forehand", resolve_weights(str(LONG_FOREHAND))[0]),
     ):
-        world, arm = robot_world()
-        robot = RobotPlayer(model, arm, weights)
-        opponent = VirtualPlayer(Side.OPPONENT, scripted_policy("nice"), name="opponent")
-        players = {Side.ROBOT: robot, Side.OPPONENT: opponent}
+        setup = robot_vs_opponent(weights, "nice", model=model)  # a fresh world, same points
         rng = np.random.default_rng(args.seed)
         landings = []
         for k in range(args.points):
             server = Side.ROBOT if k % 2 == 0 else Side.OPPONENT
-            record = play_rally(world, players, server, rng)  # type: ignore[arg-type]
+            record = play_rally(setup.world, setup.players, server, rng)
             events = record.events
             for i, e in enumerate(events[:-1]):
                 if (

@@ -21,6 +21,7 @@ import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,6 +30,9 @@ from robot_tt.core.contact import Surface
 from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE, Side
 from sim import SimError
 from sim.match import MAX_LETS_IN_A_ROW, returns_of
+
+if TYPE_CHECKING:
+    from robot_tt.robot.kinematics import RobotModel
 
 FloatArray = NDArray[np.float64]
 
@@ -172,22 +176,16 @@ class WeightsEvaluation:
 def play_point(weights_spec: str, opponent: str, seed: int, k: int) -> PointOutcome:
     """Point ``k``: a fresh world, the robot with ``weights_spec`` (a shipped name or a
     path) against the ``opponent`` style, the generator seeded ``[seed, k]``."""
-    from robot_tt.robot.kinematics import RobotModel
-    from sim.player import VirtualPlayer, scripted_policy
     from sim.rally import play_rally
-    from sim.robot import robot_world
-    from sim.robot_player import RobotPlayer
+    from sim.scenario import robot_vs_opponent
     from strategy.weights import resolve_weights
 
     weights, _ = resolve_weights(weights_spec)
-    world, arm = robot_world()
-    robot = RobotPlayer(_robot_model(RobotModel), arm, weights)
-    other = VirtualPlayer(Side.OPPONENT, scripted_policy(opponent), name="opponent")
-    players = {Side.ROBOT: robot, Side.OPPONENT: other}
+    setup = robot_vs_opponent(weights, opponent, model=_robot_model())
     rng = np.random.default_rng([seed, k])
     server = Side.ROBOT if k % 2 == 0 else Side.OPPONENT
     for _ in range(MAX_LETS_IN_A_ROW):
-        record = play_rally(world, players, server, rng)  # type: ignore[arg-type]
+        record = play_rally(setup.world, setup.players, server, rng)
         if record.result.winner is not None:
             break
     else:
@@ -208,13 +206,15 @@ def play_point(weights_spec: str, opponent: str, seed: int, k: int) -> PointOutc
     )
 
 
-_MODEL: dict[str, object] = {}
+_MODEL: dict[str, RobotModel] = {}
 
 
-def _robot_model(factory: Callable[[], object]) -> object:
+def _robot_model() -> RobotModel:
     """One robot model per process (loading the description takes a while)."""
     if "model" not in _MODEL:
-        _MODEL["model"] = factory()
+        from robot_tt.robot.kinematics import RobotModel
+
+        _MODEL["model"] = RobotModel()
     return _MODEL["model"]
 
 

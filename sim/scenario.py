@@ -1,0 +1,100 @@
+"""Scenarios as objects: the set-ups that put players into a world, built in one place.
+
+:func:`robot_vs_opponent` is the robot (camera, Kalman tracker, IK and Ruckig
+strokes under torque control) against the scripted opponent in the robot's
+MuJoCo world, as ``robot-tt match``, ``robot-tt evaluate`` (one point per
+fresh set-up), ``robot-tt bench`` and example 3 play it. The construction
+order is fixed (the world, the robot, the opponent), so a set-up built here
+plays bit for bit the same points as one wired by hand in that order.
+
+:func:`robot_figures` is the one place that reads the robot player's own
+counters (limit violations, decision times, torque saturation): a change of
+the robot player's internals changes that function only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import cast
+
+from robot_tt.core.geometry import Side
+from robot_tt.robot.kinematics import RobotModel
+from sim.player import VirtualPlayer, scripted_policy
+from sim.robot import robot_world
+from sim.robot_player import RobotPlayer, RobotPlayerConfig
+from sim.world import TableWorld
+from strategy.weights import RewardWeights
+
+OPPONENT_STYLES = ("cooperative", "nice", "competitive")
+"""The scripted opponent's styles (:func:`sim.player.scripted_policy`)."""
+
+
+@dataclass(frozen=True)
+class RobotFigures:
+    """What the robot player counted over everything it played.
+
+    Attributes:
+        limit_violations: Control steps with a joint past its position or velocity
+            limit (``position``, ``velocity``) and with a saturated torque (``torque``).
+        decision_ms: Wall time of every decision, ms, in order.
+    """
+
+    limit_violations: dict[str, int]
+    decision_ms: tuple[float, ...]
+
+
+def robot_figures(robot: RobotPlayer) -> RobotFigures:
+    """The robot player's counters (the one place that reads its internals)."""
+    return RobotFigures(
+        limit_violations={**robot.limit_violations, "torque": robot.brain.control.saturated},
+        decision_ms=tuple(robot.decision_ms),
+    )
+
+
+@dataclass(frozen=True)
+class RobotMatchSetup:
+    """The robot against the scripted opponent in one world.
+
+    Attributes:
+        world: The robot's MuJoCo world (the table scene with the robot in it).
+        robot: The robot player, at the robot's end.
+        opponent: The scripted opponent, at the other end.
+        opponent_style: The opponent's style.
+        players: Who plays each end, as the rally runner takes them.
+    """
+
+    world: TableWorld
+    robot: RobotPlayer
+    opponent: VirtualPlayer
+    opponent_style: str
+    players: dict[Side, VirtualPlayer] = field(repr=False)
+
+    def robot_figures(self) -> RobotFigures:
+        """The robot's counters so far (:func:`robot_figures`)."""
+        return robot_figures(self.robot)
+
+
+def robot_vs_opponent(
+    weights: RewardWeights,
+    opponent_style: str = "nice",
+    *,
+    model: RobotModel | None = None,
+    config: RobotPlayerConfig | None = None,
+) -> RobotMatchSetup:
+    """A fresh robot world with the robot playing ``weights`` against an ``opponent_style``
+    scripted opponent.
+
+    ``model`` is the robot's kinematics and dynamics (loading the description takes a
+    while: pass one to share it between set-ups); a new one by default.
+    """
+    world, arm = robot_world()
+    model = RobotModel() if model is None else model
+    robot = (
+        RobotPlayer(model, arm, weights)
+        if config is None
+        else RobotPlayer(model, arm, weights, config)
+    )
+    opponent = VirtualPlayer(Side.OPPONENT, scripted_policy(opponent_style), name="opponent")
+    # The robot player speaks the rally runner's player protocol (that of VirtualPlayer).
+    players = {Side.ROBOT: cast(VirtualPlayer, robot), Side.OPPONENT: opponent}
+    return RobotMatchSetup(world, robot, opponent, opponent_style, players)
