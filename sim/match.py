@@ -176,8 +176,53 @@ def returns_of(rallies: tuple[RallyRecord, ...] | list[RallyRecord], side: Side)
     return to_return, returned
 
 
-def summarize_match(record: MatchRecord, side: Side = Side.ROBOT) -> dict[str, object]:
-    """The figures of a match from ``side``'s seat (the keys of ``robot-tt match --json``).
+@dataclass(frozen=True)
+class MatchSummary:
+    """The figures of a match from one side's seat (:func:`match_summary`).
+
+    Attributes:
+        games: Each game's score, (this side, the other).
+        points_robot, points_opponent: Points each end won.
+        win_rate: Share of the points this side won (None without points).
+        balls_to_return, returned: Balls this side had to return, and returned.
+        return_rate: ``returned / balls_to_return`` (None without balls to return).
+        end_reasons: For each end (``robot``, ``opponent``), how it lost its points.
+        rallies: Decided rallies.
+        lets: Rallies replayed.
+        play_time_s: Simulated time of all rallies, s (rounded to 10 ms).
+    """
+
+    games: tuple[tuple[int, int], ...]
+    points_robot: int
+    points_opponent: int
+    win_rate: float | None
+    balls_to_return: int
+    returned: int
+    return_rate: float | None
+    end_reasons: dict[str, dict[str, int]]
+    rallies: int
+    lets: int
+    play_time_s: float
+
+    def to_dict(self) -> dict[str, object]:
+        """The keys of ``robot-tt match --json`` (games as lists)."""
+        return {
+            "games": [list(g) for g in self.games],
+            "points_robot": self.points_robot,
+            "points_opponent": self.points_opponent,
+            "win_rate": self.win_rate,
+            "balls_to_return": self.balls_to_return,
+            "returned": self.returned,
+            "return_rate": self.return_rate,
+            "end_reasons": {k: dict(v) for k, v in self.end_reasons.items()},
+            "rallies": self.rallies,
+            "lets": self.lets,
+            "play_time_s": self.play_time_s,
+        }
+
+
+def match_summary(record: MatchRecord, side: Side = Side.ROBOT) -> MatchSummary:
+    """The figures of a match from ``side``'s seat.
 
     ``win_rate`` is the share of points ``side`` won; ``return_rate`` the share
     of the balls it had to return that it returned (:func:`returns_of`);
@@ -193,16 +238,22 @@ def summarize_match(record: MatchRecord, side: Side = Side.ROBOT) -> dict[str, o
         key = "robot" if loser is Side.ROBOT else "opponent"
         reasons[key][r.result.reason] = reasons[key].get(r.result.reason, 0) + 1
     mine = 0 if side is Side.ROBOT else 1
-    return {
-        "games": [[g[mine], g[1 - mine]] for g in record.games],
-        "points_robot": record.points_of(Side.ROBOT),
-        "points_opponent": record.points_of(Side.OPPONENT),
-        "win_rate": round(won / (won + lost), 4) if won + lost else None,
-        "balls_to_return": to_return,
-        "returned": returned,
-        "return_rate": round(returned / to_return, 4) if to_return else None,
-        "end_reasons": {k: dict(sorted(v.items())) for k, v in reasons.items()},
-        "rallies": len(record.rallies),
-        "lets": record.lets,
-        "play_time_s": round(record.play_time_s, 2),
-    }
+    return MatchSummary(
+        games=tuple((g[mine], g[1 - mine]) for g in record.games),
+        points_robot=record.points_of(Side.ROBOT),
+        points_opponent=record.points_of(Side.OPPONENT),
+        win_rate=round(won / (won + lost), 4) if won + lost else None,
+        balls_to_return=to_return,
+        returned=returned,
+        return_rate=round(returned / to_return, 4) if to_return else None,
+        end_reasons={k: dict(sorted(v.items())) for k, v in reasons.items()},
+        rallies=len(record.rallies),
+        lets=record.lets,
+        play_time_s=round(record.play_time_s, 2),
+    )
+
+
+def summarize_match(record: MatchRecord, side: Side = Side.ROBOT) -> dict[str, object]:
+    """The figures of a match from ``side``'s seat as a dict (the keys of
+    ``robot-tt match --json``; :func:`match_summary` gives them typed)."""
+    return match_summary(record, side).to_dict()
