@@ -11,6 +11,7 @@ from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallState, impact
 from robot_tt.core.ball_data import load_real_ball_states
 from robot_tt.core.flight import BOUNCED, PLANE, fly
 from robot_tt.core.geometry import ITTF_TABLE
+from robot_tt.robot.agent import AgentConfig
 from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState, Plan
 from robot_tt.robot.striking import REASONS, Striker, StrikerConfig, StrikingError, StrokeTarget
@@ -200,14 +201,14 @@ def test_the_drill_returns_real_balls_within_the_limits(drill_keys: tuple[str, .
 
 def test_searches_that_find_nothing_back_off_and_torques_come_at_1_khz() -> None:
     balls = drill_balls(1, np.random.default_rng(5))
-    never = replace(DrillConfig(), max_checks=0)  # every search finds nothing
+    never = DrillConfig(agent=AgentConfig(max_checks=0))  # every search finds nothing
     torques: list[np.ndarray] = []
 
     def record(world: TableWorld) -> None:
         torques.append(world.data.ctrl.copy())
 
     backed_off = run_drill(balls, expert_weights(), seed=5, config=never, on_step=record)[0]
-    every = replace(never, search_backoff_max_s=0.0)  # a search at every re-plan
+    every = DrillConfig(agent=replace(never.agent, search_backoff_max_s=0.0))  # every re-plan
     eager = run_drill(balls, expert_weights(), seed=5, config=every)[0]
     assert not backed_off.racket_hit and not eager.racket_hit
     assert 3 <= len(backed_off.decision_ms) < len(eager.decision_ms) / 2

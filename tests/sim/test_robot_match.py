@@ -95,8 +95,7 @@ def test_the_robot_serves_returns_and_is_scored_within_its_limits(robot_match) -
         assert surfaces == [Surface.ROBOT_RACKET, Surface.ROBOT_COURT, Surface.OPPONENT_COURT]
     assert summary["returned"] >= 1 and summary["points_robot"] >= 1
     assert summary["points_robot"] + summary["points_opponent"] == len(record.rallies)
-    assert robot.limit_violations == {"position": 0, "velocity": 0}
-    assert robot.brain.control.saturated == 0
+    assert robot.stats.limit_violations == {"position": 0, "velocity": 0, "torque": 0}
 
 
 def test_the_same_seed_plays_the_same_match(robot_match) -> None:  # type: ignore[no-untyped-def]

@@ -1,0 +1,690 @@
+"""The robot's brain: camera detections, joint state and contacts in; joint torques out.
+
+:class:`RobotAgent` is everything the robot's own computer does during play,
+in one object that knows nothing of the simulator. Each control tick the
+caller hands it what the robot's sensors report (:class:`Sensed`: the ball
+detections the camera has delivered, the joint encoders, the contacts heard
+since the last tick) and gets back the joint torques to apply
+(:class:`Command`). In between, one ball goes this way:
+
+1. the detections update the Kalman tracker (:mod:`robot_tt.robot.tracking`),
+   which predicts where the ball will cross each of the hitting planes;
+2. once a prediction says the ball will bounce once on the robot's court and
+   cross a plane within ``decide_margin_s`` (and it is sharp enough), the
+   strategy picks the return with the reward weights
+   (:func:`strategy.selection.select_action`, best first), each candidate
+   checked by planning its stroke (:mod:`robot_tt.robot.striking`: the shot,
+   IK and a Ruckig plan within the joint limits);
+3. the stroke is re-planned as the prediction sharpens, every
+   ``replan_every_s`` until ``freeze_before_s`` before the impact, keeping the
+   chosen return; after the impact the arm follows through;
+4. the computed-torque controller (:mod:`robot_tt.robot.controller`) follows
+   the plan at ``control_period_s``.
+
+What the strategy needs of the opponent (where its hand and elbow are, how
+fast it moves) comes from an :class:`OpponentView` given to the constructor:
+a body tracker in a match, a nominal opponent in the return drill. Whether an
+incoming ball is a serve the agent knows from the game: it is told when it
+serves (:meth:`RobotAgent.serve`), and the first ball the opponent strikes in
+a rally the robot did not serve, before the robot has chosen any return, is the
+opponent's serve.
+
+What the agent did is one typed record, :attr:`RobotAgent.stats`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robot_tt import RobotTTError
+from robot_tt.core.ball import BallState
+from robot_tt.core.contact import ContactEvent, Surface
+from robot_tt.core.geometry import ITTF_TABLE
+from robot_tt.robot.controller import TorqueController
+from robot_tt.robot.kinematics import RobotModel
+from robot_tt.robot.planner import JointState, Plan
+from robot_tt.robot.striking import Striker, StrikerConfig, Stroke, StrokeTarget
+from robot_tt.robot.tracking import BallTracker, Crossing, TrackerConfig
+from strategy.mdp import Actions, RallyState, States
+from strategy.selection import (
+    CandidateGrid,
+    ExecutionNoise,
+    candidate_actions,
+    score_candidates,
+    select_action,
+)
+from strategy.weights import RewardWeights
+
+FloatArray = NDArray[np.float64]
+
+
+class AgentError(RobotTTError):
+    """The robot cannot play (it cannot hold its posture, or was given bad input)."""
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """How the robot plays.
+
+    Attributes:
+        hitting_planes_x_m: Planes where the robot may meet the ball. Of those
+            the ball is predicted to cross after one bounce on its court, it
+            takes the one where the ball is nearest ``hitting_height_m`` (the
+            arm then barely changes its height, the slow part of a stroke), or
+            if no stroke fits there the next best, and keeps it while it
+            re-plans.
+        hitting_height_m: The height of the ball the robot prefers to meet, m.
+        decide_margin_s: Plan once the predicted impact is at most this far ahead, s,
+            and the prediction is sharp (``decide_sigma_m``), or at the latest
+            ``commit_margin_s`` ahead.
+        decide_sigma_m: Largest uncertainty (square root of the trace of the
+            predicted impact point's covariance, m) to commit to a first plan.
+        commit_margin_s: Plan at this time ahead however uncertain, s.
+        moved_m: A re-plan whose ball has moved this far from the planned hitting
+            point, and whose return can no longer be re-planned, picks a new
+            return from scratch (m).
+        replan_every_s: Re-plan this often while the ball comes, s.
+        search_backoff_max_s: After a first decision finds no stroke, the next
+            try waits twice as long as the last wait (from ``replan_every_s``), up
+            to this, s: a ball that cannot be played costs a few searches, not
+            one every re-plan (the carriage keeps moving to it meanwhile).
+        freeze_before_s: Stop re-planning this long before the impact, s.
+        control_period_s: The torque controller's period, s (1 kHz, as on the
+            real arm; the physics steps at 0.5 ms and the arm holds its torques
+            in between).
+        max_checks: Candidate returns tried per decision, best first.
+        grid: The robot's candidate returns: two depths in each third of the
+            court, and the bounce speeds it can give, slow ones included (from
+            behind its end line a ball that drops into the short third bounces
+            at 4.1 to 4.6 m/s with drag, slower than any drag-free shot); its
+            ``drag_allowance`` is the striker's (``StrikerConfig.drag_allowance``),
+            so that the strategy screens candidates with the shot the striker plays.
+        noise: The robot's landing scatter, for the expected reward (about what
+            the drill measures: it keeps the robot's aim off the lines).
+        toss_from_m: Height above the playing surface a serve's toss starts at, m.
+        toss_rise_m: How high the toss rises, m (the laws ask at least 0.16 m).
+        serve_height_m: Height a serve is struck at, on the way down, m.
+        serve_x_m: Where along x the toss goes up, m (in front of the ready blade).
+        serve_candidates: At most this many serve targets tried, best first.
+    """
+
+    hitting_planes_x_m: tuple[float, ...] = (-1.65, -1.55, -1.45, -1.35)
+    hitting_height_m: float = 0.25
+    decide_margin_s: float = 0.7
+    decide_sigma_m: float = 0.04
+    commit_margin_s: float = 0.55
+    moved_m: float = 0.04
+    replan_every_s: float = 0.02
+    search_backoff_max_s: float = 0.1
+    freeze_before_s: float = 0.08
+    control_period_s: float = 0.001
+    max_checks: int = 40
+    grid: CandidateGrid = field(
+        default_factory=lambda: CandidateGrid(
+            depth_fractions=(0.2, 0.3, 0.42, 0.58, 0.75, 0.9),
+            speeds_mps=(4.1, 4.3, 4.5, 5.0, 5.5, 6.0),
+            drag_allowance=StrikerConfig().drag_allowance,
+        )
+    )
+    noise: ExecutionNoise = field(default_factory=lambda: ExecutionNoise((0.15, 0.15), 0.5))
+    toss_from_m: float = 0.10
+    toss_rise_m: float = 0.40
+    serve_height_m: float = 0.30
+    serve_x_m: float = -1.55
+    serve_candidates: int = 12
+
+    def __post_init__(self) -> None:
+        if not self.hitting_planes_x_m:
+            raise AgentError("the robot needs at least one hitting plane")
+        if not (self.control_period_s > 0.0 and self.replan_every_s > 0.0):
+            raise AgentError("the control and re-planning periods must be positive")
+
+
+@dataclass(frozen=True)
+class OpponentEstimate:
+    """What the robot's body tracker reports of the opponent (world frame, m and m/s).
+
+    Attributes:
+        hand_xy_m: Its racket hand on the floor plan.
+        elbow_xy_m: Its elbow (where its forehand and backhand meet).
+        velocity_y_mps: Its body's sideways speed.
+    """
+
+    hand_xy_m: FloatArray
+    elbow_xy_m: FloatArray
+    velocity_y_mps: float
+
+
+class OpponentView(Protocol):
+    """Where the robot learns about its opponent: asked each time the strategy decides."""
+
+    def observe(self) -> OpponentEstimate:
+        """A fresh reading (a noisy sensor draws new noise on every call)."""
+        ...
+
+
+@dataclass(frozen=True)
+class StandingOpponent:
+    """A nominal opponent standing still at ``xy_m``, elbow 0.25 m towards the centre line
+    (the return drill, where no one plays the far side)."""
+
+    xy_m: tuple[float, float] = (1.9, 0.3)
+
+    def observe(self) -> OpponentEstimate:
+        ox, oy = self.xy_m
+        return OpponentEstimate(
+            np.array([ox, oy]), np.array([ox - 0.1, oy - 0.25 * np.sign(oy or 1.0)]), 0.0
+        )
+
+
+class Detection(Protocol):
+    """One ball detection of the camera."""
+
+    @property
+    def capture_time_s(self) -> float: ...
+
+    @property
+    def position_world_m(self) -> FloatArray: ...
+
+
+@dataclass(frozen=True)
+class Sensed:
+    """What the robot's sensors report at one control tick.
+
+    Attributes:
+        time_s: The robot's clock, s.
+        joints: The encoders (positions and velocities; the acceleration is not read).
+        detections: Ball detections the camera delivered since the last tick, oldest first.
+        events: Contacts of the ball since the last tick (the blade's and the
+            opponent's strikes are heard, as a real robot's microphones would).
+    """
+
+    time_s: float
+    joints: JointState
+    detections: Sequence[Detection] = ()
+    events: Sequence[ContactEvent] = ()
+
+
+@dataclass(frozen=True)
+class Chosen:
+    """A return (or serve) the robot chose.
+
+    Attributes:
+        state: The strategy's state it chose in.
+        stroke: The stroke that plays it.
+        impact_time_s: When the blade is to meet the ball, s.
+        hit_point_m: Where, m.
+    """
+
+    state: States
+    stroke: Stroke
+    impact_time_s: float
+    hit_point_m: FloatArray
+
+
+@dataclass(frozen=True)
+class Command:
+    """The agent's answer to one tick.
+
+    Attributes:
+        torque: New joint torques (N m; N for the gantry), or None: the arm keeps
+            the last ones (the controller runs at ``control_period_s``).
+        chosen: The return chosen at this tick, if one was.
+    """
+
+    torque: FloatArray | None
+    chosen: Chosen | None = None
+
+
+@dataclass(frozen=True)
+class AgentStats:
+    """What the agent did since it was made.
+
+    Attributes:
+        decisions: Decisions taken (first plans and re-plans).
+        decision_ms: Wall time of every decision, ms.
+        refusals: Candidate strokes refused, by reason.
+        limit_violations: Ticks with a joint past its position limit or its
+            velocity limit, and torque commands clipped to the effort limit.
+    """
+
+    decisions: int
+    decision_ms: tuple[float, ...]
+    refusals: Mapping[str, int]
+    limit_violations: Mapping[str, int]
+
+
+@dataclass(frozen=True)
+class TrackSummary:
+    """What the agent knew and planned about the ball it is (or was last) tracking.
+
+    Attributes:
+        stroke: The stroke planned for it, if any.
+        plane_x_m: The hitting plane of that stroke (the first plane if none), m.
+        predictions: Every legal prediction of each plane's crossing, (time, point).
+        decision_ms: Wall time of every decision about this ball, ms.
+    """
+
+    stroke: Stroke | None
+    plane_x_m: float
+    predictions: Mapping[float, tuple[tuple[float, FloatArray], ...]]
+    decision_ms: tuple[float, ...]
+
+
+class _StrokePlayback:
+    """The arm's reference: a plan, then (after the impact) the stroke's follow-through."""
+
+    def __init__(self, plan: Plan) -> None:
+        self.plan = plan
+        self.stroke: Stroke | None = None
+
+    def set_stroke(self, stroke: Stroke) -> None:
+        self.stroke, self.plan = stroke, stroke.plan
+
+    def at(self, time_s: float) -> JointState:
+        s = self.stroke
+        if s is not None and time_s >= s.impact_time_s:
+            return s.follow_through.at(time_s)
+        return self.plan.at(time_s)
+
+    def released(self, time_s: float) -> _StrokePlayback:
+        """What the arm is following at ``time_s``, without the stroke (for a new ball)."""
+        s = self.stroke
+        active = s.follow_through if s is not None and time_s >= s.impact_time_s else self.plan
+        return _StrokePlayback(active)
+
+
+@dataclass
+class _Track:
+    """What the robot knows and has planned about the ball coming to it."""
+
+    tracker: BallTracker
+    reference: _StrokePlayback
+    plane: float
+    stroke: Stroke | None = None
+    last_plan_s: float = -np.inf
+    predictions: dict[float, list[tuple[float, FloatArray]]] = field(default_factory=dict)
+    decision_ms: list[float] = field(default_factory=list)
+    bounced: bool = False
+    """The camera has seen the ball at the table's surface over the robot's court (a
+    track started after the bounce cannot count it)."""
+    failed_searches: int = 0
+    next_search_s: float = -np.inf
+    served: bool = False
+    """The robot served this ball: it is not re-planned."""
+
+
+class RobotAgent:
+    """The robot at the robot's end (x < 0) of the table.
+
+    Args:
+        robot: Kinematics, dynamics and limits.
+        weights: The reward that picks the returns and serves.
+        opponent: Where the strategy reads the opponent from.
+        camera_noise_sigma_m: The noise of the camera the robot is wired to, per
+            axis, m (the tracker's measurement model; a detection this close to
+            the table is taken as the bounce).
+        config: How it plays.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        weights: RewardWeights,
+        opponent: OpponentView,
+        camera_noise_sigma_m: float,
+        config: AgentConfig = AgentConfig(),
+    ) -> None:
+        if not camera_noise_sigma_m >= 0.0:
+            raise AgentError(f"the camera noise must be non-negative, got {camera_noise_sigma_m}")
+        self.robot, self.weights, self.config = robot, weights, config
+        self.striker = Striker(robot)
+        self.control = TorqueController(robot)
+        self._opponent = opponent
+        self._opponent_seen: OpponentEstimate | None = None
+        self._measurement_sigma_m = max(camera_noise_sigma_m, 1e-4)
+        # A detection this low over the robot's court is the ball at its bounce
+        # (its centre a radius above the surface, plus the camera's noise).
+        self._bounce_height_m = (
+            self.striker.model.ball.radius_m + 3.0 * camera_noise_sigma_m + 0.005
+        )
+        self._last_command_s = -np.inf
+        self._track: _Track | None = None
+        self._struck = True
+        self._rally_state = RallyState.NOT_SERVED
+        self._strokes_this_rally = 0
+        self._decision_ms: list[float] = []
+        self._violations = {"position": 0, "velocity": 0}
+
+    # --- the record of what it did -----------------------------------------------------
+
+    @property
+    def stats(self) -> AgentStats:
+        """Decisions, refusals and limit violations since the agent was made."""
+        refusals = {k: v for k, v in self.striker.rejections.items() if v}
+        return AgentStats(
+            decisions=len(self._decision_ms),
+            decision_ms=tuple(self._decision_ms),
+            refusals=refusals,
+            limit_violations={**self._violations, "torque": self.control.saturated},
+        )
+
+    def track_summary(self) -> TrackSummary:
+        """The ball it tracks now (or tracked last)."""
+        t = self._track
+        if t is None:
+            raise AgentError("the robot has not been reset: it tracks no ball")
+        return TrackSummary(
+            stroke=t.stroke,
+            plane_x_m=t.plane,
+            predictions={x: tuple(p) for x, p in t.predictions.items()},
+            decision_ms=tuple(t.decision_ms),
+        )
+
+    def ready_posture(self, carriage_y_m: float = 0.0) -> FloatArray:
+        """The joint positions of the ready posture with the carriage at ``carriage_y_m``."""
+        return self.striker.ready_posture(carriage_y_m)
+
+    # --- a rally or a ball -------------------------------------------------------------
+
+    def reset(self, now_s: float, joints: JointState, ball_coming: bool = False) -> None:
+        """A new rally (or drill ball): hold the posture ``joints`` from ``now_s``, a fresh
+        track, nothing planned; ``ball_coming``: a ball is on its way already (the drill)
+        rather than the robot waiting for a serve or a strike."""
+        self._track = self._fresh_track(JointState.at_rest(joints.position), now_s)
+        self._struck = not ball_coming
+        self._rally_state = RallyState.NOT_SERVED
+        self._strokes_this_rally = 0
+
+    def serve_toss(self, carriage_y_m: float) -> BallState:
+        """Where the robot's ball launcher tosses the ball for a serve: straight up,
+        ``toss_rise_m`` high, in front of the ready blade."""
+        c = self.config
+        g = self.striker.model.gravity_mps2
+        up = float(np.sqrt(2.0 * g * c.toss_rise_m))
+        palm = np.array([c.serve_x_m, carriage_y_m, c.toss_from_m])
+        return BallState(palm, np.array([0.0, 0.0, up]), np.zeros(3))
+
+    def serve(
+        self,
+        now_s: float,
+        joints: JointState,
+        toss: BallState,
+        rng: np.random.Generator | None,
+    ) -> Chosen | None:
+        """Plan the serve of the ball just tossed (:meth:`serve_toss`) at ``now_s``.
+
+        It is struck on the way down at ``serve_height_m``, so that it bounces once
+        on the robot's court and then on the opponent's
+        (:func:`robot_tt.core.shooting.serve_velocity`); the target is chosen by the
+        weights with the rally state of a serve. None: no serve can be played (the
+        ball drops and the point is lost).
+        """
+        c = self.config
+        g = self.striker.model.gravity_mps2
+        palm = np.asarray(toss.position_world_m, dtype=float)
+        up = float(toss.velocity_world_mps[2])
+        fall = c.toss_from_m + c.toss_rise_m - c.serve_height_m
+        t_strike = up / g + float(np.sqrt(2.0 * fall / g))
+        self._opponent_seen = self._opponent.observe()
+        hit = palm + np.array([0.0, 0.0, c.serve_height_m - c.toss_from_m])
+        v_in = np.array([0.0, 0.0, up - g * t_strike])
+        track = self._track or self._fresh_track(JointState.at_rest(joints.position), now_s)
+        state = self._state(track.reference.at(now_s), hit, RallyState.PLAYER_SERVE)
+        actions = candidate_actions(hit, c.grid)
+        _, expected, _ = score_candidates(state, actions, self.weights, None)
+        tie = np.zeros(len(actions)) if rng is None else rng.random(len(actions))
+        order = np.lexsort((tie, -expected))
+        targets: list[StrokeTarget] = []
+        for i in order:
+            xy = actions.target_xy_m[i]
+            if all(not np.allclose(xy, t.target_xy_m) for t in targets):
+                targets.append(StrokeTarget(xy.copy(), float(actions.speed_mps[i]), serve=True))
+        targets.append(StrokeTarget(np.array([0.5, 0.0]), 0.0, serve=True))  # short, middle
+        stroke = self.striker.plan_stroke(
+            track.reference.at(now_s),
+            now_s,
+            now_s + t_strike,
+            hit,
+            v_in,
+            targets,
+            max_candidates=c.serve_candidates,
+        )
+        self._struck = False
+        self._rally_state = RallyState.PLAYER_SERVE
+        if stroke is None:
+            return None
+        track.stroke = stroke
+        track.reference.set_stroke(stroke)
+        track.served = True
+        self._track = track
+        self._strokes_this_rally += 1
+        return Chosen(state, stroke, now_s + t_strike, hit)
+
+    def step(self, sensed: Sensed, rng: np.random.Generator | None = None) -> Command:
+        """One control tick: hear the contacts, track, decide or re-plan, command torques.
+
+        ``rng`` breaks ties between equally rewarded returns (None: the grid's order).
+        """
+        now = sensed.time_s
+        if self._track is None:
+            self.reset(now, sensed.joints)
+        track = self._track
+        assert track is not None
+        for e in sensed.events:
+            if e.surface is Surface.ROBOT_RACKET:
+                self._struck = True
+            elif e.surface is Surface.OPPONENT_RACKET:  # a ball comes: track it afresh
+                served = self._strokes_this_rally == 0
+                self._rally_state = RallyState.OPPONENT_SERVE if served else RallyState.NOT_SERVED
+                fresh = self._fresh_track(JointState.at_rest(sensed.joints.position), now)
+                fresh.reference = track.reference.released(now)
+                self._track = track = fresh
+                self._struck = False
+        planned = track.stroke
+        if not track.served:
+            self._react(now, track, sensed.detections, rng)
+        chosen = None
+        if track.stroke is not None and planned is None:  # a return chosen: report it
+            s = track.stroke
+            state = self._state(track.reference.at(now), s.hit_point_m, self._rally_state)
+            chosen = Chosen(state, s, s.impact_time_s, s.hit_point_m)
+            self._strokes_this_rally += 1
+        return Command(self._command(now, sensed.joints, track.reference), chosen)
+
+    # --- inside a tick -----------------------------------------------------------------
+
+    def _fresh_track(self, now: JointState, now_s: float) -> _Track:
+        """A fresh track and a hold of the arm's ``now`` posture, for a new ball."""
+        c = self.config
+        tracker = BallTracker(TrackerConfig(measurement_sigma_m=self._measurement_sigma_m))
+        rest = self.striker.planner.plan(now, now.position, start_time_s=now_s)
+        if not isinstance(rest, Plan):
+            raise AgentError(f"the robot cannot hold its posture ({rest.detail})")
+        return _Track(
+            tracker,
+            _StrokePlayback(rest),
+            c.hitting_planes_x_m[0],
+            predictions={x: [] for x in c.hitting_planes_x_m},
+        )
+
+    def _react(
+        self,
+        now: float,
+        track: _Track,
+        detections: Sequence[Detection],
+        rng: np.random.Generator | None,
+    ) -> None:
+        """Take new camera detections and, while the ball comes (not yet struck),
+        move across, plan, or re-plan: every ``replan_every_s`` until
+        ``freeze_before_s`` before the impact."""
+        c = self.config
+        tracker = track.tracker
+        for obs in detections:
+            tracker.update(obs.capture_time_s, obs.position_world_m)
+            p = obs.position_world_m
+            if (
+                p[2] < self._bounce_height_m
+                and -ITTF_TABLE.half_length_m <= p[0] < 0.0
+                and abs(p[1]) <= ITTF_TABLE.half_width_m
+            ):
+                track.bounced = True
+        stroke = track.stroke
+        if (
+            self._struck
+            or not tracker.tracking
+            or now - track.last_plan_s < c.replan_every_s - 1e-9
+            or (stroke is not None and stroke.impact_time_s - now <= c.freeze_before_s)
+        ):
+            return
+        track.last_plan_s = now
+        reference = track.reference
+        ranked = self._predict(track, now, None if stroke is None else track.plane)
+        crossing = ranked[0][1] if ranked else None
+        legal = bool(ranked) and ranked[0][2]
+        if crossing is not None and stroke is None:  # meanwhile, get ready for the ball
+            across = self.striker.plan_return(
+                reference.at(now), now, float(crossing.position_world_m[1]), hurry=True
+            )
+            if across is not None:
+                reference.plan = across
+        ahead = np.inf if crossing is None else crossing.time_s - now
+        sharp = crossing is not None and (
+            stroke is not None
+            or ahead <= c.commit_margin_s
+            or float(np.sqrt(np.trace(crossing.position_covariance))) <= c.decide_sigma_m
+        )
+        if not (legal and sharp and ahead <= c.decide_margin_s):
+            return
+        if stroke is None and now < track.next_search_s - 1e-9:
+            return
+        t0 = time.perf_counter()
+        # A first decision falls back to the other planes the ball crosses legally.
+        for x, option, ok in ranked if stroke is None else ranked[:1]:
+            if not ok or option.time_s - now > c.decide_margin_s:
+                continue
+            new = self._decide(now, reference.at(now), option, stroke, rng)
+            if new is not None:
+                track.stroke, track.plane = new, x
+                reference.set_stroke(new)
+                break
+        if stroke is None and track.stroke is None:
+            track.failed_searches += 1
+            wait = c.replan_every_s * 2.0**track.failed_searches
+            track.next_search_s = now + min(wait, max(c.search_backoff_max_s, c.replan_every_s))
+        spent_ms = 1000.0 * (time.perf_counter() - t0)
+        track.decision_ms.append(spent_ms)
+        self._decision_ms.append(spent_ms)
+
+    def _command(
+        self, now: float, joints: JointState, reference: _StrokePlayback
+    ) -> FloatArray | None:
+        """Count any joint past its position or velocity limit (every tick), and, every
+        ``control_period_s``, the torques that follow ``reference`` (None in between:
+        the arm holds the last ones)."""
+        lim = self.robot.limits
+        q, qd = joints.position, joints.velocity
+        self._violations["position"] += bool(((q < lim.lower) | (q > lim.upper)).any())
+        self._violations["velocity"] += bool((np.abs(qd) > lim.velocity).any())
+        last = self._last_command_s
+        if last <= now < last + self.config.control_period_s - 1e-9:
+            return None
+        self._last_command_s = now
+        return self.control.torque(q, qd, reference.at(now))
+
+    def _predict(
+        self, track: _Track, now: float, plane_x_m: float | None
+    ) -> list[tuple[float, Crossing, bool]]:
+        """The predicted crossings of the hitting planes (``plane_x_m`` only, or all
+        of them), best first, each with whether the ball is predicted to bounce
+        on the robot's court first (only then is it played; before, the
+        carriage just moves across). The best is the legal one whose ball is
+        nearest the preferred height."""
+        c = self.config
+        tracker = track.tracker
+        planes = c.hitting_planes_x_m if plane_x_m is None else (plane_x_m,)
+        ranked: list[tuple[float, float, Crossing, bool]] = []
+        for x in planes:
+            crossing = tracker.predict_crossing(x)
+            if crossing is None:
+                continue
+            miss = abs(float(crossing.position_world_m[2]) - c.hitting_height_m)
+            # Legal: one bounce on the robot's court (x < 0) before the plane, seen
+            # or predicted, and none predicted on the far court (a serve's first
+            # bounce there is behind the ball by then).
+            seen = 1 if track.bounced or any(b < 0.0 for b in tracker.bounce_x_m) else 0
+            ahead_own = sum(1 for b in crossing.bounce_x_m if b < 0.0)
+            legal = ahead_own + seen == 1 and ahead_own == crossing.bounces
+            if legal:
+                track.predictions[x].append((now, crossing.position_world_m))
+            ranked.append((miss + (0.0 if legal else 10.0), x, crossing, legal))
+        ranked.sort(key=lambda r: r[0])
+        return [(x, crossing, legal) for _, x, crossing, legal in ranked]
+
+    def _decide(
+        self,
+        now: float,
+        current: JointState,
+        crossing: Crossing,
+        stroke: Stroke | None,
+        rng: np.random.Generator | None,
+    ) -> Stroke | None:
+        """Plan (or re-plan) the stroke for the predicted crossing; None keeps the old one."""
+        hit, v_in, t_hit = crossing.position_world_m, crossing.velocity_world_mps, crossing.time_s
+        w_in = crossing.spin_world_radps
+        striker = self.striker
+        if stroke is not None:  # keep the return chosen first, from where the arm is now
+            again = striker.plan_stroke(
+                current, now, t_hit, hit, v_in, [stroke.target], stroke, ball_spin_radps=w_in
+            )
+            if again is None:  # too late to move the gantry: let the wrist turn the blade
+                again = striker.correct_stroke(stroke, current, now, hit, v_in, w_in)
+            if again is not None or np.linalg.norm(hit - stroke.hit_point_m) < self.config.moved_m:
+                return again
+            # The ball is far from where the stroke meets it: another return may still fit.
+        planned: Stroke | None = None
+
+        def feasible(candidate: Actions) -> bool:
+            nonlocal planned
+            target = StrokeTarget(candidate.target_xy_m[0].copy(), float(candidate.speed_mps[0]))
+            s = striker.plan_stroke(current, now, t_hit, hit, v_in, [target], ball_spin_radps=w_in)
+            if s is not None:
+                planned = s
+            return s is not None
+
+        self._opponent_seen = self._opponent.observe()
+        state = self._state(current, hit, self._rally_state)
+        chosen = select_action(
+            state,
+            self.weights,
+            hit,
+            feasible=feasible,
+            grid=self.config.grid,
+            noise=self.config.noise,
+            max_checks=self.config.max_checks,
+            rng=rng,
+        )
+        return planned if chosen is not None else None
+
+    def _state(self, current: JointState, hit_point_m: FloatArray, rally: RallyState) -> States:
+        """The strategy's state (the robot's view is the world's: its court is x < 0)."""
+        seen = self._opponent_seen
+        if seen is None:
+            raise AgentError("the robot has not seen its opponent yet")
+        return States(
+            bounce_xy_m=np.full((1, 2), np.nan),
+            in_speed_mps=[np.nan],
+            in_angle_y_rad=[np.nan],
+            in_angle_z_rad=[np.nan],
+            self_xy_m=np.array([[float(hit_point_m[0]) - 0.3, float(current.position[0])]]),
+            opponent_xy_m=np.asarray(seen.hand_xy_m, dtype=float)[None, :],
+            opponent_elbow_xy_m=np.asarray(seen.elbow_xy_m, dtype=float)[None, :],
+            opponent_velocity_xy_mps=np.array([[0.0, seen.velocity_y_mps]]),
+            rally_state=[int(rally)],
+        )
