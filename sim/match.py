@@ -15,7 +15,7 @@ import numpy as np
 from robot_tt.core.geometry import Side
 from robot_tt.core.rules import ITTF_RULES, Rules
 from sim import SimError
-from sim.player import VirtualPlayer
+from sim.player import Player
 from sim.rally import RallyRecord, play_rally
 from sim.referee import COURT, RACKET, MatchScore
 from sim.world import TableWorld
@@ -61,7 +61,7 @@ Progress = Callable[[RallyRecord], None]
 
 def _decided(
     world: TableWorld,
-    players: dict[Side, VirtualPlayer],
+    players: dict[Side, Player],
     server: Side,
     rng: np.random.Generator,
     on_step: Callable[[], None] | None = None,
@@ -75,7 +75,7 @@ def _decided(
 
 def play_match(
     world: TableWorld,
-    players: dict[Side, VirtualPlayer],
+    players: dict[Side, Player],
     rng: np.random.Generator,
     *,
     first_server: Side = Side.ROBOT,
@@ -110,7 +110,7 @@ def play_match(
 
 def play_for(
     world: TableWorld,
-    players: dict[Side, VirtualPlayer],
+    players: dict[Side, Player],
     rng: np.random.Generator,
     duration_s: float,
     *,

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -130,6 +131,60 @@ class StrokeRecord:
     realised_angles_rad: tuple[float, float] | None = None
     struck: bool = False
     """Whether its racket met the ball (a planned stroke can miss)."""
+
+
+class Body(Protocol):
+    """What a player shows of its body to the other: where it stands along y and how fast
+    it moves (m, m/s)."""
+
+    @property
+    def y_m(self) -> float: ...
+
+    @property
+    def v_mps(self) -> float: ...
+
+
+class Player(Protocol):
+    """A player of rallies, as the rally runner (:func:`sim.rally.play_rally`) drives it.
+
+    :class:`VirtualPlayer` (a scripted or strategy body with a mocap racket) and
+    :class:`sim.robot_player.RobotPlayer` (the robot's agent driving the arm) both
+    speak it. Per rally the runner calls ``reset``, clears ``strokes``,
+    ``get_ready``, ``serve`` on the server, and ``observe`` on both after every
+    world step with that step's contacts.
+    """
+
+    @property
+    def side(self) -> Side: ...
+
+    @property
+    def name(self) -> str: ...
+
+    strokes: list[StrokeRecord]
+    """The strokes it meant to play this rally, in order."""
+
+    @property
+    def body(self) -> Body: ...
+
+    @property
+    def hand_xy_m(self) -> FloatArray: ...
+
+    @property
+    def elbow_xy_m(self) -> FloatArray: ...
+
+    def reset(self, y_m: float = 0.0) -> None: ...
+
+    def get_ready(self, world: TableWorld) -> None: ...
+
+    def serve(self, world: TableWorld, opponent: Player, rng: np.random.Generator) -> None: ...
+
+    def observe(
+        self,
+        world: TableWorld,
+        events: list[ContactEvent],
+        opponent: Player,
+        rng: np.random.Generator,
+    ) -> None: ...
 
 
 @dataclass
@@ -268,7 +323,7 @@ class VirtualPlayer:
 
     # --- the stroke -------------------------------------------------------------------
 
-    def state_for(self, opponent: VirtualPlayer, rally_state: RallyState) -> States:
+    def state_for(self, opponent: Player, rally_state: RallyState) -> States:
         """The MDP state of this player now (own view)."""
         e = self._last_own_bounce
         if e is None or rally_state is RallyState.PLAYER_SERVE:
@@ -413,7 +468,7 @@ class VirtualPlayer:
         )
         return True
 
-    def serve(self, world: TableWorld, opponent: VirtualPlayer, rng: np.random.Generator) -> None:
+    def serve(self, world: TableWorld, opponent: Player, rng: np.random.Generator) -> None:
         """Toss the ball up from the open hand behind the end line, and plan the serve.
 
         ITTF law 2.6.2: the ball is projected near vertically upwards, rising at
@@ -447,7 +502,7 @@ class VirtualPlayer:
         self,
         world: TableWorld,
         events: list[ContactEvent],
-        opponent: VirtualPlayer,
+        opponent: Player,
         rng: np.random.Generator,
     ) -> None:
         """React to the world after a step: new events, the body, the racket."""
@@ -490,9 +545,7 @@ class VirtualPlayer:
         """Where its racket waits, out of the ball's way."""
         return np.array([self._sign * (ITTF_TABLE.half_length_m + 1.5), self.body.y_m, 0.3])
 
-    def _plan_return(
-        self, world: TableWorld, opponent: VirtualPlayer, rng: np.random.Generator
-    ) -> None:
+    def _plan_return(self, world: TableWorld, opponent: Player, rng: np.random.Generator) -> None:
         meet = self._meeting_point(world.ball_state())
         if meet is None:
             return  # going out, into the net, or not bouncing on its court: let it go

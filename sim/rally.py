@@ -14,7 +14,7 @@ import numpy as np
 from robot_tt.core.contact import ContactEvent, Surface
 from robot_tt.core.geometry import Side
 from sim import SimError
-from sim.player import StrokeRecord, VirtualPlayer
+from sim.player import Player, StrokeRecord
 from sim.referee import COURT, RACKET, PointResult, decide_rally
 from sim.world import TableWorld, WorldConfig
 
@@ -39,7 +39,7 @@ def rally_world() -> TableWorld:
 
 def play_rally(
     world: TableWorld,
-    players: dict[Side, VirtualPlayer],  # or a RobotPlayer: the same protocol
+    players: dict[Side, Player],
     server: Side,
     rng: np.random.Generator,
     max_time_s: float = 60.0,
@@ -96,11 +96,11 @@ def _check_warnings(world: TableWorld) -> None:
         raise SimError(f"MuJoCo warned during the rally: {warned}; the simulation is not sound")
 
 
-def _strokes(players: dict[Side, VirtualPlayer]) -> dict[Side, tuple[StrokeRecord, ...]]:
+def _strokes(players: dict[Side, Player]) -> dict[Side, tuple[StrokeRecord, ...]]:
     return {side: tuple(p.strokes) for side, p in players.items()}
 
 
-def _fill_realised(players: dict[Side, VirtualPlayer], events: tuple[ContactEvent, ...]) -> None:
+def _fill_realised(players: dict[Side, Player], events: tuple[ContactEvent, ...]) -> None:
     """Give each stroke the bounce its ball really made on the other court."""
     racket = {surface: side for side, surface in RACKET.items()}
     court = {side: COURT[side.other] for side in Side}

@@ -2,7 +2,7 @@
 referee scores it like any player.
 
 :class:`RobotPlayer` speaks the rally runner's player protocol
-(:class:`sim.rally.Player`, which :class:`sim.player.VirtualPlayer` speaks too)
+(:class:`sim.player.Player`, which :class:`sim.player.VirtualPlayer` speaks too)
 and is a thin adapter around the robot's brain,
 :class:`robot_tt.robot.agent.RobotAgent`: after every world step it hands the
 agent the camera's detections, the encoders and the new contacts, applies the
@@ -39,7 +39,7 @@ from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState
 from sim import SimError
 from sim.camera import Camera, CameraConfig
-from sim.player import Return, StrokeRecord, VirtualPlayer
+from sim.player import Player, Return, StrokeRecord
 from sim.robot import RobotInterface
 from sim.world import TableWorld
 from strategy.weights import RewardWeights
@@ -72,9 +72,9 @@ class BodyTracker:
 
     def __init__(self, sigma_m: float) -> None:
         self.sigma_m = sigma_m
-        self._watched: tuple[VirtualPlayer, np.random.Generator] | None = None
+        self._watched: tuple[Player, np.random.Generator] | None = None
 
-    def watch(self, opponent: VirtualPlayer, rng: np.random.Generator) -> None:
+    def watch(self, opponent: Player, rng: np.random.Generator) -> None:
         """Track ``opponent``, drawing the noise of later readings from ``rng``."""
         self._watched = (opponent, rng)
 
@@ -180,7 +180,7 @@ class RobotPlayer:
         self.agent.reset(world.time_s, self._joints())
         self._ready = True
 
-    def serve(self, world: TableWorld, opponent: VirtualPlayer, rng: np.random.Generator) -> None:
+    def serve(self, world: TableWorld, opponent: Player, rng: np.random.Generator) -> None:
         """Toss the ball in front of the blade and plan the serve (see the module)."""
         toss = self.agent.serve_toss(float(self.arm.observe().q[0]))
         world.launch_ball(toss)
@@ -200,7 +200,7 @@ class RobotPlayer:
         self,
         world: TableWorld,
         events: list[ContactEvent],
-        opponent: VirtualPlayer,
+        opponent: Player,
         rng: np.random.Generator,
     ) -> None:
         """After a world step: pass the agent what its sensors report, apply its torques."""
