@@ -49,6 +49,7 @@ from robot_tt.core.geometry import ITTF_TABLE
 from robot_tt.robot.controller import TorqueController
 from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState, Plan
+from robot_tt.robot.refusal import Refusal
 from robot_tt.robot.striking import Striker, StrikerConfig, Stroke, StrokeTarget
 from robot_tt.robot.tracking import BallTracker, Crossing, TrackerConfig
 from strategy.mdp import Actions, RallyState, States
@@ -367,7 +368,7 @@ class RobotAgent:
     @property
     def stats(self) -> AgentStats:
         """Decisions, refusals and limit violations since the agent was made."""
-        refusals = {k: v for k, v in self.striker.rejections.items() if v}
+        refusals = {k.value: v for k, v in self.striker.rejections.items() if v}
         return AgentStats(
             decisions=len(self._decision_ms),
             decision_ms=tuple(self._decision_ms),
@@ -458,7 +459,7 @@ class RobotAgent:
         )
         self._struck = False
         self._rally_state = RallyState.PLAYER_SERVE
-        if stroke is None:
+        if isinstance(stroke, Refusal):
             return None
         track.stroke = stroke
         track.reference.set_stroke(stroke)
@@ -552,7 +553,7 @@ class RobotAgent:
             across = self.striker.plan_return(
                 reference.at(now), now, float(crossing.position_world_m[1]), hurry=True
             )
-            if across is not None:
+            if isinstance(across, Plan):
                 reference.plan = across
         ahead = np.inf if crossing is None else crossing.time_s - now
         sharp = crossing is not None and (
@@ -643,10 +644,12 @@ class RobotAgent:
             again = striker.plan_stroke(
                 current, now, t_hit, hit, v_in, [stroke.target], stroke, ball_spin_radps=w_in
             )
-            if again is None:  # too late to move the gantry: let the wrist turn the blade
+            if isinstance(again, Refusal):  # too late to move the gantry: let the wrist turn
                 again = striker.correct_stroke(stroke, current, now, hit, v_in, w_in)
-            if again is not None or np.linalg.norm(hit - stroke.hit_point_m) < self.config.moved_m:
+            if isinstance(again, Stroke):
                 return again
+            if np.linalg.norm(hit - stroke.hit_point_m) < self.config.moved_m:
+                return None
             # The ball is far from where the stroke meets it: another return may still fit.
         planned: Stroke | None = None
 
@@ -654,9 +657,10 @@ class RobotAgent:
             nonlocal planned
             target = StrokeTarget(candidate.target_xy_m[0].copy(), float(candidate.speed_mps[0]))
             s = striker.plan_stroke(current, now, t_hit, hit, v_in, [target], ball_spin_radps=w_in)
-            if s is not None:
-                planned = s
-            return s is not None
+            if isinstance(s, Refusal):
+                return False
+            planned = s
+            return True
 
         self._opponent_seen = self._opponent.observe()
         state = self._state(current, hit, self._rally_state)

@@ -23,14 +23,10 @@ import osqp
 import scipy.sparse as sparse
 from numpy.typing import ArrayLike, NDArray
 
-from robot_tt import RobotTTError
 from robot_tt.robot.kinematics import RobotModel
+from robot_tt.robot.refusal import Reason, Refusal
 
 FloatArray = NDArray[np.float64]
-
-
-class IKError(RobotTTError):
-    """The QP solver failed (not: the target is out of reach, which is a result)."""
 
 
 @dataclass(frozen=True)
@@ -58,18 +54,16 @@ class IKConfig:
 
 @dataclass(frozen=True)
 class IKResult:
-    """The IK's answer.
+    """The IK's answer when it reached the target (both errors within tolerance).
 
     Attributes:
-        q: The last iterate (inside the limits less the margin).
-        success: Both errors within tolerance.
+        q: The joint positions (inside the limits less the margin).
         iterations: QPs solved.
         position_error_m: Distance of the blade centre from the target.
         normal_error_rad: Angle between the blade normal and the wanted one.
     """
 
     q: FloatArray
-    success: bool
     iterations: int
     position_error_m: float
     normal_error_rad: float
@@ -126,11 +120,13 @@ class RacketIK:
         normal: ArrayLike,
         q_start: ArrayLike,
         hold: tuple[int, ...] = (),
-    ) -> IKResult:
+    ) -> IKResult | Refusal:
         """Iterate from ``q_start`` towards the blade centre ``position_m`` with ``normal``.
 
         Joints whose indices are in ``hold`` keep their start positions (for
-        example a gantry axis that must stay where it has room to move).
+        example a gantry axis that must stay where it has room to move). A
+        target not reached within ``max_iterations`` QPs, or a QP that OSQP
+        cannot solve, is refused as ``unreachable`` (the detail says which).
         """
         c, robot = self.config, self.robot
         target_p = np.asarray(position_m, dtype=float)
@@ -169,10 +165,15 @@ class RacketIK:
             result = self._solver.solve(raise_error=False)
             status = str(result.info.status)
             if result.x is None or not np.all(np.isfinite(result.x)) or "solved" not in status:
-                raise IKError(f"OSQP did not solve the IK step ({status}); check the target")
+                return Refusal(Reason.UNREACHABLE, f"OSQP did not solve an IK step ({status})")
             q = np.clip(q + np.asarray(result.x, dtype=float), lo, hi)
         p, rot = robot.racket_pose(q)
         pos_err = float(np.linalg.norm(target_p - p))
         n_err = float(np.arccos(np.clip(rot[:, 2] @ target_n, -1.0, 1.0)))
-        success = pos_err < c.position_tolerance_m and n_err < c.normal_tolerance_rad
-        return IKResult(q, success, it, pos_err, n_err)
+        if pos_err < c.position_tolerance_m and n_err < c.normal_tolerance_rad:
+            return IKResult(q, it, pos_err, n_err)
+        return Refusal(
+            Reason.UNREACHABLE,
+            f"the blade centre stays {pos_err:.4f} m from the target and its normal "
+            f"{n_err:.4f} rad off after {it} QPs",
+        )

@@ -26,6 +26,7 @@ from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization,
 
 from robot_tt import RobotTTError
 from robot_tt.robot.kinematics import JointLimits
+from robot_tt.robot.refusal import Reason, Refusal
 
 FloatArray = NDArray[np.float64]
 
@@ -93,14 +94,6 @@ class Plan:
             q = np.array([self._trajectory.at_time(float(t))[0] for t in times])
             low, high = np.minimum(low, q.min(axis=0)), np.maximum(high, q.max(axis=0))
         return low, high
-
-
-@dataclass(frozen=True)
-class Refusal:
-    """Why no plan was made: ``late`` (cannot arrive in time) or ``position_limits``."""
-
-    reason: str
-    detail: str
 
 
 class JointPlanner:
@@ -179,14 +172,16 @@ class JointPlanner:
             raise PlanningError(f"Ruckig refused the move ({result.name})")
         plan = Plan(trajectory, start_time_s)
         if arrive_in_s is not None and plan.duration_s > arrive_in_s + 1e-6:
-            return Refusal("late", f"needs {plan.duration_s:.3f} s, {arrive_in_s:.3f} s available")
+            return Refusal(
+                Reason.LATE, f"needs {plan.duration_s:.3f} s, {arrive_in_s:.3f} s available"
+            )
         low, high = plan.position_extrema(self.check_step_s)
         lo, hi = lim.lower + self.margin, lim.upper - self.margin
         bad = np.nonzero((low < lo - 1e-9) | (high > hi + 1e-9))[0]
         if bad.size:
             j = int(bad[0])
             return Refusal(
-                "position_limits",
+                Reason.POSITION_LIMITS,
                 f"joint {j} would reach [{low[j]:.3f}, {high[j]:.3f}], limits "
                 f"[{lo[j]:.3f}, {hi[j]:.3f}]",
             )

@@ -58,34 +58,28 @@ from robot_tt.core.shooting import (
     serve_velocity,
     vacuum_velocity,
 )
-from robot_tt.robot.ik import IKError, IKResult, RacketIK, rotation_onto
+from robot_tt.robot.ik import IKResult, RacketIK, rotation_onto
 from robot_tt.robot.kinematics import RobotModel
-from robot_tt.robot.planner import JointPlanner, JointState, Plan, PlanningError, Refusal
+from robot_tt.robot.planner import JointPlanner, JointState, Plan, PlanningError
+from robot_tt.robot.refusal import Reason, Refusal
 
 FloatArray = NDArray[np.float64]
 
-REASONS = (
-    "screened",
-    "no_shot",
-    "unreachable",
-    "too_fast",
-    "late",
-    "position_limits",
-    "no_follow_through",
-    "torque",
-    "table",
-    "planner_error",
-)
-"""Why a candidate stroke can be refused (see the module's steps)."""
 
-
-def _plan(planner: JointPlanner, *args: object, **kwargs: object) -> Plan | Refusal:
+def _plan(
+    planner: JointPlanner,
+    start: JointState,
+    target_position: FloatArray,
+    target_velocity: FloatArray | None = None,
+    arrive_in_s: float | None = None,
+    start_time_s: float = 0.0,
+) -> Plan | Refusal:
     """``planner.plan``, with a Ruckig failure on one candidate taken as a refusal
     (``planner_error``): the next candidate may well be fine."""
     try:
-        return planner.plan(*args, **kwargs)  # type: ignore[arg-type]
+        return planner.plan(start, target_position, target_velocity, arrive_in_s, start_time_s)
     except PlanningError as exc:
-        return Refusal("planner_error", str(exc))
+        return Refusal(Reason.PLANNER_ERROR, str(exc))
 
 
 class StrikingError(RobotTTError):
@@ -263,15 +257,15 @@ class Striker:
         facing = np.array([1.0, 0.0, 0.0])
         nominal = np.array([config.nominal_hit_m[0], 0.0, config.nominal_hit_m[2]])
         strike = self.ik.solve(nominal - self._offset * facing, facing, seed, hold=(0, slide))
-        if not strike.success:
+        if isinstance(strike, Refusal):
             raise StrikingError(
-                f"the striking posture (a ball at {config.nominal_hit_m}) is out of reach: "
-                "check the robot description"
+                f"the striking posture (a ball at {config.nominal_hit_m}) is out of reach "
+                f"({strike.detail}): check the robot description"
             )
         self._strike_seed: FloatArray = strike.q
         self.ready: FloatArray = strike.q.copy()
         self.ready[slide] = config.ready_slide_m
-        self.rejections: dict[str, int] = dict.fromkeys(REASONS, 0)
+        self.rejections: dict[Reason, int] = dict.fromkeys(Reason, 0)
         """Every candidate refused so far, by reason."""
 
     def ready_posture(self, carriage_y_m: float = 0.0) -> FloatArray:
@@ -281,8 +275,9 @@ class Striker:
         q[0] = float(np.clip(carriage_y_m, lim.lower[0] + 0.05, lim.upper[0] - 0.05))
         return q
 
-    def _refuse(self, reason: str) -> None:
-        self.rejections[reason] += 1
+    def _refuse(self, refusal: Refusal) -> Refusal:
+        self.rejections[refusal.reason] += 1
+        return refusal
 
     def _torque_ok(self, plan: Plan) -> bool:
         lim, step = self.robot.limits, self.config.torque_check_step_s
@@ -374,8 +369,9 @@ class Striker:
         previous: Stroke | None = None,
         max_candidates: int = 8,
         ball_spin_radps: ArrayLike = (0.0, 0.0, 0.0),
-    ) -> Stroke | None:
-        """The first candidate that can be played from ``now`` at ``impact_time_s``, or None.
+    ) -> Stroke | Refusal:
+        """The first candidate that can be played from ``now`` at ``impact_time_s``, or why
+        the last one tried was refused (each refusal is counted in :attr:`rejections`).
 
         Args:
             now, now_s: The arm's planned state and the time, s.
@@ -396,11 +392,12 @@ class Striker:
         w_in = np.asarray(ball_spin_radps, dtype=float)
         lim, c = self.robot.limits, self.config
         arrive_in = impact_time_s - now_s
+        refused = Refusal(Reason.NO_CANDIDATES)
         for k, target in enumerate(candidates):
             if k >= max_candidates:
                 break
             if previous is None and not target.serve and not self.screen(hit, v_in, target):
-                self._refuse("screened")
+                refused = self._refuse(Refusal(Reason.SCREENED))
                 continue
             same = previous is not None and np.array_equal(
                 previous.target.target_xy_m, target.target_xy_m
@@ -409,18 +406,15 @@ class Striker:
                 shot, racket, spin_out = self._shot(
                     hit, v_in, w_in, target, previous if same else None
                 )
-            except ShootingError:
-                self._refuse("no_shot")
+            except ShootingError as exc:
+                refused = self._refuse(Refusal(Reason.NO_SHOT, str(exc)))
                 continue
             normal = racket.normal_world
-            try:
-                ik = self._solve_ik(
-                    hit - self._offset * normal, normal, hit, previous if same else None
-                )
-            except IKError:  # OSQP gave up on this target: the next candidate may be fine
-                ik = None
-            if ik is None or not ik.success:
-                self._refuse("unreachable")
+            ik = self._solve_ik(
+                hit - self._offset * normal, normal, hit, previous if same else None
+            )
+            if isinstance(ik, Refusal):
+                refused = self._refuse(ik)
                 continue
             gantry = (0, self._slide) if same and previous is not None else ()
             qd = self.impact_velocity(
@@ -429,21 +423,21 @@ class Striker:
                 {j: float(previous.qd_impact[j]) for j in gantry} if previous is not None else None,
             )
             if np.any(np.abs(qd) > c.velocity_fraction * lim.velocity):
-                self._refuse("too_fast")
+                refused = self._refuse(Refusal(Reason.TOO_FAST))
                 continue
             plan = _plan(self.planner, now, ik.q, qd, arrive_in_s=arrive_in, start_time_s=now_s)
             if isinstance(plan, Refusal):
-                self._refuse(plan.reason)
+                refused = self._refuse(plan)
                 continue
             if not self._torque_ok(plan):
-                self._refuse("torque")
+                refused = self._refuse(Refusal(Reason.TORQUE, "on the way to the impact"))
                 continue
             follow = self._follow_through(ik.q, qd, impact_time_s)
-            if isinstance(follow, str):
-                self._refuse(follow)
+            if isinstance(follow, Refusal):
+                refused = self._refuse(follow)
                 continue
             if not (self._clear_of_table(plan) and self._clear_of_table(follow)):
-                self._refuse("table")
+                refused = self._refuse(Refusal(Reason.TABLE))
                 continue
             return Stroke(
                 target=target,
@@ -458,7 +452,7 @@ class Striker:
                 plan=plan,
                 follow_through=follow,
             )
-        return None
+        return refused
 
     def correct_stroke(
         self,
@@ -468,7 +462,7 @@ class Striker:
         ball_position_m: ArrayLike,
         ball_velocity_mps: ArrayLike,
         ball_spin_radps: ArrayLike = (0.0, 0.0, 0.0),
-    ) -> Stroke | None:
+    ) -> Stroke | Refusal:
         """A late correction of ``previous``: only the wrist turns the blade.
 
         Close to the impact a full re-plan is often too late for the gantry and
@@ -477,22 +471,24 @@ class Striker:
         other joint's impact position and velocity and the impact time,
         re-solves the shot and the blade normal for the new prediction, and
         turns the normal with the three wrist joints (Gauss-Newton on the
-        angular Jacobian). Refused (None) if the turn is not reached, if the
+        angular Jacobian). Refused if the turn is not reached, if the
         blade centre then misses the new hitting point or its velocity the new
         shot's by more than ``correction_tolerance_m`` and
         ``correction_tolerance_mps`` (the wrist cannot carry the blade to a
-        ball that has moved), or if the move fails a check.
+        ball that has moved), or if the move fails a check. Its refusals are not
+        counted in :attr:`rejections` (they are not candidates of a decision).
         """
         hit = np.asarray(ball_position_m, dtype=float)
         v_in = np.asarray(ball_velocity_mps, dtype=float)
         w_in = np.asarray(ball_spin_radps, dtype=float)
         c = self.config
-        if np.linalg.norm(hit - previous.hit_point_m) > 2.0 * c.correction_tolerance_m:
-            return None  # far beyond what turning the blade can make up
+        moved = float(np.linalg.norm(hit - previous.hit_point_m))
+        if moved > 2.0 * c.correction_tolerance_m:  # far beyond what turning the blade makes up
+            return Refusal(Reason.UNREACHABLE, f"the ball moved {moved:.3f} m: beyond the wrist")
         try:
             shot, racket, spin_out = self._shot(hit, v_in, w_in, previous.target, previous)
-        except ShootingError:
-            return None
+        except ShootingError as exc:
+            return Refusal(Reason.NO_SHOT, str(exc))
         lim, margin = self.robot.limits, self.ik.config.limit_margin
         wrist = self._wrist
         q = previous.q_impact.copy()
@@ -507,7 +503,7 @@ class Striker:
             q[wrist] += np.linalg.lstsq(jac, across @ turn, rcond=None)[0]
             q[wrist] = np.clip(q[wrist], lim.lower[wrist] + margin, lim.upper[wrist] - margin)
         else:
-            return None
+            return Refusal(Reason.UNREACHABLE, "the wrist does not reach the blade's new normal")
         centre, _ = self.robot.racket_pose(q)
         blade_velocity = self.robot.racket_jacobian(q)[:3] @ previous.qd_impact
         if (
@@ -516,7 +512,7 @@ class Striker:
             or np.linalg.norm(blade_velocity - racket.velocity_world_mps)
             > c.correction_tolerance_mps
         ):
-            return None
+            return Refusal(Reason.UNREACHABLE, "the wrist alone cannot carry the blade there")
         plan = _plan(
             self.planner,
             now,
@@ -525,13 +521,15 @@ class Striker:
             arrive_in_s=previous.impact_time_s - now_s,
             start_time_s=now_s,
         )
-        if isinstance(plan, Refusal) or not self._torque_ok(plan):
-            return None
+        if isinstance(plan, Refusal):
+            return plan
+        if not self._torque_ok(plan):
+            return Refusal(Reason.TORQUE, "on the way to the impact")
         follow = self._follow_through(q, previous.qd_impact, previous.impact_time_s)
-        if isinstance(follow, str):
-            return None
+        if isinstance(follow, Refusal):
+            return follow
         if not (self._clear_of_table(plan) and self._clear_of_table(follow)):
-            return None
+            return Refusal(Reason.TABLE)
         return replace(
             previous,
             hit_point_m=hit,
@@ -599,23 +597,25 @@ class Striker:
             raise ShootingError("the shot and the spin the racket gives it do not settle")
         return shot, racket, spin
 
-    def _follow_through(self, q: FloatArray, qd: FloatArray, impact_time_s: float) -> Plan | str:
+    def _follow_through(
+        self, q: FloatArray, qd: FloatArray, impact_time_s: float
+    ) -> Plan | Refusal:
         """The brake from the impact back to ready: as gently as the room allows
         (the arm's shoulder carries the slide's deceleration, on top of gravity)."""
         start, ready = JointState(q, qd, np.zeros_like(qd)), self.ready_posture(float(q[0]))
-        reason = "no_follow_through"
+        refused = Refusal(Reason.NO_FOLLOW_THROUGH)
         for planner in self._braking:
             follow = _plan(planner, start, ready, start_time_s=impact_time_s)
             if isinstance(follow, Refusal):
                 continue
             if self._torque_ok(follow):
                 return follow
-            reason = "torque"
-        return reason
+            refused = Refusal(Reason.TORQUE, "in the follow-through")
+        return refused
 
     def _solve_ik(
         self, centre: FloatArray, normal: FloatArray, hit: FloatArray, previous: Stroke | None
-    ) -> IKResult:
+    ) -> IKResult | Refusal:
         if previous is not None:  # a re-plan starts from the stroke it corrects
             return self.ik.solve(centre, normal, previous.q_impact)
         seed = self._strike_seed.copy()
@@ -629,15 +629,20 @@ class Striker:
         now_s: float,
         carriage_y_m: float | None = None,
         hurry: bool = False,
-    ) -> Plan | None:
+    ) -> Plan | Refusal:
         """The move to the ready posture with the carriage at ``carriage_y_m``
         (default: where it is), as gently as it can be made within the limits
         and torques; with ``hurry``, as fast (each joint on its own, so that
-        the carriage does not wait for the arm: see ``ready_fractions``). None
-        if no such move was found (keep the current plan)."""
+        the carriage does not wait for the arm: see ``ready_fractions``). A
+        refusal (the last planner's) if no such move was found: keep the current plan."""
         y = float(now.position[0]) if carriage_y_m is None else carriage_y_m
+        refused = Refusal(Reason.NO_CANDIDATES)
         for planner in self._hurry if hurry else self._braking:
             plan = _plan(planner, now, self.ready_posture(y), start_time_s=now_s)
-            if isinstance(plan, Plan) and self._torque_ok(plan):
+            if isinstance(plan, Refusal):
+                refused = plan
+            elif self._torque_ok(plan):
                 return plan
-        return None
+            else:
+                refused = Refusal(Reason.TORQUE, "on the way to the ready posture")
+        return refused

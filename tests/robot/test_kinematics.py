@@ -7,6 +7,7 @@ import pytest
 
 from robot_tt.robot.ik import RacketIK
 from robot_tt.robot.kinematics import KinematicsError, RobotModel
+from robot_tt.robot.refusal import Reason, Refusal
 
 
 @pytest.fixture(scope="module")
@@ -67,17 +68,21 @@ def test_ik_reaches_reachable_targets_within_limits(
     for _ in range(40):
         p, r = robot.racket_pose(random_q(robot, rng))
         result = ik.solve(p, r[:, 2], start)
-        assert np.all(result.q >= robot.limits.lower) and np.all(result.q <= robot.limits.upper)
-        if result.success:
+        if isinstance(result, Refusal):
+            assert result.reason is Reason.UNREACHABLE and "from the target" in result.detail
+        else:
+            assert np.all(result.q >= robot.limits.lower) and np.all(result.q <= robot.limits.upper)
             solved += 1
             got_p, got_r = robot.racket_pose(result.q)
             assert np.linalg.norm(got_p - p) < 1e-4 and got_r[:, 2] @ r[:, 2] > np.cos(1e-3)
     assert solved >= 36
 
 
-def test_out_of_reach_is_a_result_not_an_error(robot: RobotModel) -> None:
+def test_out_of_reach_is_a_refusal_not_an_error(robot: RobotModel) -> None:
     result = RacketIK(robot).solve([2.0, 0.0, 0.3], [-1.0, 0.0, 0.0], robot.neutral())
-    assert not result.success and result.position_error_m > 1.0
+    assert isinstance(result, Refusal) and result.reason is Reason.UNREACHABLE
+    stays_m = float(result.detail.split(" m from")[0].split()[-1])
+    assert stays_m > 1.0  # the target is 2 m down the table
 
 
 def test_bad_configurations_and_descriptions_are_refused(robot: RobotModel, tmp_path) -> None:  # type: ignore[no-untyped-def]

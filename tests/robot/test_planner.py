@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from robot_tt.robot.kinematics import RobotModel
-from robot_tt.robot.planner import JointPlanner, JointState, Plan, PlanningError, Refusal
+from robot_tt.robot.planner import JointPlanner, JointState, Plan, PlanningError
+from robot_tt.robot.refusal import Reason, Refusal
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +43,7 @@ def test_every_accepted_plan_respects_every_limit(
         plan = planner.plan(start, target, velocity, arrive_in_s=deadline, start_time_s=1.0)
         if isinstance(plan, Refusal):
             refused += 1
-            assert plan.reason in ("late", "position_limits")
+            assert plan.reason in (Reason.LATE, Reason.POSITION_LIMITS) and plan.detail
             continue
         accepted += 1
         assert plan.duration_s == pytest.approx(deadline, abs=1e-6)  # on time, exactly
@@ -66,7 +67,7 @@ def test_an_impossible_deadline_is_refused_not_silently_late(robot: RobotModel) 
     quick = planner.plan(start, target)
     assert isinstance(quick, Plan)
     refused = planner.plan(start, target, arrive_in_s=0.5 * quick.duration_s)
-    assert isinstance(refused, Refusal) and refused.reason == "late"
+    assert isinstance(refused, Refusal) and refused.reason is Reason.LATE
     slower = planner.plan(start, target, arrive_in_s=1.5 * quick.duration_s)
     assert isinstance(slower, Plan) and slower.duration_s == pytest.approx(1.5 * quick.duration_s)
 
@@ -83,7 +84,7 @@ def test_a_plan_that_overshoots_a_position_limit_is_refused(robot: RobotModel) -
     assert isinstance(plan, Plan)
     # ... but from there, stopping overshoots the limit: Ruckig alone would allow it.
     after = planner.plan(plan.at(plan.end_time_s), q)
-    assert isinstance(after, Refusal) and after.reason == "position_limits"
+    assert isinstance(after, Refusal) and after.reason is Reason.POSITION_LIMITS
 
 
 def test_invalid_input_is_an_error(robot: RobotModel) -> None:

@@ -14,7 +14,8 @@ from robot_tt.core.geometry import ITTF_TABLE
 from robot_tt.robot.agent import AgentConfig
 from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState, Plan
-from robot_tt.robot.striking import REASONS, Striker, StrikerConfig, StrikingError, StrokeTarget
+from robot_tt.robot.refusal import Reason, Refusal
+from robot_tt.robot.striking import Striker, StrikerConfig, StrikingError, Stroke, StrokeTarget
 from sim.drill import DrillConfig, drill_balls, run_drill, summarize
 from sim.world import TableWorld
 from strategy.synthetic import expert_weights
@@ -52,7 +53,7 @@ def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: S
     for hit, v_in, w_in in real_hits(12):
         start = JointState.at_rest(striker.ready_posture(float(hit[1])))
         stroke = striker.plan_stroke(start, 0.0, 0.5, hit, v_in, CANDIDATES, ball_spin_radps=w_in)
-        if stroke is None:
+        if isinstance(stroke, Refusal):
             continue
         accepted += 1
         # The blade is where the ball will be, facing the planned normal, at the impact time.
@@ -110,7 +111,7 @@ def test_a_served_ball_bounces_on_the_own_court_then_on_the_target(striker: Stri
     ]
     start = JointState.at_rest(striker.ready_posture(0.2))
     stroke = striker.plan_stroke(start, 0.0, t_hit, hit, v_in, targets, max_candidates=4)
-    assert stroke is not None
+    assert isinstance(stroke, Stroke), stroke
     v_out, w_out = impact(
         v_in,
         np.zeros(3),
@@ -133,10 +134,10 @@ def test_an_impossible_deadline_is_refused_with_reasons(striker: Striker) -> Non
     stroke = striker.plan_stroke(
         start, 0.0, 0.05, hit, v_in, CANDIDATES, ball_spin_radps=w_in, max_candidates=99
     )
-    assert stroke is None
-    refused = {k: striker.rejections[k] - before[k] for k in REASONS}
+    assert isinstance(stroke, Refusal)
+    refused = {k: striker.rejections[k] - before[k] for k in Reason}
     assert sum(refused.values()) == len(CANDIDATES)
-    assert refused["late"] > 0
+    assert refused[Reason.LATE] > 0
 
 
 def test_a_short_return_is_a_low_shot_the_shoulder_barely_turns_for(striker: Striker) -> None:
@@ -146,7 +147,7 @@ def test_a_short_return_is_a_low_shot_the_shoulder_barely_turns_for(striker: Str
     start = JointState.at_rest(striker.ready_posture(float(hit[1])))
     target = StrokeTarget(np.array([0.41, -0.5]), 4.3)
     stroke = striker.plan_stroke(start, 0.0, 0.6, hit, v_in, [target])
-    assert stroke is not None
+    assert isinstance(stroke, Stroke), stroke
     v = stroke.ball_velocity_out_world_mps
     assert np.degrees(np.arctan2(v[2], np.hypot(v[0], v[1]))) < 30.0
     shoulder = striker.robot.joint_names.index("panda_joint2")
@@ -163,12 +164,12 @@ def test_a_late_correction_only_turns_the_wrist(striker: Striker) -> None:
     hit, v_in, w_in = real_hits(3)[2]
     start = JointState.at_rest(striker.ready_posture(float(hit[1])))
     stroke = striker.plan_stroke(start, 0.0, 0.5, hit, v_in, CANDIDATES, ball_spin_radps=w_in)
-    assert stroke is not None
+    assert isinstance(stroke, Stroke), stroke
     now = 0.4
     # The prediction, sharper: the ball a little elsewhere, coming in a little differently.
     moved, v_new = hit + np.array([0.0, 0.003, 0.003]), v_in + np.array([0.0, 0.3, 0.2])
     fixed = striker.correct_stroke(stroke, stroke.plan.at(now), now, moved, v_new, w_in)
-    assert fixed is not None and fixed.impact_time_s == stroke.impact_time_s
+    assert isinstance(fixed, Stroke) and fixed.impact_time_s == stroke.impact_time_s
     assert np.array_equal(fixed.qd_impact, stroke.qd_impact)
     assert np.allclose(fixed.q_impact[:6], stroke.q_impact[:6])  # gantry, joints 1-4
     centre, rot = striker.robot.racket_pose(fixed.q_impact)
@@ -180,7 +181,8 @@ def test_a_late_correction_only_turns_the_wrist(striker: Striker) -> None:
     assert np.array_equal(fixed.hit_point_m, moved)
     # A ball that has moved away cannot be met by turning the wrist: refused.
     far = hit + np.array([0.0, 0.1, 0.0])
-    assert striker.correct_stroke(stroke, stroke.plan.at(now), now, far, v_in, w_in) is None
+    refused = striker.correct_stroke(stroke, stroke.plan.at(now), now, far, v_in, w_in)
+    assert isinstance(refused, Refusal) and refused.reason is Reason.UNREACHABLE
 
 
 def test_the_drill_returns_real_balls_within_the_limits(drill_keys: tuple[str, ...]) -> None:
