@@ -1,12 +1,22 @@
 """robot_tt: a simulated table tennis robot with a strategy learned by inverse RL.
 
-The core of the package (``robot_tt.core.geometry``, ``robot_tt.core.rules``,
-``robot_tt.core.ball`` and ``robot_tt.core.ball_data``) is pure numpy and shared by the
-simulator, the strategy and the robot's own predictors.
+The project's packages are layers, and imports run one way (lowest first;
+``tests/test_layers.py`` enforces it):
 
-World frame (see DESIGN.md section 3): origin at the centre of the table
-surface, x along the table from the robot's end (x < 0) to the opponent's end
-(x > 0), y across the table to the robot's left, z up. SI units everywhere.
+1. :mod:`robot_tt.core`: the numpy facts of the game (the ball and its flight,
+   contacts, the table, the laws, shots, the real ball data);
+2. :mod:`strategy`: the paper's MDP, reward features and weights, return
+   selection and the IRL methods (MMG, MMS, RE);
+3. :mod:`robot_tt.robot`: the robot's own computer (kinematics, IK, Ruckig
+   plans, strokes, the ball tracker, the controller and the agent that ties
+   them together, :class:`robot_tt.robot.agent.RobotAgent`);
+4. :mod:`sim`: the MuJoCo world, the players, the referee and the scenarios;
+5. :mod:`robot_tt.app`: the ``robot-tt`` command and its plots.
+
+This module holds only the version and the root exception of the robot_tt
+package. Frames and units: ``docs/architecture.md`` (SI units everywhere; the
+world frame has its origin at the centre of the table surface, x from the
+robot's end to the opponent's, y to the robot's left, z up).
 """
 
 from __future__ import annotations
