@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robot_tt.core.ballistics import drag_free_shots
 from robot_tt.core.geometry import Side
 from robot_tt.core.rules import ITTF_RULES
 from sim import SimError
@@ -51,7 +52,6 @@ from sim.player import (
     strategy_policy,
 )
 from sim.rally import UNFINISHED, rally_world
-from strategy.ballistics import direct_shots
 from strategy.demos import CONDITIONS, Demonstrations, write_demonstrations
 from strategy.features import FEATURE_NAMES
 from strategy.mdp import Actions, States
@@ -283,7 +283,7 @@ def _stroke_rows(
         else:  # it did not land on the opponent's court: the bounce it aimed at
             target, speed = s.intended.target_xy_m, s.intended.speed_mps
             hit = s.hit_point_m if s.hit_point_m is not None else np.array([-1.6, 0.0, 0.25])
-            shot = direct_shots(hit, target, speed)
+            shot = drag_free_shots(hit, target, speed)
             angle_y = float(shot.angle_y_rad[0])
             angle_z = float(np.nan_to_num(shot.angle_z_rad[0], nan=0.3))
         out.append(

@@ -37,13 +37,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState, impact, propagate
+from robot_tt.core.ballistics import direct_speed_band_mps
 from robot_tt.core.contact import ContactEvent, Surface
 from robot_tt.core.flight import APEX, NET, PLANE, fly
 from robot_tt.core.geometry import ITTF_TABLE, Side
 from robot_tt.core.shooting import (
     RacketState,
     ShootingError,
-    direct_speed_band_mps,
     outgoing_velocity,
     racket_with_spin,
     serve_velocity,

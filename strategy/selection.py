@@ -2,7 +2,7 @@
 
 Candidates are bounce points on the opponent's court (a grid) times bounce
 speeds; their bounce angles come from the drag-free shot from the hitting
-point (:mod:`strategy.ballistics`), and candidates that cannot reach or do not
+point (:func:`robot_tt.core.ballistics.drag_free_shots`), and candidates that cannot reach or do not
 clear the net by a margin are dropped. The rest are scored by the reward
 ``w^T f(s, a)`` or, given an :class:`ExecutionNoise`, by the expected reward
 under the player's landing scatter::
@@ -28,9 +28,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import ndtr
 
+from robot_tt.core.ballistics import drag_free_shots
 from robot_tt.core.geometry import ITTF_TABLE
 from strategy import StrategyError
-from strategy.ballistics import direct_shots
 from strategy.features import TERMINAL, features
 from strategy.mdp import Actions, States
 from strategy.weights import RewardWeights
@@ -124,7 +124,7 @@ def candidate_actions(hitting_point_m: ArrayLike, grid: CandidateGrid = Candidat
     gx, gy, gv = np.meshgrid(xs, ys, speeds, indexing="ij")
     targets = np.column_stack([gx.ravel(), gy.ravel()])
     v = gv.ravel()
-    shots = direct_shots(np.asarray(hitting_point_m, dtype=float), targets, v / grid.drag_allowance)
+    shots = drag_free_shots(hitting_point_m, targets, v, drag_allowance=grid.drag_allowance)
     ok = shots.feasible & (np.nan_to_num(shots.net_clearance_m, nan=-1.0) >= grid.net_margin_m)
     return Actions(targets[ok], v[ok], shots.angle_y_rad[ok], shots.angle_z_rad[ok])
 

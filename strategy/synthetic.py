@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from robot_tt.core.ballistics import drag_free_shots
 from robot_tt.core.geometry import ITTF_TABLE
-from strategy.ballistics import direct_shots
 from strategy.demos import CONDITIONS, Demonstrations
 from strategy.features import FEATURE_NAMES, N_FEATURES, features
 from strategy.mdp import Actions, RallyState, States
@@ -119,11 +119,11 @@ def random_candidates(
             ]
         )
         v = rng.uniform(4.0, 13.0, todo.size)
-        v = np.maximum(v, 1.001 * direct_shots(rows[todo], xy, v).min_speed_mps)
-        clear = direct_shots(rows[todo], xy, v).net_clearance_m >= net_margin_m
+        v = np.maximum(v, 1.001 * drag_free_shots(rows[todo], xy, v).slowest_mps)
+        clear = drag_free_shots(rows[todo], xy, v).net_clearance_m >= net_margin_m
         targets[todo], speeds[todo] = xy, v
         found[todo] = np.nan_to_num(clear, nan=0.0).astype(bool)
-    shots = direct_shots(rows, targets, speeds)
+    shots = drag_free_shots(rows, targets, speeds)
     return Actions(targets, speeds, shots.angle_y_rad, np.nan_to_num(shots.angle_z_rad, nan=0.3))
 
 

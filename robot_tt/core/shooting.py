@@ -17,16 +17,17 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robot_tt import RobotTTError
 from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, impact
+from robot_tt.core.ballistics import (
+    ShootingError,
+    direct_flight_time,
+    direct_speed_band_mps,
+    launch_velocity,
+    reach,
+)
 from robot_tt.core.flight import DIRECT, SERVE, Launch, launch, racket_inversion
-from robot_tt.core.geometry import ITTF_TABLE, TableGeometry
 
 FloatArray = NDArray[np.float64]
-
-
-class ShootingError(RobotTTError):
-    """No shot reaches the requested target (too slow, too far, or into the net)."""
 
 
 @dataclass(frozen=True)
@@ -48,121 +49,16 @@ class Shot:
     bounce_velocity_world_mps: FloatArray
 
 
-def vacuum_velocity(
-    hit_point_m: ArrayLike,
-    target_xy_m: ArrayLike,
-    bounce_speed_mps: float,
-    model: BallModel,
-    drag_allowance: float = 1.0,
-    net_clearance_m: float = 0.01,
-    table: TableGeometry = ITTF_TABLE,
-) -> FloatArray:
-    """The drag-free launch velocity (m/s) of the low, direct shot to ``target_xy_m``
-    at ``bounce_speed_mps / drag_allowance``: a quick estimate, and a start for
-    :func:`outgoing_velocity`'s Newton.
-
-    Drag slows a ball by 5 to 15 % by its bounce, so a ``drag_allowance`` of
-    about 0.9 aims the drag-free shot at the pace the real one has before drag
-    takes it; Newton then stays on the low branch. A flight flatter than the
-    flattest that clears the net by ``net_clearance_m``
-    (:func:`direct_speed_band_mps`) gives way to that one. Below the slowest
-    drag-free bounce speed to that target there is no drag-free shot: this
-    gives the slowest one, the flight of the least launch speed (or again the
-    flattest that clears the net, if that is longer). From the slowest shot
-    Newton may well end on the high branch: a lob that leaves at 45 to 50
-    degrees and needs the blade opened about 30 degrees (the shoulder turned
-    0.4 rad), where the low shot at the same bounce speed leaves at 15 to 25
-    degrees.
-    """
-    if not 0.0 < drag_allowance <= 1.0:
-        raise ShootingError(f"the drag allowance must be in (0, 1], not {drag_allowance}")
-    hit = np.asarray(hit_point_m, dtype=float)
-    target = np.asarray(target_xy_m, dtype=float)
-    g, r = model.gravity_mps2, model.ball.radius_m
-    speed = float(bounce_speed_mps) / drag_allowance
-    d = target - hit[:2]
-    distance = float(np.linalg.norm(d))
-    drop = float(hit[2]) - r
-    # The bounce speed squared, (D/t)^2 + (drop/t + g t/2)^2, is least at this flight
-    # time and falls all the way to it: the low shot's time is the root below it.
-    t_least = float(np.sqrt(2.0 * np.hypot(distance, drop) / g))
-    t = t_least
-    if (distance / t_least) ** 2 + (drop / t_least + 0.5 * g * t_least) ** 2 < speed**2:
-        t = _direct_time(distance, drop, speed, g, t_least)
-    t = max(t, _flattest_time(hit, target, net_clearance_m, g, r, table))
-    return np.array([d[0] / t, d[1] / t, -(drop / t) + 0.5 * g * t])
-
-
-def _direct_time(distance: float, drop: float, speed: float, g: float, longest: float) -> float:
-    """The direct flight time below ``longest`` whose drag-free bounce speed is ``speed``
-    (the short branch, where the speed falls as the flight lengthens), by bisection."""
-    lo, hi = 1e-3, longest
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        v2 = (distance / mid) ** 2 + (drop / mid + 0.5 * g * mid) ** 2
-        lo, hi = (mid, hi) if v2 > speed**2 else (lo, mid)
-    return 0.5 * (lo + hi)
-
-
-def _flattest_time(
-    hit: FloatArray,
-    target: FloatArray,
-    net_clearance_m: float,
-    g: float,
-    r: float,
-    table: TableGeometry,
-) -> float:
-    """The shortest drag-free flight from ``hit`` to ``target`` whose ball centre passes
-    ``net_clearance_m`` over the net top (plus a radius) at ``x = 0``, s (1 ms if
-    the flight does not cross the net line): a longer one arcs higher."""
-    if hit[0] * target[0] >= 0.0:
-        return 1e-3
-    z0, z1 = float(hit[2]), r
-    s = -hit[0] / (target[0] - hit[0])  # fraction of the way at the net line
-    need = table.net_height_m + r + net_clearance_m - (z0 + (z1 - z0) * s)
-    return float(np.sqrt(max(2.0 * need / (g * s * (1.0 - s)), 1e-6)))
-
-
 def _vacuum_guess(
-    hit: FloatArray, target_xy: FloatArray, speed: float, g: float, r: float
+    hit: FloatArray, target_xy: FloatArray, speed: float, model: BallModel
 ) -> FloatArray:
-    d = target_xy - hit[:2]
-    dist = float(np.linalg.norm(d))
-    drop = hit[2] - r
-    # The direct flight time whose bounce speed matches (short branch), by bisection.
-    t = _direct_time(dist, drop, speed, g, max(0.05, 2.0 * dist / max(speed, 0.5) + 0.5))
-    horizontal = d / t
-    vz = -(drop / t) + 0.5 * g * t
-    return np.array([horizontal[0], horizontal[1], vz])
-
-
-def direct_speed_band_mps(
-    hit_point_m: ArrayLike,
-    target_xy_m: ArrayLike,
-    net_clearance_m: float = 0.01,
-    model: BallModel = DEFAULT_BALL_MODEL,
-    table: TableGeometry = ITTF_TABLE,
-) -> tuple[float, float]:
-    """Drag-free estimate of the slowest and fastest bounce speeds of shots that clear the net.
-
-    For fixed end points, a longer flight arcs higher: the vacuum parabola whose
-    centre passes ``net_clearance_m`` above the net top (plus a ball radius) at
-    ``x = 0`` is the flattest allowed one, and its bounce speed the fastest;
-    the slowest is the least bounce speed over all longer flights (up to 3 s).
-    A shot that does not cross the net line has no fastest (infinity). Drag
-    makes both true bounds lower: on this table by about 5 % (slowest) and
-    10 to 15 % (fastest).
-    """
-    hit = np.asarray(hit_point_m, dtype=float)
-    target = np.asarray(target_xy_m, dtype=float)
-    g, r = model.gravity_mps2, model.ball.radius_m
-    distance = float(np.linalg.norm(target - hit[:2]))
-    z0, z1 = float(hit[2]), r
-    t_flattest = _flattest_time(hit, target, net_clearance_m, g, r, table)
-    times = np.linspace(t_flattest, max(3.0, t_flattest), 600)
-    speeds = np.hypot(distance / times, (z0 - z1) / times + 0.5 * g * times)
-    fastest = float(speeds[0]) if hit[0] * target[0] < 0.0 else float("inf")
-    return float(speeds.min()), fastest
+    """The drag-free shot at ``speed`` below a long bracket: Newton's start where the
+    caller gives none (a speed below the drag-free band gives a long, high one)."""
+    h, b = hit[None, :], np.asarray(target_xy, dtype=float)[None, :]
+    delta, distance, drop = reach(h, b, model)
+    longest = np.maximum(0.05, 2.0 * distance / max(speed, 0.5) + 0.5)
+    t = direct_flight_time(distance, drop, np.array([speed]), model.gravity_mps2, longest)
+    return launch_velocity(delta, drop, t, model.gravity_mps2)[0]
 
 
 def outgoing_velocity(
@@ -200,14 +96,13 @@ def outgoing_velocity(
             "without drag)"
         )
 
-    g, r = model.gravity_mps2, model.ball.radius_m
     solved = launch(
         hit,
         np.asarray(spin_world_radps, dtype=float),
         (
             np.asarray(initial_velocity_mps, dtype=float)
             if initial_velocity_mps is not None
-            else _vacuum_guess(hit, target, float(bounce_speed_mps), g, r)
+            else _vacuum_guess(hit, target, float(bounce_speed_mps), model)
         ),
         np.array([target[0], target[1], float(bounce_speed_mps)]),
         DIRECT,
@@ -248,8 +143,7 @@ def serve_velocity(
     direction = (target - hit[:2]) / max(float(np.linalg.norm(target - hit[:2])), 1e-9)
     first = hit[:2] + first_bounce_depth_m * direction
 
-    g, r = model.gravity_mps2, model.ball.radius_m
-    starts = [_vacuum_guess(hit, first, speed, g, r) for speed in (6.0, 8.0, 5.0, 10.0)]
+    starts = [_vacuum_guess(hit, first, speed, model) for speed in (6.0, 8.0, 5.0, 10.0)]
     if initial_velocity_mps is not None:
         starts.insert(0, np.asarray(initial_velocity_mps, dtype=float))
     for start in starts:  # drag-free starts onto the first bounce point

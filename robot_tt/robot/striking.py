@@ -48,6 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
 from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, impact
+from robot_tt.core.ballistics import drag_free_shots
 from robot_tt.core.geometry import ITTF_TABLE
 from robot_tt.core.shooting import (
     RacketState,
@@ -56,7 +57,6 @@ from robot_tt.core.shooting import (
     outgoing_velocity,
     racket_for,
     serve_velocity,
-    vacuum_velocity,
 )
 from robot_tt.robot.ik import IKResult, RacketIK, rotation_onto
 from robot_tt.robot.kinematics import RobotModel
@@ -144,7 +144,7 @@ class StrikerConfig:
         drag_allowance: Share of its pace a ball keeps against drag by its
             bounce: the screen and the shot's Newton start from the low drag-free
             shot at the bounce speed over this
-            (:func:`robot_tt.core.shooting.vacuum_velocity`). From the slowest
+            (:func:`robot_tt.core.ballistics.drag_free_shots`). From the slowest
             drag-free shot instead, Newton found lobs for the short and middle
             returns, whose blade opened about 30 degrees and turned the shoulder
             0.4 rad: too slow to be ready in time.
@@ -341,9 +341,7 @@ class Striker:
         """Whether a return may be playable (a quick, drag-free estimate; see the module)."""
         hit = np.asarray(ball_position_m, dtype=float)
         v_in = np.asarray(ball_velocity_mps, dtype=float)
-        v_out = vacuum_velocity(
-            hit, target.target_xy_m, target.speed_mps, self.model, self.config.drag_allowance
-        )
+        v_out = self._drag_free(hit, target)
         change = v_out - v_in
         n = change / np.linalg.norm(change)
         if float(n[0]) < np.cos(self.config.max_tilt_rad):
@@ -542,6 +540,12 @@ class Striker:
             follow_through=follow,
         )
 
+    def _drag_free(self, hit: FloatArray, target: StrokeTarget) -> FloatArray:
+        """The launch velocity of the low drag-free shot to ``target``, allowing for drag."""
+        return drag_free_shots(
+            hit, target.target_xy_m, target.speed_mps, self.model, self.config.drag_allowance
+        ).launch_velocity_mps[0]
+
     def _shot(
         self,
         hit: FloatArray,
@@ -557,9 +561,7 @@ class Striker:
         spin = np.zeros(3) if previous is None else previous.ball_spin_out_world_radps
         guess = None if previous is None else previous.ball_velocity_out_world_mps
         if guess is None and not target.serve:  # the low shot, allowing for drag: see there
-            guess = vacuum_velocity(
-                hit, target.target_xy_m, target.speed_mps, self.model, self.config.drag_allowance
-            )
+            guess = self._drag_free(hit, target)
         for _ in range(self.config.spin_passes):
             if target.serve:
                 shot = serve_velocity(

@@ -6,17 +6,23 @@ import numpy as np
 import pytest
 
 from robot_tt.core.ball import DEFAULT_BALL_MODEL as M
-from robot_tt.core.ball import BallState, fly_to_first_contact, impact
+from robot_tt.core.ball import BallModel, BallState, fly_to_first_contact, impact
+from robot_tt.core.ballistics import direct_speed_band_mps, drag_free_shots
 from robot_tt.core.geometry import ITTF_TABLE
-from robot_tt.core.shooting import (
-    ShootingError,
-    direct_speed_band_mps,
-    outgoing_velocity,
-    racket_for,
-    vacuum_velocity,
-)
+from robot_tt.core.shooting import ShootingError, outgoing_velocity, racket_for
 
 HIT = np.array([-1.6, 0.1, 0.25])
+
+
+def vacuum_velocity(
+    hit: np.ndarray,
+    target: tuple[float, float],
+    speed: float,
+    model: BallModel = M,
+    drag_allowance: float = 1.0,
+) -> np.ndarray:
+    """The launch velocity of one drag-free shot (Newton's start)."""
+    return drag_free_shots(hit, target, speed, model, drag_allowance).launch_velocity_mps[0]
 
 
 @pytest.mark.parametrize(

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from robot_tt.core.ballistics import drag_free_shots
 from robot_tt.core.geometry import ITTF_TABLE
 from strategy import StrategyError
-from strategy.ballistics import direct_shots
 from strategy.features import FEATURE_NAMES
 from strategy.mdp import Actions
 from strategy.selection import (
@@ -31,7 +31,7 @@ def only(feature: str, value: float = 1.0, terminal: float = 1.0) -> RewardWeigh
 
 
 def test_vacuum_shot_lands_where_aimed() -> None:
-    shots = direct_shots(HIT, [[0.8, 0.3]], [8.0])
+    shots = drag_free_shots(HIT, [[0.8, 0.3]], [8.0])
     t = shots.flight_time_s[0]
     # Recover the launch velocity from the shot and fly it: it lands on the target.
     d = np.array([0.8 - HIT[0], 0.3 - HIT[1]])
@@ -43,7 +43,8 @@ def test_vacuum_shot_lands_where_aimed() -> None:
     speed = np.hypot(np.linalg.norm(u), vz0 - 9.81 * t)
     assert speed == pytest.approx(8.0, rel=1e-6)
     assert shots.angle_y_rad[0] == pytest.approx(np.arctan2(0.3, 2.3))
-    assert not direct_shots(HIT, [[0.8, 0.3]], [1.0]).feasible[0]  # too slow to get there
+    assert np.allclose(shots.launch_velocity_mps[0], [*u, vz0])
+    assert not drag_free_shots(HIT, [[0.8, 0.3]], [1.0]).feasible[0]  # too slow to get there
 
 
 def test_candidates_land_in_and_clear_the_net() -> None:
@@ -51,7 +52,7 @@ def test_candidates_land_in_and_clear_the_net() -> None:
     assert len(a) > 20
     assert np.all((a.target_xy_m[:, 0] > 0) & (a.target_xy_m[:, 0] < ITTF_TABLE.half_length_m))
     assert np.all(np.abs(a.target_xy_m[:, 1]) < ITTF_TABLE.half_width_m)
-    clearance = direct_shots(HIT, a.target_xy_m, a.speed_mps).net_clearance_m
+    clearance = drag_free_shots(HIT, a.target_xy_m, a.speed_mps).net_clearance_m
     assert np.all(clearance >= CandidateGrid().net_margin_m)
 
 
