@@ -5,7 +5,7 @@ opponent's court, prints where each one bounces in MuJoCo and in the model
 alone, and its speed along the table before and after the bounce. Topspin
 keeps more of it. At this shallow incidence the flat and the backspin ball
 slide through the whole impact, so Coulomb friction takes the same speed from
-both; at steeper incidence (see tests/test_ball_model.py) the flat ball reaches
+both; at steeper incidence (see tests/core/test_ball_model.py) the flat ball reaches
 rolling and the backspin ball leaves slower. With ``--png PATH`` it also saves a
 picture of the world at the end of the last flight.
 

@@ -1,6 +1,6 @@
 """A ball camera: the ball centre sampled at a fixed rate, noisy, late, sometimes missing or wrong.
 
-Defaults (DESIGN section 6): robot table tennis systems sample the ball at 125
+Defaults: robot table tennis systems sample the ball at 125
 to 200 Hz with multi-camera position errors of 2 to 7 mm and 10 to 20 ms of
 latency; here 200 Hz, 3 mm per axis, 10 ms, 2 % dropped frames and 0.5 %
 gross outliers (a detection 0.3 m off, as a reflection or the racket's edge

@@ -1,6 +1,7 @@
 """Roll real ball states out in the MuJoCo world and report where they land first.
 
-This is the calibration check of DESIGN.md section 4: rolled out with the right
+This is the calibration check of the ball model (its Magnus slope was chosen
+with it, :class:`robot_tt.core.ball.BallModel`): rolled out with the right
 physics, nearly all real post-hit states land on the half of the table they
 travel towards. The same states are also rolled out with the shared model
 alone, which tells how closely the simulator and the model agree.

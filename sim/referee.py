@@ -1,6 +1,6 @@
 """The referee: decides rallies from the ball's contact events, and keeps the score.
 
-Rally rules (ITTF Laws 2.5 to 2.10; DESIGN section 10), for the two sides of
+Rally rules (ITTF Laws 2.5 to 2.10), for the two sides of
 the world (the robot at x < 0, the opponent at x > 0):
 
 - A serve is struck by the server and must touch the server's court, then,

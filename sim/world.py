@@ -1,6 +1,6 @@
 """The MuJoCo table tennis world: floor, table, net, ball and kinematic rackets.
 
-How the ball is simulated (DESIGN.md section 4):
+How the ball is simulated:
 
 - MuJoCo integrates the ball as a free body under gravity at a 0.5 ms step
   with ``implicitfast``.
@@ -88,7 +88,7 @@ class WorldConfig:
 
     Attributes:
         timestep_s: Physics step; 0.5 ms keeps the ball's flight within a few
-            millimetres of the model over a second (DESIGN section 4).
+            millimetres of the model over a second.
         table: Table, net and floor geometry.
         ball_model: Flight and impact parameters of the ball (shared model).
         racket: Geometry of the virtual players' rackets.

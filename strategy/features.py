@@ -3,8 +3,8 @@
 Every feature is scaled by fixed bounds, never by the data, so that a weight
 file means the same on any data set: each lies in [0, 1], except the
 horizontal bounce angle and the opponent's movement direction, which lie in
-[-1, 1] (DESIGN section 8). Positions are in the deciding player's view of the
-world frame: its opponent's court is x in [0, 1.37] m.
+[-1, 1]. Positions are in the deciding player's view of the world frame
+(``docs/architecture.md``): its opponent's court is x in [0, 1.37] m.
 
 The features, in order (:data:`FEATURE_NAMES`):
 

@@ -1,7 +1,7 @@
 """The three model-free inverse RL methods of Muelling et al. (2014), section 2.2.
 
-All three compare an expert's rallies with non-expert rallies (DESIGN
-section 9); none needs a model of the game:
+All three compare an expert's rallies with non-expert rallies; none needs a
+model of the game:
 
 - :func:`mmg`, maximum margin for game values (Algorithm 2): Abbeel and Ng's
   projection algorithm over the average feature counts of each non-expert
@@ -175,7 +175,7 @@ def mms(
     """Maximum margin of state values (Algorithm 3); returns a unit-norm w.
 
     The state metric is the paper's Gaussian kernel with the data's standard
-    deviation on the diagonal of Sigma, read literally (DESIGN section 9):
+    deviation on the diagonal of Sigma, read literally:
     ``(s - s')^T diag(std)^-1 (s - s')``. Unlike a variance-scaled metric it
     depends on the units of the state (m, m/s, rad), which are fixed here.
     With D the summed differences between the expert's values and the

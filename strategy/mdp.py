@@ -1,4 +1,4 @@
-"""The paper's MDP of table tennis strategy (Muelling et al. 2014, section 2.3; DESIGN section 8).
+"""The paper's MDP of table tennis strategy (Muelling et al. 2014, section 2.3).
 
 A state is what a player knows when it starts its stroke; an action is where
 and how its return should bounce on the opponent's court. Both are given in

@@ -15,10 +15,10 @@ stay a body).
 
 The robot stands 0.5 m behind the robot's end line (x = -1.37 m) with its
 arm's base at the height of the playing surface, facing +x. A two-axis gantry
-carries it (DESIGN section 5): a carriage along y by up to 1 m either way,
-and on it a short slide along x that gives the stroke its pace (the Panda's
-joint speeds alone hold the blade to about 1 m/s along x at hitting height,
-and a return needs 2 to 4 m/s). Joint limits beyond what URDF holds
+carries it (its limits: ``urdf/README.md``): a carriage along y by up to 1 m
+either way, and on it a short slide along x that gives the stroke its pace
+(the Panda's joint speeds alone hold the blade to about 1 m/s along x at
+hitting height, and a return needs 2 to 4 m/s). Joint limits beyond what URDF holds
 (acceleration, jerk) are in ``limits.json`` beside it.
 """
 

@@ -71,13 +71,13 @@ class SurfaceContact:
 class BallModel:
     """Parameters of the ball's flight and impacts.
 
-    Defaults (see DESIGN.md section 4 for the literature ranges): drag
-    coefficient 0.47 (k_d about 0.13 1/m); Magnus slope C_M = 1.0 (k_m about
-    5.7e-3 1/rad; chosen with the real ball states, see ``robot-tt balls``);
-    table restitution 0.90 and friction 0.25 (Nakashima et al. 2010 measured
-    about 0.93 and 0.25); racket restitution 0.80 (inverted rubber, DESIGN
-    section 4) and friction 0.3; the net absorbs almost all of the ball's
-    speed; the floor is a hard floor; a robot's links are hard plastic shells.
+    Defaults: drag coefficient 0.47 (k_d about 0.13 1/m, inside the 0.11 to
+    0.14 1/m the literature gives); Magnus slope C_M = 1.0 (k_m about 5.7e-3
+    1/rad; chosen with the real ball states, see ``robot-tt balls``); table
+    restitution 0.90 and friction 0.25 (Nakashima et al. 2010 measured about
+    0.93 and 0.25); racket restitution 0.80 (inverted rubber) and friction
+    0.3; the net absorbs almost all of the ball's speed; the floor is a hard
+    floor; a robot's links are hard plastic shells.
 
     Attributes:
         ball: Size, mass and inertia of the ball.

@@ -25,7 +25,7 @@ class Gains:
     """Feedback gains on the acceleration level (1/s^2 and 1/s), per joint.
 
     The defaults (400, 40: 20 rad/s, critically damped) kept the joint
-    tracking error below 0.01 rad at a 0.5 ms step (DESIGN section 5).
+    tracking error below 0.01 rad at a 0.5 ms step.
     """
 
     kp: FloatArray = field(default_factory=lambda: np.full(9, 400.0))

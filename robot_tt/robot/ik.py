@@ -10,7 +10,7 @@ where ``e_p`` is the position error (m), ``e_n`` the rotation (rad) that
 turns the current normal ``n`` onto the wanted one, ``J_p`` and ``J_w`` the
 linear and angular rows of the racket Jacobian, and the bounds keep every
 joint inside its limits (with a margin) at every iterate. Damping only, no
-posture term (DESIGN section 7: a posture term in the objective ruined
+posture term (one was tried: a posture term in the objective ruined
 convergence). Warm-started from the previous iterate's solution.
 """
 

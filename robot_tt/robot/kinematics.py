@@ -3,7 +3,7 @@
 Configuration ``q`` (9,): the gantry carriage's position along y (m), the
 slide's along x (m), then the Panda's seven joint angles (rad); velocities and
 accelerations alike. Frames follow the
-world frame of DESIGN section 3; ``T_world_racket`` is the blade centre's pose
+world frame (``docs/architecture.md``); ``T_world_racket`` is the blade centre's pose
 with its z axis along the blade normal (the forehand face).
 """
 

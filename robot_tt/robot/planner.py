@@ -1,13 +1,13 @@
 """Time-optimal joint trajectories with Ruckig, checked: the one module that imports ruckig.
 
 Ruckig gives jerk-limited trajectories that respect velocity, acceleration and
-jerk limits, but two of its behaviours must be guarded (DESIGN, traps):
+jerk limits, but two of its behaviours must be guarded:
 
 - it ignores position limits: every plan is sampled every 2 ms and its
   per-joint position extrema are taken as well, and both are checked against
   the limits (less a margin). The sampling is not redundant: with a target
   velocity and a stretched duration, the extrema Ruckig 0.19 reports were
-  seen to miss an overshoot by 7 mm (``tests/test_planner.py`` samples
+  seen to miss an overshoot by 7 mm (``tests/robot/test_planner.py`` samples
   accepted plans at 0.5 ms);
 - asked to arrive at a time it cannot make, it silently arrives later: every
   plan's duration is checked against the requested one.

@@ -37,7 +37,7 @@ def test_drag_at_10mps_matches_formula() -> None:
     after = propagate(BallState([0.0, 0.0, 2.0], v), 1e-3, flat, dt_s=1e-4).state.velocity_world_mps
     measured = (10.0 - after[0]) / 1e-3
     assert measured == pytest.approx(expected, rel=0.05)
-    # The literature range of DESIGN section 4.
+    # The range the literature gives (C_d about 0.39 to 0.49 for this ball).
     assert 0.11 <= M.drag_k_per_m <= 0.14
 
 

@@ -1,4 +1,4 @@
-"""Real rally states rolled out land where real balls do (DESIGN section 4)."""
+"""Real rally states rolled out land where real balls do."""
 
 from __future__ import annotations
 
