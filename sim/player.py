@@ -1,4 +1,4 @@
-"""Virtual players: a body, a racket hand and a stroke with human-like limits (DESIGN section 10).
+"""Virtual players: a body, a racket hand and a stroke with human-like limits.
 
 A virtual player stands behind its end line and moves along it with a
 reaction time and bounded speed and acceleration. When the other player

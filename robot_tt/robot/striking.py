@@ -1,4 +1,4 @@
-"""From a predicted ball and a chosen return to a checked joint plan (DESIGN section 7).
+"""From a predicted ball and a chosen return to a checked joint plan.
 
 For one candidate return (bounce point and speed on the opponent's court),
 :meth:`Striker.plan_stroke`:
