@@ -1,12 +1,12 @@
-"""Inverse ballistics and impact inversion on the shared ball model (DESIGN section 7).
+"""Inverse ballistics and impact inversion on the shared ball model.
 
 Given where the ball is struck and where and how fast it should bounce on the
 other court, :func:`outgoing_velocity` (for a serve, :func:`serve_velocity`)
 finds the velocity it must leave the racket with, shooting on the full flight
 model (drag, Magnus with the given spin; flown by :mod:`robot_tt.core.flight`).
 :func:`racket_for` finds the racket normal and velocity that turn the incoming
-ball into that outgoing one: first with the frictionless closed form of DESIGN
-section 7, then corrected through the model's own impact (which has friction),
+ball into that outgoing one: first with a frictionless closed form,
+then corrected through the model's own impact (which has friction),
 so that the ball really leaves as wanted. Pure numpy.
 """
 
@@ -81,7 +81,7 @@ def outgoing_velocity(
     drag-free solution. The ball must pass at least ``net_clearance_m`` over
     the net, so that a small execution error does not put it into the net.
     ``dt_s`` is the flights' RK4 step: a planner in a hurry can take 40 ms
-    and still land within a fraction of a millimetre (``tests/test_shooting.py``).
+    and still land within a fraction of a millimetre (``tests/core/test_shooting.py``).
 
     Raises:
         ShootingError: if no such shot is found (for example, it would hit the net).
@@ -200,7 +200,7 @@ def racket_for(
 ) -> RacketState:
     """Racket normal and velocity that send the ball out at ``velocity_out_world_mps``.
 
-    Frictionless inversion (DESIGN section 7): ``n = (v_out - v_in) / |v_out -
+    Frictionless inversion: ``n = (v_out - v_in) / |v_out -
     v_in|``, normal racket speed ``(v_out . n + e v_in . n) / (1 + e)``, no
     tangential racket velocity. The model's racket has friction, so the wanted
     outgoing velocity is then corrected by fixed-point iteration through
