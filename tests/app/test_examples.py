@@ -8,10 +8,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
+@pytest.mark.sim
 def test_example_1_runs_and_draws_the_table(tmp_path: Path) -> None:
     from PIL import Image
 
@@ -33,6 +35,7 @@ def test_example_1_runs_and_draws_the_table(tmp_path: Path) -> None:
     assert blue.mean() > 0.05
 
 
+@pytest.mark.unit
 def test_example_2_learns_and_chooses() -> None:
     out = subprocess.run(
         [sys.executable, str(ROOT / "examples" / "02_learn_and_choose.py")],
@@ -47,6 +50,7 @@ def test_example_2_learns_and_chooses() -> None:
     assert out.stdout.count("lands in") == 3
 
 
+@pytest.mark.sim
 def test_example_3_plays_robot_rallies_with_two_weights() -> None:
     out = subprocess.run(
         [sys.executable, str(ROOT / "examples" / "03_robot_rallies.py"), "--points", "2"],
@@ -58,6 +62,7 @@ def test_example_3_plays_robot_rallies_with_two_weights() -> None:
     assert out.stdout.count(": point ") == 4 and out.stdout.count("returns landed") == 2
 
 
+@pytest.mark.sim
 def test_example_4_compares_two_weight_files_point_by_point() -> None:
     cmd = [sys.executable, str(ROOT / "examples" / "04_compare_weights.py"), "--points", "2"]
     out = subprocess.run([*cmd, "--jobs", "1"], capture_output=True, text=True, timeout=600)

@@ -10,6 +10,8 @@ import pytest
 
 from robot_tt.core.ball_data import R_WORLD_DATA, BallDataError, default_path, load_real_ball_states
 
+pytestmark = pytest.mark.unit
+
 
 def test_rotation_is_proper() -> None:
     assert np.allclose(R_WORLD_DATA @ R_WORLD_DATA.T, np.eye(3))

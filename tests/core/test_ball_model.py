@@ -24,6 +24,8 @@ from robot_tt.core.ball import (
 )
 from robot_tt.core.contact import Surface
 
+pytestmark = pytest.mark.unit
+
 M = DEFAULT_BALL_MODEL
 UP = np.array([0.0, 0.0, 1.0])
 

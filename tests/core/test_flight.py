@@ -5,10 +5,13 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallState, Plane, fly_to_plane, propagate
 from robot_tt.core.contact import Surface
 from robot_tt.core.flight import APEX, BOUNCED, NET, OFF_TABLE, PLANE, TIME, fly
+
+pytestmark = pytest.mark.unit
 
 STOPS = frozenset(
     {Surface.ROBOT_COURT, Surface.OPPONENT_COURT, Surface.NET, Surface.FLOOR, Surface.TABLE_SIDE}

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from robot_tt.core.contact import Surface, classify_table_contact
 from robot_tt.core.geometry import ITTF_BALL, ITTF_TABLE, Side
 from robot_tt.core.rules import ITTF_RULES
+
+pytestmark = pytest.mark.unit
 
 
 def test_ittf_dimensions() -> None:

@@ -11,6 +11,8 @@ from robot_tt.core.ballistics import direct_speed_band_mps, drag_free_shots
 from robot_tt.core.geometry import ITTF_TABLE
 from robot_tt.core.shooting import ShootingError, outgoing_velocity, racket_for
 
+pytestmark = pytest.mark.unit
+
 HIT = np.array([-1.6, 0.1, 0.25])
 
 

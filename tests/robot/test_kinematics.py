@@ -9,6 +9,8 @@ from robot_tt.robot.ik import RacketIK
 from robot_tt.robot.kinematics import KinematicsError, RobotModel
 from robot_tt.robot.refusal import Reason, Refusal
 
+pytestmark = pytest.mark.unit
+
 
 @pytest.fixture(scope="module")
 def robot() -> RobotModel:

@@ -9,6 +9,8 @@ from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointPlanner, JointState, Plan, PlanningError
 from robot_tt.robot.refusal import Reason, Refusal
 
+pytestmark = pytest.mark.unit
+
 
 @pytest.fixture(scope="module")
 def robot() -> RobotModel:

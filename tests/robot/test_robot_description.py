@@ -11,6 +11,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+pytestmark = pytest.mark.unit
+
 URDF = Path(__file__).resolve().parents[2] / "urdf" / "robot.urdf"
 LIMITS = URDF.with_name("limits.json")
 JOINTS = ("gantry_y", "gantry_x", *(f"panda_joint{k}" for k in range(1, 8)))

@@ -47,6 +47,7 @@ def sample(plan: Plan, dt: float = 1e-3) -> list[JointState]:
     return [plan.at(float(t)) for t in times]
 
 
+@pytest.mark.unit
 def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: Striker) -> None:
     robot, lim = striker.robot, striker.robot.limits
     accepted = 0
@@ -101,6 +102,7 @@ def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: S
     assert accepted >= 8  # most real balls are playable half a second ahead
 
 
+@pytest.mark.unit
 def test_a_served_ball_bounces_on_the_own_court_then_on_the_target(striker: Striker) -> None:
     g = DEFAULT_BALL_MODEL.gravity_mps2
     up = float(np.sqrt(2.0 * g * 0.4))  # tossed from 0.1 m to rise 0.4 m, struck at 0.3 m
@@ -127,6 +129,7 @@ def test_a_served_ball_bounces_on_the_own_court_then_on_the_target(striker: Stri
     assert np.linalg.norm(second[:2] - stroke.target.target_xy_m) < 0.03
 
 
+@pytest.mark.unit
 def test_an_impossible_deadline_is_refused_with_reasons(striker: Striker) -> None:
     hit, v_in, w_in = real_hits(1)[0]
     before = dict(striker.rejections)
@@ -140,6 +143,7 @@ def test_an_impossible_deadline_is_refused_with_reasons(striker: Striker) -> Non
     assert refused[Reason.LATE] > 0
 
 
+@pytest.mark.unit
 def test_a_short_return_is_a_low_shot_the_shoulder_barely_turns_for(striker: Striker) -> None:
     # A ball met behind the end line, returned to the short backhand third at the
     # pace of a drop that clears the net: the low shot, not the lob at that pace.
@@ -160,6 +164,7 @@ def test_a_short_return_is_a_low_shot_the_shoulder_barely_turns_for(striker: Str
         StrikerConfig(drag_allowance=0.2)
 
 
+@pytest.mark.unit
 def test_a_late_correction_only_turns_the_wrist(striker: Striker) -> None:
     hit, v_in, w_in = real_hits(3)[2]
     start = JointState.at_rest(striker.ready_posture(float(hit[1])))
@@ -185,6 +190,7 @@ def test_a_late_correction_only_turns_the_wrist(striker: Striker) -> None:
     assert isinstance(refused, Refusal) and refused.reason is Reason.UNREACHABLE
 
 
+@pytest.mark.sim
 def test_the_drill_returns_real_balls_within_the_limits(drill_keys: tuple[str, ...]) -> None:
     balls = drill_balls(4, np.random.default_rng(5))
     outcomes = run_drill(balls, expert_weights(), seed=5)
@@ -201,6 +207,7 @@ def test_the_drill_returns_real_balls_within_the_limits(drill_keys: tuple[str, .
     }
 
 
+@pytest.mark.sim
 def test_searches_that_find_nothing_back_off_and_torques_come_at_1_khz() -> None:
     balls = drill_balls(1, np.random.default_rng(5))
     never = DrillConfig(agent=AgentConfig(max_checks=0))  # every search finds nothing

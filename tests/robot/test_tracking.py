@@ -13,6 +13,8 @@ from robot_tt.robot.tracking import BallTracker, TrackerConfig, TrackingError
 from sim import SimError
 from sim.camera import PERFECT_CAMERA, Camera, CameraConfig
 
+pytestmark = pytest.mark.unit
+
 SPIN_FREE = DEFAULT_BALL_MODEL.without_spin_effects()
 HIT_PLANE_X = -1.6
 

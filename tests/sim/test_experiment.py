@@ -23,6 +23,7 @@ from strategy.synthetic import cooperative_weights, expert_weights
 QUICK = ExperimentConfig(games=1, points_per_game=3, cooperative_s=4.0)
 
 
+@pytest.mark.unit
 def test_subjects_are_the_papers_with_skill_in_their_noise() -> None:
     subjects = paper_subjects(0)
     assert tuple(s.name for s in subjects) == SUBJECT_NAMES
@@ -40,6 +41,7 @@ def test_subjects_are_the_papers_with_skill_in_their_noise() -> None:
     assert paper_subjects(0)[2].weights.vector.tolist() == subjects[2].weights.vector.tolist()
 
 
+@pytest.mark.unit
 def test_config_is_checked() -> None:
     for bad in ({"games": 2}, {"points_per_game": 0}, {"cooperative_s": 0.0}, {"conditions": ()}):
         with pytest.raises(SimError):
@@ -48,6 +50,7 @@ def test_config_is_checked() -> None:
         ExperimentConfig(conditions=("friendly",))
 
 
+@pytest.mark.sim
 def test_a_condition_records_the_subjects_struck_strokes() -> None:
     expert = paper_subjects(0)[-1]
     r = play_condition(expert, "competitive", (0, 6, 2), QUICK)
@@ -61,6 +64,7 @@ def test_a_condition_records_the_subjects_struck_strokes() -> None:
     assert [row["action"] for row in again.rows] == [row["action"] for row in r.rows]
 
 
+@pytest.mark.cli
 def test_demos_writes_a_demonstration_folder(tmp_path: Path) -> None:
     out = tmp_path / "demos"
     status = main(
@@ -100,6 +104,7 @@ def test_demos_writes_a_demonstration_folder(tmp_path: Path) -> None:
     )
 
 
+@pytest.mark.cli
 @pytest.mark.parametrize(
     "argv",
     [

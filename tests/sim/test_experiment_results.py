@@ -38,6 +38,7 @@ def loso():  # type: ignore[no-untyped-def]
     return repeated_leave_one_subject_out(rallies, EXPERT, np.random.default_rng(0), draws=10)
 
 
+@pytest.mark.unit
 def test_only_the_expert_wins_its_competitive_game(scores) -> None:  # type: ignore[no-untyped-def]
     for name, conditions in scores["subjects"].items():
         c = conditions["competitive"]
@@ -45,6 +46,7 @@ def test_only_the_expert_wins_its_competitive_game(scores) -> None:  # type: ign
         assert won == (name == EXPERT), (name, c["points_subject"], c["points_opponent"])
 
 
+@pytest.mark.unit
 def test_the_expert_wins_by_its_strategy_not_its_noise(scores) -> None:  # type: ignore[no-untyped-def]
     # The Expert's body and noise with each other subject's weights: all lose.
     swapped = scores["swapped"]
@@ -59,6 +61,7 @@ def test_the_expert_wins_by_its_strategy_not_its_noise(scores) -> None:  # type:
         )
 
 
+@pytest.mark.unit
 def test_loso_gives_the_expert_the_highest_reward_for_every_method(loso) -> None:  # type: ignore[no-untyped-def]
     assert set(loso.table1) == {"mmg", "mms", "re"}
     for method, row in loso.table1.items():
@@ -67,16 +70,19 @@ def test_loso_gives_the_expert_the_highest_reward_for_every_method(loso) -> None
             assert difference > 0.0, (method, unit, difference)
 
 
+@pytest.mark.unit
 def test_the_re_reward_ranks_the_subjects_as_the_scoreboard(loso) -> None:  # type: ignore[no-untyped-def]
     rho = deficit_correlation(loso.table1, load_scores(SHIPPED))
     assert rho["re"] >= 0.7, rho
 
 
+@pytest.mark.unit
 def test_the_mms_reward_ranks_the_subjects_as_the_scoreboard(loso) -> None:  # type: ignore[no-untyped-def]
     rho = deficit_correlation(loso.table1, load_scores(SHIPPED))
     assert rho["mms"] >= 0.7, rho
 
 
+@pytest.mark.unit
 def test_one_draw_is_the_papers_procedure_and_draws_differ() -> None:
     rallies = rallies_of(load_demonstrations(SHIPPED))
     one = repeated_leave_one_subject_out(rallies, EXPERT, np.random.default_rng(3), draws=1)
@@ -87,6 +93,7 @@ def test_one_draw_is_the_papers_procedure_and_draws_differ() -> None:
     assert max(spread) > 0.0  # the held-out draw matters: that is why the mean is reported
 
 
+@pytest.mark.cli
 @pytest.mark.slow
 def test_seed_0_regenerates_the_shipped_experiment(tmp_path: Path) -> None:
     out = tmp_path / "again"

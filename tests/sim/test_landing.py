@@ -18,6 +18,7 @@ def event(surface: Surface, x: float, y: float = 0.0, z: float = 0.02) -> Contac
     return ContactEvent(0.0, surface, np.array([x, y, z]), np.array([0, 0, 1.0]), v, v, v, v)
 
 
+@pytest.mark.unit
 def test_classification() -> None:
     t = ITTF_TABLE
     assert classify_first_contact(event(Surface.ROBOT_COURT, -0.5), -1.0, t) == "landed_far_half"
@@ -28,6 +29,7 @@ def test_classification() -> None:
     assert classify_first_contact(None, 1.0, t) == "no_contact"
 
 
+@pytest.mark.unit
 def test_model_alone_lands_all_real_states_on_the_far_half() -> None:
     data = load_real_ball_states()
     r = fly_to_first_contact(data.states, DEFAULT_BALL_MODEL, dt_s=2e-3)
@@ -50,10 +52,12 @@ def check_report(n: int, seed: int) -> None:
     assert report.steps > 0 and report.steps_per_second > 0
 
 
+@pytest.mark.sim
 def test_1000_real_states_land_on_the_far_half_in_mujoco() -> None:
     check_report(1000, seed=0)
 
 
+@pytest.mark.sim
 @pytest.mark.slow
 def test_all_real_states_land_on_the_far_half_in_mujoco() -> None:
     check_report(13088, seed=0)

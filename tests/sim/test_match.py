@@ -14,6 +14,8 @@ from sim.match import play_for, play_match
 from sim.player import VirtualPlayer, scripted_policy
 from sim.rally import rally_world
 
+pytestmark = pytest.mark.sim
+
 SHORT = replace(ITTF_RULES, points_to_win_game=3)
 
 

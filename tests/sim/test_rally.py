@@ -31,6 +31,7 @@ def four_rallies():  # type: ignore[no-untyped-def]
     return records, ps, world.timestep_s
 
 
+@pytest.mark.sim
 def test_rallies_are_played_and_decided(four_rallies) -> None:  # type: ignore[no-untyped-def]
     records, _, _ = four_rallies
     for r in records:
@@ -39,6 +40,7 @@ def test_rallies_are_played_and_decided(four_rallies) -> None:  # type: ignore[n
     assert max(r.result.strokes for r in records) >= 2  # somebody returned a ball
 
 
+@pytest.mark.sim
 def test_the_body_never_teleports(four_rallies) -> None:  # type: ignore[no-untyped-def]
     _, ps, dt = four_rallies
     for p in ps.values():
@@ -52,6 +54,7 @@ def test_the_body_never_teleports(four_rallies) -> None:  # type: ignore[no-unty
             assert np.all(np.abs(np.diff(y)) <= HUMAN.max_speed_mps * dt + 1e-9)
 
 
+@pytest.mark.sim
 def test_same_seed_same_rally_bit_for_bit() -> None:
     runs = []
     for _ in range(2):
@@ -62,6 +65,7 @@ def test_same_seed_same_rally_bit_for_bit() -> None:
     assert runs[0] == runs[1]
 
 
+@pytest.mark.sim
 def test_strokes_are_recorded_in_the_strikers_view(four_rallies) -> None:  # type: ignore[no-untyped-def]
     records, _, _ = four_rallies
     strokes = [s for r in records for side in r.strokes for s in r.strokes[side]]
@@ -77,11 +81,13 @@ def test_strokes_are_recorded_in_the_strikers_view(four_rallies) -> None:  # typ
             assert s.realised_xy_m[0] > 0.0
 
 
+@pytest.mark.unit
 def test_unknown_style_is_refused() -> None:
     with pytest.raises(SimError, match="unknown style"):
         scripted_policy("aggressive")
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize(
     ("y", "v", "goal"),
     [(0.0, 0.0, 0.1), (0.0, 0.0, 1.5), (0.0, 2.5, 1.0), (0.0, -2.5, 1.0), (0.0, 3.0, 0.2)],
@@ -100,6 +106,7 @@ def test_time_to_reach_is_the_bodys_own(y: float, v: float, goal: float) -> None
     assert abs(t - predicted) < 0.05 * predicted + 0.01
 
 
+@pytest.mark.sim
 def test_a_mujoco_warning_fails_the_rally() -> None:
     import mujoco
 

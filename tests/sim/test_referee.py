@@ -34,12 +34,14 @@ def check(events: list[ContactEvent], server: Side, winner: Side | None, reason:
     assert (result.winner, result.reason) == (winner, reason)
 
 
+@pytest.mark.unit
 def test_legal_serve_and_return_then_opponent_misses() -> None:
     check(rally(RR, RC, OC, OR, RC, RR, OC, FLOOR), R, R, "missed")
     result = decide_rally(rally(RR, RC, OC, OR, RC, RR, OC, FLOOR), R)
     assert result.strokes == 3 and result.time_s == pytest.approx(0.7)
 
 
+@pytest.mark.unit
 def test_serve_must_touch_the_servers_court_first() -> None:
     check(rally(RR, OC), R, O, "bad_serve")  # straight onto the receiver's court
     check(rally(OR, RC, OC), O, R, "bad_serve")
@@ -47,65 +49,78 @@ def test_serve_must_touch_the_servers_court_first() -> None:
     check(rally(RR, NET), R, O, "bad_serve")
 
 
+@pytest.mark.unit
 def test_serve_bouncing_twice_on_the_servers_court_is_a_fault() -> None:
     check(rally(RR, RC, RC), R, O, "bad_serve")
 
 
+@pytest.mark.unit
 def test_serve_that_misses_the_receivers_court_is_a_fault() -> None:
     check(rally(RR, RC, FLOOR), R, O, "bad_serve")
     check(rally(RR, RC, SIDE), R, O, "bad_serve")
 
 
+@pytest.mark.unit
 def test_net_then_in_is_a_let_on_the_serve() -> None:
     result = decide_rally(rally(RR, RC, NET, OC), R)
     assert result.let and result.winner is None
 
 
+@pytest.mark.unit
 def test_net_then_out_on_the_serve_is_a_fault() -> None:
     check(rally(RR, RC, NET, FLOOR), R, O, "bad_serve")
     check(rally(RR, RC, NET, RC), R, O, "bad_serve")
 
 
+@pytest.mark.unit
 def test_net_then_in_during_a_rally_is_good() -> None:
     check(rally(RR, RC, OC, OR, NET, RC, FLOOR), R, O, "missed")  # the return counted
 
 
+@pytest.mark.unit
 def test_net_then_back_during_a_rally_loses() -> None:
     check(rally(RR, RC, OC, OR, NET, OC), R, R, "own_court")
     check(rally(RR, RC, OC, OR, NET, FLOOR), R, R, "out")
 
 
+@pytest.mark.unit
 def test_return_onto_own_court_loses() -> None:
     check(rally(RR, RC, OC, OR, OC), R, R, "own_court")
 
 
+@pytest.mark.unit
 def test_return_out_loses() -> None:
     check(rally(RR, RC, OC, OR, FLOOR), R, R, "out")
     check(rally(RR, RC, OC, OR, SIDE), R, R, "out")  # the side of the table is not the court
 
 
+@pytest.mark.unit
 def test_double_bounce_loses() -> None:
     check(rally(RR, RC, OC, OC), R, R, "double_bounce")
     check(rally(RR, RC, OC, OR, RC, RC), R, O, "double_bounce")
 
 
+@pytest.mark.unit
 def test_missed_ball_loses() -> None:
     check(rally(RR, RC, OC, FLOOR), R, R, "missed")
     check(rally(RR, RC, OC, NET, FLOOR), R, R, "missed")  # bounced, into the net, then down
     check(rally(RR, RC, OC, NET, OR, RC, FLOOR), R, O, "missed")  # net after the bounce: in play
 
 
+@pytest.mark.unit
 def test_volley_over_the_table_loses_but_beyond_it_the_ball_was_out() -> None:
     check(rally(RR, RC, OC, OR, (RR, -0.5, 0.1)), R, O, "volley")  # over the robot's court
     check(rally(RR, RC, OC, OR, (RR, -1.6, 0.0)), R, R, "out")  # beyond the end line
     check(rally(RR, RC, (OR, 0.8, 0.0)), R, R, "volley")  # the receiver volleys the serve
 
 
+@pytest.mark.unit
 def test_double_hit_loses() -> None:
     check(rally(RR, RC, OC, OR, (OR, 1.6, 0.0)), R, R, "double_hit")
     check(rally(RR, RR), R, O, "double_hit")
 
 
+@pytest.mark.unit
 def test_a_good_return_touching_anything_but_the_receiver_scores_for_the_striker() -> None:
     # The striker's own racket meeting its good return before the receiver does.
     check(rally(RR, RC, OC, (RR, 0.5, 0.0)), R, R, "missed")
@@ -113,26 +128,31 @@ def test_a_good_return_touching_anything_but_the_receiver_scores_for_the_striker
     check(rally(RR, RC, OC, (BODY, -1.5, 0.0)), R, R, "missed")
 
 
+@pytest.mark.unit
 def test_obstructing_a_net_serve_is_a_let() -> None:
     result = decide_rally(rally(OR, OC, NET, (RR, -0.5, 0.0)), O)
     assert result.let
 
 
+@pytest.mark.unit
 def test_robot_body_touch_loses_unless_the_ball_was_already_out() -> None:
     check(rally(RR, RC, OC, OR, RC, (BODY, -1.0, 0.0)), R, O, "body")
     check(rally(RR, RC, OC, OR, (BODY, -1.9, 0.5)), R, R, "out")
 
 
+@pytest.mark.unit
 def test_first_event_must_be_the_servers_stroke() -> None:
     check(rally(OR, OC), R, O, "bad_serve")
     check([], O, R, "bad_serve")
 
 
+@pytest.mark.unit
 def test_events_running_out() -> None:
     check(rally(RR, RC, OC), R, R, "missed")  # the receiver never struck
     check(rally(RR, RC, OC, OR), R, R, "out")  # the opponent's return never landed
 
 
+@pytest.mark.unit
 def test_edge_ball_counts_in() -> None:
     # The world reports a touch of the top edge as a court touch: it is good.
     check(rally(RR, RC, (OC, 1.37, 0.7625), FLOOR), R, R, "missed")
@@ -144,6 +164,7 @@ def play(score: MatchScore, winners: str) -> MatchScore:
     return score
 
 
+@pytest.mark.unit
 def test_game_to_eleven_with_a_two_point_lead() -> None:
     s = play(MatchScore(), "R" * 10 + "O" * 10)
     assert s.points == (10, 10)
@@ -155,6 +176,7 @@ def test_game_to_eleven_with_a_two_point_lead() -> None:
     assert s.games == (0, 1) and s.finished_games == ((0, 11),)
 
 
+@pytest.mark.unit
 def test_service_order() -> None:
     s = MatchScore(first_server=R)
     servers = []
@@ -174,6 +196,7 @@ def test_service_order() -> None:
     assert s.server is O
 
 
+@pytest.mark.unit
 def test_best_of_five() -> None:
     s = play(MatchScore(), "R" * 11 + "O" * 11 + "R" * 11 + "O" * 11)
     assert s.games == (2, 2) and not s.over
@@ -183,6 +206,7 @@ def test_best_of_five() -> None:
         s.after(R)
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize(
     ("racket_speed_mps", "tilt_rad", "winner", "reason"),
     [(4.0, 0.3, R, "missed"), (3.0, 0.5, O, "bad_serve")],

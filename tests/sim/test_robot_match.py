@@ -28,6 +28,7 @@ from strategy.weights import resolve_weights
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
+@pytest.mark.sim
 def test_swapping_weights_moves_the_returns() -> None:
     # The example weight files that reward one cell each (README, "Swapping weights").
     balls = drill_balls(8, np.random.default_rng(3))
@@ -48,6 +49,7 @@ def _events(*surfaces: Surface) -> tuple[ContactEvent, ...]:
     return tuple(ContactEvent(0.1 * k, s, z, z, z, z, z, z) for k, s in enumerate(surfaces))
 
 
+@pytest.mark.unit
 def test_returns_are_counted_from_the_contacts() -> None:
     r, o = Surface.ROBOT_RACKET, Surface.OPPONENT_RACKET
     rc, oc = Surface.ROBOT_COURT, Surface.OPPONENT_COURT
@@ -85,6 +87,7 @@ def robot_match() -> tuple[dict, RobotPlayer]:
     return {"record": record, "summary": summarize_match(record)}, robot
 
 
+@pytest.mark.sim
 def test_the_robot_serves_returns_and_is_scored_within_its_limits(robot_match) -> None:  # type: ignore[no-untyped-def]
     played, robot = robot_match
     record, summary = played["record"], played["summary"]
@@ -98,6 +101,7 @@ def test_the_robot_serves_returns_and_is_scored_within_its_limits(robot_match) -
     assert robot.stats.limit_violations == {"position": 0, "velocity": 0, "torque": 0}
 
 
+@pytest.mark.sim
 def test_the_same_seed_plays_the_same_match(robot_match) -> None:  # type: ignore[no-untyped-def]
     played, _ = robot_match
     again, _ = short_match()
@@ -106,6 +110,7 @@ def test_the_same_seed_plays_the_same_match(robot_match) -> None:  # type: ignor
     assert first == [e.time_s for r in again.rallies for e in r.events]
 
 
+@pytest.mark.sim
 def test_one_rally_against_each_style_ends() -> None:
     world, arm = robot_world()
     robot = RobotPlayer(RobotModel(), arm, resolve_weights("random")[0])
@@ -130,6 +135,7 @@ def run(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedPr
     )
 
 
+@pytest.mark.cli
 @pytest.mark.parametrize("weights", ["nosuch", "missing.json"])
 def test_match_with_a_bad_weights_name_is_one_line_and_exit_2(weights: str) -> None:
     out = run("match", "--weights", weights)
@@ -137,6 +143,7 @@ def test_match_with_a_bad_weights_name_is_one_line_and_exit_2(weights: str) -> N
     assert "Traceback" not in out.stderr
 
 
+@pytest.mark.cli
 def test_match_with_a_nan_weight_file_is_one_line_and_exit_2(tmp_path) -> None:  # type: ignore[no-untyped-def]
     names = {n: 0.0 for n in FEATURE_NAMES}
     path = tmp_path / "w.json"
@@ -145,6 +152,7 @@ def test_match_with_a_nan_weight_file_is_one_line_and_exit_2(tmp_path) -> None: 
     assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
 
 
+@pytest.mark.cli
 def test_match_viewer_without_a_display_says_so() -> None:
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     out = run("match", "--viewer", env=env)
@@ -152,6 +160,7 @@ def test_match_viewer_without_a_display_says_so() -> None:
     assert out.stderr.count("\n") == 1
 
 
+@pytest.mark.unit
 def test_wilson_interval_matches_the_textbook() -> None:
     from sim.evaluate import wilson_interval
 
@@ -162,6 +171,7 @@ def test_wilson_interval_matches_the_textbook() -> None:
     assert hi - lo == pytest.approx(2 * 1.96 * 0.5 / np.sqrt(400), rel=0.01)
 
 
+@pytest.mark.unit
 def test_the_paired_difference_counts_only_the_split_points() -> None:
     from sim.evaluate import paired_difference
 
@@ -178,6 +188,7 @@ def test_the_paired_difference_counts_only_the_split_points() -> None:
     assert same.difference == 0.0 and same.mcnemar_p == 1.0 and same.ci95 == (0.0, 0.0)
 
 
+@pytest.mark.sim
 def test_evaluate_is_paired_and_does_not_depend_on_the_processes() -> None:
     from sim.evaluate import evaluate, paired_difference
 
@@ -193,6 +204,7 @@ def test_evaluate_is_paired_and_does_not_depend_on_the_processes() -> None:
         assert int(r.heat_map.sum()) <= r.returned
 
 
+@pytest.mark.cli
 def test_evaluate_json_and_bad_weights() -> None:
     out = run("evaluate", "--weights", "random", "--points", "1", "--opponent", "nice", "--json")
     assert out.returncode == 0, out.stderr
@@ -203,6 +215,7 @@ def test_evaluate_json_and_bad_weights() -> None:
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1, bad.stderr
 
 
+@pytest.mark.cli
 def test_bench_json_gives_every_figure_with_its_baseline() -> None:
     out = run("bench", "--points", "1", "--json")
     assert out.returncode == 0, out.stderr

@@ -13,6 +13,8 @@ from robot_tt.robot.planner import JointPlanner, JointState, Plan
 from sim import SimError
 from sim.robot import robot_world
 
+pytestmark = pytest.mark.sim
+
 
 @pytest.fixture(scope="module")
 def robot() -> RobotModel:

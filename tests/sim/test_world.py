@@ -14,6 +14,8 @@ from robot_tt.core.contact import Surface
 from sim import SimError
 from sim.world import TableWorld, WorldConfig, build_spec
 
+pytestmark = pytest.mark.sim
+
 M = DEFAULT_BALL_MODEL
 # Racket frame z (the blade normal) along world -x: a blade facing a ball that flies to +x.
 R_FACING_MINUS_X = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])

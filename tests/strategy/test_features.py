@@ -17,6 +17,8 @@ from strategy.features import (
 )
 from strategy.mdp import Actions, RallyState, States
 
+pytestmark = pytest.mark.unit
+
 
 def one_state(**overrides: object) -> States:
     values: dict[str, object] = {

@@ -32,6 +32,8 @@ from strategy.synthetic import (
 )
 from strategy.weights import RewardWeights
 
+pytestmark = pytest.mark.unit
+
 
 @pytest.fixture(scope="module")
 def ground_truth() -> tuple[list[Rally], np.ndarray, np.ndarray]:

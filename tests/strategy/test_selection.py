@@ -20,6 +20,8 @@ from strategy.selection import (
 from strategy.synthetic import expert_weights, hitting_points, random_states
 from strategy.weights import RewardWeights
 
+pytestmark = pytest.mark.unit
+
 HIT = np.array([-1.5, 0.0, 0.25])
 
 

@@ -19,6 +19,8 @@ from strategy.features import FEATURE_NAMES, TERMINAL
 from strategy.synthetic import paper_like_players, synthesise
 from strategy.weights import RewardWeights, WeightsError, load_weights
 
+pytestmark = pytest.mark.unit
+
 
 def good_weights() -> dict[str, float]:
     return {n: 0.1 * i for i, n in enumerate(FEATURE_NAMES)}
