@@ -1,9 +1,19 @@
-"""Shared fixtures."""
+"""Shared fixtures, and the check that every test names its tier.
+
+Tiers (the markers are declared in pyproject.toml): ``unit`` checks one module
+without a MuJoCo world, ``sim`` runs the MuJoCo world, ``cli`` runs the
+``robot-tt`` command. Every test carries exactly one of them, as a module's
+``pytestmark`` or on the test itself; ``slow`` comes on top of a tier for the
+long runs the default ``pytest`` leaves out (``pytest -m "slow or not slow"``
+runs everything).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+
+TIERS = ("unit", "sim", "cli")
 
 _DRILL_KEYS = (
     "balls",
@@ -21,6 +31,26 @@ _DRILL_KEYS = (
     "rejected_candidates",
     "heat_map",
 )
+
+
+def tier_errors(items: list[pytest.Item]) -> list[str]:
+    """One line per test that does not carry exactly one tier marker."""
+    wrong = []
+    for item in items:
+        tiers = sorted({m.name for m in item.iter_markers() if m.name in TIERS})
+        if len(tiers) != 1:
+            wrong.append(f"  {item.nodeid}: {' and '.join(tiers) or 'no tier'}")
+    return wrong
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m deselects: the slow tests are checked too
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    wrong = tier_errors(items)
+    if wrong:
+        raise pytest.UsageError(
+            f"every test carries exactly one tier marker of {', '.join(TIERS)} "
+            f"(pytestmark or @pytest.mark.<tier>); these do not:\n" + "\n".join(wrong)
+        )
 
 
 @pytest.fixture
