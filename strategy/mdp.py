@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -154,6 +155,19 @@ class States:
         )
 
 
+_ACTION_WIDTHS = {"target_xy_m": 2, "launch_velocity_mps": 3}
+
+
+def _rows_at(column: Any, index: NDArray[Any]) -> Any:
+    """``column[index]``; None for a column that is not known."""
+    return None if column is None else column[index]
+
+
+def _joined(columns: list[Any]) -> Any:
+    """The columns one after another; None if one of them is not known."""
+    return None if any(c is None for c in columns) else np.concatenate(columns)
+
+
 @dataclass(frozen=True, eq=False)
 class Actions:
     """N return actions (the paper's a = [p_b, |v_b|, theta_oy, theta_oz]).
@@ -164,17 +178,24 @@ class Actions:
         angle_y_rad: Horizontal bounce angle ``atan2(v_y, v_x)`` (N,): zero
             straight down the table, positive towards +y.
         angle_z_rad: Vertical bounce angle below the horizontal (N,): small is flat.
+        launch_velocity_mps: Not part of the paper's action: the launch velocity
+            of the drag-free shot each was screened with (N, 3; see
+            :func:`strategy.selection.candidate_actions`), so that the player
+            who plays it need not solve it again; None where not known.
     """
 
     target_xy_m: FloatArray
     speed_mps: FloatArray
     angle_y_rad: FloatArray
     angle_z_rad: FloatArray
+    launch_velocity_mps: FloatArray | None = None
 
     def __post_init__(self) -> None:
         n = None
         for f in fields(self):
-            a = _column(getattr(self, f.name), f.name, 2 if f.name == "target_xy_m" else None)
+            if getattr(self, f.name) is None:  # the launch velocity, where not known
+                continue
+            a = _column(getattr(self, f.name), f.name, _ACTION_WIDTHS.get(f.name))
             if not np.all(np.isfinite(a)):
                 raise StrategyError(f"{f.name} must be finite")
             object.__setattr__(self, f.name, a)
@@ -189,13 +210,13 @@ class Actions:
     def take(self, index: ArrayLike) -> Actions:
         """The actions at ``index``."""
         idx = np.asarray(index)
-        return Actions(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
+        return Actions(**{f.name: _rows_at(getattr(self, f.name), idx) for f in fields(self)})
 
     @staticmethod
     def concat(parts: list[Actions]) -> Actions:
-        """One batch from several."""
+        """One batch from several (the launch velocity only if every part has it)."""
         return Actions(
-            **{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(Actions)}
+            **{f.name: _joined([getattr(p, f.name) for p in parts]) for f in fields(Actions)}
         )
 
 

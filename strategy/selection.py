@@ -116,7 +116,8 @@ class Selection:
 
 def candidate_actions(hitting_point_m: ArrayLike, grid: CandidateGrid = CandidateGrid()) -> Actions:
     """The grid's returns from one hitting point (x, y, z), with the ones that cannot
-    reach or do not clear the net removed (see ``CandidateGrid.drag_allowance``)."""
+    reach or do not clear the net removed (see ``CandidateGrid.drag_allowance``);
+    each carries the launch velocity of the drag-free shot it was screened with."""
     t = ITTF_TABLE
     xs = np.array(grid.depth_fractions) * t.half_length_m
     ys = np.array(grid.width_fractions) * t.half_width_m
@@ -126,7 +127,13 @@ def candidate_actions(hitting_point_m: ArrayLike, grid: CandidateGrid = Candidat
     v = gv.ravel()
     shots = drag_free_shots(hitting_point_m, targets, v, drag_allowance=grid.drag_allowance)
     ok = shots.feasible & (np.nan_to_num(shots.net_clearance_m, nan=-1.0) >= grid.net_margin_m)
-    return Actions(targets[ok], v[ok], shots.angle_y_rad[ok], shots.angle_z_rad[ok])
+    return Actions(
+        targets[ok],
+        v[ok],
+        shots.angle_y_rad[ok],
+        shots.angle_z_rad[ok],
+        shots.launch_velocity_mps[ok],
+    )
 
 
 _GH_NODES, _GH_WEIGHTS = np.polynomial.hermite_e.hermegauss(3)

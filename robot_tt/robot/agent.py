@@ -655,7 +655,12 @@ class RobotAgent:
 
         def feasible(candidate: Actions) -> bool:
             nonlocal planned
-            target = StrokeTarget(candidate.target_xy_m[0].copy(), float(candidate.speed_mps[0]))
+            launch = candidate.launch_velocity_mps  # the drag-free shot it was screened with
+            target = StrokeTarget(
+                candidate.target_xy_m[0].copy(),
+                float(candidate.speed_mps[0]),
+                launch_velocity_mps=None if launch is None else launch[0],
+            )
             s = striker.plan_stroke(current, now, t_hit, hit, v_in, [target], ball_spin_radps=w_in)
             if isinstance(s, Refusal):
                 return False

@@ -97,11 +97,17 @@ class StrokeTarget:
         serve: A serve: the ball bounces first on the robot's own court,
             ``serve_bounce_depth_m`` in front of the hitting point, then at the
             target (:func:`robot_tt.core.shooting.serve_velocity`).
+        launch_velocity_mps: The launch velocity of the low drag-free shot to the
+            target at ``speed_mps`` over the striker's drag allowance, m/s, if
+            the caller has it (the strategy screens its candidates with it:
+            :attr:`strategy.mdp.Actions.launch_velocity_mps`); None: the striker
+            solves it. The screen's estimate and Newton's start.
     """
 
     target_xy_m: FloatArray
     speed_mps: float
     serve: bool = False
+    launch_velocity_mps: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -394,12 +400,16 @@ class Striker:
         for k, target in enumerate(candidates):
             if k >= max_candidates:
                 break
-            if previous is None and not target.serve and not self.screen(hit, v_in, target):
-                refused = self._refuse(Refusal(Reason.SCREENED))
-                continue
             same = previous is not None and np.array_equal(
                 previous.target.target_xy_m, target.target_xy_m
             )
+            if not (target.serve or same or target.launch_velocity_mps is not None):
+                # One drag-free shot for the screen and Newton's start (a re-plan
+                # of the same return starts from the stroke it corrects).
+                target = replace(target, launch_velocity_mps=self._drag_free(hit, target))
+            if previous is None and not target.serve and not self.screen(hit, v_in, target):
+                refused = self._refuse(Refusal(Reason.SCREENED))
+                continue
             try:
                 shot, racket, spin_out = self._shot(
                     hit, v_in, w_in, target, previous if same else None
@@ -541,7 +551,10 @@ class Striker:
         )
 
     def _drag_free(self, hit: FloatArray, target: StrokeTarget) -> FloatArray:
-        """The launch velocity of the low drag-free shot to ``target``, allowing for drag."""
+        """The launch velocity of the low drag-free shot to ``target``, allowing for drag
+        (the target's own, if its caller has it)."""
+        if target.launch_velocity_mps is not None:
+            return target.launch_velocity_mps
         return drag_free_shots(
             hit, target.target_xy_m, target.speed_mps, self.model, self.config.drag_allowance
         ).launch_velocity_mps[0]

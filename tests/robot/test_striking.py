@@ -11,6 +11,7 @@ from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallState, impact
 from robot_tt.core.ball_data import load_real_ball_states
 from robot_tt.core.flight import BOUNCED, PLANE, fly
 from robot_tt.core.geometry import ITTF_TABLE
+from robot_tt.robot import striking
 from robot_tt.robot.agent import AgentConfig
 from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState, Plan
@@ -18,6 +19,7 @@ from robot_tt.robot.refusal import Reason, Refusal
 from robot_tt.robot.striking import Striker, StrikerConfig, StrikingError, Stroke, StrokeTarget
 from sim.drill import DrillConfig, drill_balls, run_drill, summarize
 from sim.world import TableWorld
+from strategy.selection import candidate_actions
 from strategy.synthetic import expert_weights
 
 CANDIDATES = [
@@ -162,6 +164,38 @@ def test_a_short_return_is_a_low_shot_the_shoulder_barely_turns_for(striker: Str
     assert np.linalg.norm(landing - target.target_xy_m) < 0.01
     with pytest.raises(StrikingError, match="drag allowance"):
         StrikerConfig(drag_allowance=0.2)
+
+
+@pytest.mark.unit
+def test_a_candidate_is_played_from_the_drag_free_shot_it_was_screened_with(
+    striker: Striker, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    hit, v_in, w_in = real_hits(2)[1]
+    start = JointState.at_rest(striker.ready_posture(float(hit[1])))
+    candidates = candidate_actions(hit, AgentConfig().grid)
+    targets = [
+        StrokeTarget(candidates.target_xy_m[i].copy(), float(candidates.speed_mps[i]))
+        for i in range(3)
+    ]
+    plain = [
+        striker.plan_stroke(start, 0.0, 0.5, hit, v_in, [t], ball_spin_radps=w_in) for t in targets
+    ]
+
+    def unsolved(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the striker solved the drag-free shot again")
+
+    monkeypatch.setattr(striking, "drag_free_shots", unsolved)
+    for i, (target, before) in enumerate(zip(targets, plain, strict=True)):
+        screened = replace(target, launch_velocity_mps=candidates.launch_velocity_mps[i])
+        after = striker.plan_stroke(start, 0.0, 0.5, hit, v_in, [screened], ball_spin_radps=w_in)
+        if isinstance(before, Refusal):
+            assert isinstance(after, Refusal) and after.reason is before.reason
+            continue
+        assert isinstance(after, Stroke)
+        assert np.array_equal(before.target.launch_velocity_mps, screened.launch_velocity_mps)
+        assert np.array_equal(after.ball_velocity_out_world_mps, before.ball_velocity_out_world_mps)
+        assert np.array_equal(after.q_impact, before.q_impact)
+        assert np.array_equal(after.qd_impact, before.qd_impact)
 
 
 @pytest.mark.unit

@@ -54,8 +54,13 @@ def test_candidates_land_in_and_clear_the_net() -> None:
     assert len(a) > 20
     assert np.all((a.target_xy_m[:, 0] > 0) & (a.target_xy_m[:, 0] < ITTF_TABLE.half_length_m))
     assert np.all(np.abs(a.target_xy_m[:, 1]) < ITTF_TABLE.half_width_m)
-    clearance = drag_free_shots(HIT, a.target_xy_m, a.speed_mps).net_clearance_m
-    assert np.all(clearance >= CandidateGrid().net_margin_m)
+    shots = drag_free_shots(HIT, a.target_xy_m, a.speed_mps)
+    assert np.all(shots.net_clearance_m >= CandidateGrid().net_margin_m)
+    # Each carries the shot it was screened with, for the player who plays it.
+    assert np.array_equal(a.launch_velocity_mps, shots.launch_velocity_mps)
+    assert np.array_equal(a.take([3]).launch_velocity_mps, shots.launch_velocity_mps[[3]])
+    mixed = Actions.concat([a.take([0]), Actions([[0.8, 0.0]], [6.0], [0.0], [0.2])])
+    assert mixed.launch_velocity_mps is None  # not known for every part
 
 
 def test_highest_reward_feasible_action_is_chosen_best_first() -> None:
