@@ -18,13 +18,14 @@ and noisy, and only the ratios to the same run's baselines carry over.
 from __future__ import annotations
 
 import time
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from robot_tt.core.ball import BallState, sample_trajectory
+from robot_tt.robot.agent import AgentConfig
 from robot_tt.robot.tracking import BallTracker, TrackerConfig
 from sim.camera import Camera, CameraConfig
-from sim.drill import DrillConfig
 
 
 def _bare_step_rate(steps: int) -> tuple[float, float, float]:
@@ -48,24 +49,18 @@ def _bare_step_rate(steps: int) -> tuple[float, float, float]:
 def _play(points: int, seed: int) -> tuple[float, float, list[float]]:
     """(simulated s, wall s, decision times in ms) of ``points`` points with the robot."""
     from robot_tt.core.geometry import Side
-    from robot_tt.robot.kinematics import RobotModel
-    from sim.player import VirtualPlayer, scripted_policy
     from sim.rally import play_rally
-    from sim.robot import robot_world
-    from sim.robot_player import RobotPlayer
+    from sim.scenario import robot_vs_opponent
     from strategy.weights import DEFAULT, resolve_weights
 
-    world, arm = robot_world()
-    robot = RobotPlayer(RobotModel(), arm, resolve_weights(DEFAULT)[0])
-    other = VirtualPlayer(Side.OPPONENT, scripted_policy("nice"), name="opponent")
-    players = {Side.ROBOT: robot, Side.OPPONENT: other}
+    setup = robot_vs_opponent(resolve_weights(DEFAULT)[0], "nice")
     rng = np.random.default_rng(seed)
     simulated = 0.0
     start = time.perf_counter()
     for k in range(points):
         server = Side.ROBOT if k % 2 == 0 else Side.OPPONENT
-        simulated += play_rally(world, players, server, rng).duration_s  # type: ignore[arg-type]
-    return simulated, time.perf_counter() - start, list(robot.decision_ms)
+        simulated += play_rally(setup.world, setup.players, server, rng).duration_s
+    return simulated, time.perf_counter() - start, list(setup.robot_figures().decision_ms)
 
 
 def _tracker_cost(detections: int, seed: int) -> tuple[float, float]:
@@ -92,7 +87,7 @@ def _tracker_cost(detections: int, seed: int) -> tuple[float, float]:
     return total / count, period
 
 
-def _irl_times(strokes: int, seed: int) -> dict[str, float]:
+def _irl_times(strokes: int, seed: int) -> IrlTimes:
     from strategy.demos import rallies_of
     from strategy.irl import METHODS, learn
     from strategy.synthetic import paper_like_players, synthesise
@@ -102,41 +97,111 @@ def _irl_times(strokes: int, seed: int) -> dict[str, float]:
     demos = synthesise(players, expert, max(1, round(strokes / (len(players) * 3))), rng)
     start = time.perf_counter()
     rallies = rallies_of(demos)  # every stroke's 20 reward features, computed once
-    out: dict[str, float] = {"strokes": float(len(demos))}
-    out["features_once_s"] = time.perf_counter() - start
+    features_once_s = time.perf_counter() - start
+    method_s: dict[str, float] = {}
     for method in METHODS:
         start = time.perf_counter()
         learn(rallies, expert.name, method)
-        out[f"{method}_s"] = time.perf_counter() - start
-    return out
+        method_s[method] = time.perf_counter() - start
+    return IrlTimes(
+        strokes=len(demos),
+        features_once_s=round(features_once_s, 4),
+        method_s={m: round(v, 4) for m, v in method_s.items()},
+    )
 
 
-def run_bench(points: int = 6, seed: int = 0, steps: int = 20000) -> dict[str, object]:
-    """Every figure of the module's list, as one JSON-ready object."""
+@dataclass(frozen=True)
+class RealTimeFactor:
+    """Simulated seconds per wall second, with the robot and without (baselines)."""
+
+    robot_in_the_loop: float
+    bare_mujoco_step: float
+    world_step_without_robot_control: float
+    points: int
+    simulated_s: float
+    wall_s: float
+
+
+@dataclass(frozen=True)
+class DecisionLatency:
+    """Decision times of the robot's play, ms, beside its re-planning period."""
+
+    p50: float
+    p99: float
+    count: int
+    replan_period_ms: float
+
+
+@dataclass(frozen=True)
+class TrackerCost:
+    """The tracker's cost per camera detection beside the camera's frame period, us."""
+
+    per_detection: float
+    camera_period_us: float
+
+
+@dataclass(frozen=True)
+class IrlTimes:
+    """Each IRL method's seconds on ``strokes`` synthetic strokes, beside computing
+    their features once."""
+
+    strokes: int
+    features_once_s: float
+    method_s: dict[str, float]
+
+    def to_dict(self) -> dict[str, float]:
+        return {
+            "strokes": float(self.strokes),
+            "features_once_s": self.features_once_s,
+            **{f"{m}_s": v for m, v in self.method_s.items()},
+        }
+
+
+@dataclass(frozen=True)
+class BenchReport:
+    """Every figure of the module's list (``robot-tt bench``)."""
+
+    real_time_factor: RealTimeFactor
+    decision_ms: DecisionLatency
+    tracker_update_us: TrackerCost
+    irl_s_on_10000_strokes: IrlTimes
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``robot-tt bench --json`` object."""
+        return {
+            "real_time_factor": asdict(self.real_time_factor),
+            "decision_ms": asdict(self.decision_ms),
+            "tracker_update_us": asdict(self.tracker_update_us),
+            "irl_s_on_10000_strokes": self.irl_s_on_10000_strokes.to_dict(),
+        }
+
+
+def run_bench(points: int = 6, seed: int = 0, steps: int = 20000) -> BenchReport:
+    """Every figure of the module's list."""
     raw, stepped, dt = _bare_step_rate(steps)
     simulated, wall, decisions = _play(points, seed)
     per_update, period = _tracker_cost(2000, seed)
     irl = _irl_times(10000, seed)
-    replan = DrillConfig().replan_every_s
+    replan = AgentConfig().replan_every_s
     d = np.array(decisions) if decisions else np.full(1, np.nan)
-    return {
-        "real_time_factor": {
-            "robot_in_the_loop": round(simulated / wall, 3),
-            "bare_mujoco_step": round(raw * dt, 1),
-            "world_step_without_robot_control": round(stepped * dt, 1),
-            "points": points,
-            "simulated_s": round(simulated, 2),
-            "wall_s": round(wall, 2),
-        },
-        "decision_ms": {
-            "p50": round(float(np.percentile(d, 50)), 3),
-            "p99": round(float(np.percentile(d, 99)), 3),
-            "count": len(decisions),
-            "replan_period_ms": round(1000.0 * replan, 1),
-        },
-        "tracker_update_us": {
-            "per_detection": round(1e6 * per_update, 1),
-            "camera_period_us": round(1e6 * period, 1),
-        },
-        "irl_s_on_10000_strokes": {k: round(v, 4) for k, v in irl.items()},
-    }
+    return BenchReport(
+        real_time_factor=RealTimeFactor(
+            robot_in_the_loop=round(simulated / wall, 3),
+            bare_mujoco_step=round(raw * dt, 1),
+            world_step_without_robot_control=round(stepped * dt, 1),
+            points=points,
+            simulated_s=round(simulated, 2),
+            wall_s=round(wall, 2),
+        ),
+        decision_ms=DecisionLatency(
+            p50=round(float(np.percentile(d, 50)), 3),
+            p99=round(float(np.percentile(d, 99)), 3),
+            count=len(decisions),
+            replan_period_ms=round(1000.0 * replan, 1),
+        ),
+        tracker_update_us=TrackerCost(
+            per_detection=round(1e6 * per_update, 1),
+            camera_period_us=round(1e6 * period, 1),
+        ),
+        irl_s_on_10000_strokes=irl,
+    )

@@ -15,7 +15,7 @@ the robot player's internals changes that function only.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import cast
+from typing import TYPE_CHECKING
 
 from robot_tt.core.geometry import Side
 from robot_tt.robot.kinematics import RobotModel
@@ -25,8 +25,8 @@ from sim.robot_player import RobotPlayer, RobotPlayerConfig
 from sim.world import TableWorld
 from strategy.weights import RewardWeights
 
-OPPONENT_STYLES = ("cooperative", "nice", "competitive")
-"""The scripted opponent's styles (:func:`sim.player.scripted_policy`)."""
+if TYPE_CHECKING:
+    from sim.player import Player
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,7 @@ class RobotMatchSetup:
     robot: RobotPlayer
     opponent: VirtualPlayer
     opponent_style: str
-    players: dict[Side, VirtualPlayer] = field(repr=False)
+    players: dict[Side, Player] = field(repr=False)
 
     def robot_figures(self) -> RobotFigures:
         """The robot's counters so far (:func:`robot_figures`)."""
@@ -95,6 +95,5 @@ def robot_vs_opponent(
         else RobotPlayer(model, arm, weights, config)
     )
     opponent = VirtualPlayer(Side.OPPONENT, scripted_policy(opponent_style), name="opponent")
-    # The robot player speaks the rally runner's player protocol (that of VirtualPlayer).
-    players = {Side.ROBOT: cast(VirtualPlayer, robot), Side.OPPONENT: opponent}
+    players: dict[Side, Player] = {Side.ROBOT: robot, Side.OPPONENT: opponent}
     return RobotMatchSetup(world, robot, opponent, opponent_style, players)
