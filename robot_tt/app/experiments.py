@@ -1,0 +1,273 @@
+"""Measurements: ``evaluate`` (win rates of weight files over many points), ``bench``
+(speed figures beside their baselines) and ``benchmark irl`` (seconds per IRL method)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from robot_tt.app.options import (
+    SHIPPED_HELP,
+    Parser,
+    Subcommands,
+    add_jobs,
+    add_json,
+    add_opponent,
+    add_seed,
+    add_weights,
+    int_at_least,
+    weights_arg,
+)
+from robot_tt.app.output import emit, heat_map_lines
+
+if TYPE_CHECKING:
+    from sim.bench import BenchReport
+    from sim.evaluate import WeightsEvaluation
+
+# --- evaluate -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EvaluationReport:
+    """Every weight file's points against the opponent.
+
+    Attributes:
+        seed, opponent, points, jobs: How they were played.
+        results: One per weight file, in the order given.
+        wall_s: Wall time, s.
+        written: The plots written.
+    """
+
+    seed: int
+    opponent: str
+    points: int
+    jobs: int
+    results: tuple[WeightsEvaluation, ...]
+    wall_s: float
+    written: tuple[str, ...] = ()
+
+    def to_list(self) -> list[dict[str, object]]:
+        """The ``robot-tt evaluate --json`` list (one object per weight file)."""
+        return [r.to_dict() for r in self.results]
+
+    def lines(self) -> Iterator[str]:
+        yield (
+            f"evaluate (seed {self.seed}): {self.points} points per weight file against a "
+            f"{self.opponent} opponent, the same points for every file; {self.wall_s:.0f} s on "
+            f"{self.jobs} process{'es' if self.jobs > 1 else ''}"
+        )
+        for r in self.results:
+            lo, hi = r.ci95
+            rate = "n/a" if not r.to_return else f"{100 * r.return_rate:.1f} %"
+            yield (
+                f"  {r.weights}: won {r.won} of {r.points} points, {100 * r.win_rate:.1f} % "
+                f"(95 % interval {100 * lo:.1f} to {100 * hi:.1f} %); returned {r.returned} of "
+                f"{r.to_return} balls ({rate})"
+            )
+            if r.paired is not None:
+                d, (dlo, dhi) = r.paired, r.paired.ci95
+                yield (
+                    f"    against {r.against}, point by point: {100 * d.difference:+.1f} % "
+                    f"(95 % interval {100 * dlo:+.1f} to {100 * dhi:+.1f} %); it alone won "
+                    f"{d.only_this} points, {r.against} alone {d.only_other} "
+                    f"(McNemar p = {d.mcnemar_p:.2g})"
+                )
+            yield from heat_map_lines(r.heat_map, "    ")
+        for path in self.written:
+            yield f"  wrote {path}"
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    import time
+
+    from robot_tt.app.plots import plot_evaluation
+    from sim.evaluate import evaluate
+    from strategy.weights import DEFAULT
+
+    specs = args.weights or [DEFAULT]
+    labels = [weights_arg(w, DEFAULT).name for w in specs]  # every file is checked before any point
+    tty = sys.stderr.isatty()
+    total = len(specs) * args.points
+    step = max(1, total // 10)
+
+    def progress(done: int, n: int) -> None:
+        spent = time.perf_counter() - start
+        left = f", about {spent * (n - done) / done / 60.0:.0f} min left" if done < n else ""
+        if tty:
+            bar = "#" * (30 * done // n)
+            line = f"\r[{bar:<30}] {done}/{n} points{left}   "
+            print(line, end="", file=sys.stderr, flush=True)
+        elif done % step == 0 or done == n:
+            print(f"{done}/{n} points{left}", file=sys.stderr, flush=True)
+
+    start = time.perf_counter()
+    results = evaluate(labels, args.opponent, args.points, args.seed, args.jobs, progress)
+    if tty:
+        print(file=sys.stderr)
+    wall = time.perf_counter() - start
+    written = plot_evaluation(results, args.plot) if args.plot else []
+    report = EvaluationReport(
+        seed=args.seed,
+        opponent=args.opponent,
+        points=args.points,
+        jobs=args.jobs,
+        results=tuple(results),
+        wall_s=wall,
+        written=tuple(str(p) for p in written),
+    )
+    if args.json:
+        print(json.dumps(report.to_list()))
+        return 0
+    for line in report.lines():
+        print(line)
+    return 0
+
+
+# --- bench --------------------------------------------------------------------------------
+
+
+def bench_lines(report: BenchReport) -> Iterator[str]:
+    """``robot-tt bench``'s text: each figure beside its baseline."""
+    rtf, dec = report.real_time_factor, report.decision_ms
+    trk, irl = report.tracker_update_us, report.irl_s_on_10000_strokes
+    yield "robot-tt bench (run by hand; compare each figure with its baseline)"
+    yield (
+        f"  real-time factor with the robot in the loop: {rtf.robot_in_the_loop} "
+        f"({rtf.points} points, {rtf.simulated_s} s simulated in {rtf.wall_s} s); "
+        f"bare MuJoCo step of the scene: {rtf.bare_mujoco_step}, world step without "
+        f"the robot's control: {rtf.world_step_without_robot_control}"
+    )
+    yield (
+        f"  decision latency: p50 {dec.p50} ms, p99 {dec.p99} ms over {dec.count} "
+        f"decisions (re-planning period {dec.replan_period_ms} ms)"
+    )
+    yield (
+        f"  tracker update: {trk.per_detection} us per detection (camera frame period "
+        f"{trk.camera_period_us} us)"
+    )
+    methods = ", ".join(f"{m.upper()} {v} s" for m, v in irl.method_s.items())
+    yield (
+        f"  IRL on {irl.strokes} strokes: {methods} (computing their features once: "
+        f"{irl.features_once_s} s)"
+    )
+
+
+@dataclass(frozen=True)
+class _BenchText:
+    """``robot-tt bench``'s report with its text."""
+
+    report: BenchReport
+
+    def to_dict(self) -> dict[str, object]:
+        return self.report.to_dict()
+
+    def lines(self) -> Iterator[str]:
+        return bench_lines(self.report)
+
+
+def run_bench(args: argparse.Namespace) -> int:
+    from sim.bench import run_bench
+
+    return emit(_BenchText(run_bench(points=args.points, seed=args.seed)), args.json)
+
+
+# --- benchmark irl ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class IrlBenchmark:
+    """Best-of-``repeat`` seconds of each IRL method on synthetic strokes.
+
+    Attributes:
+        strokes, rallies: The synthetic data.
+        seconds: Per method, the best time, s (rounded to 0.1 ms).
+    """
+
+    strokes: int
+    rallies: int
+    seconds: dict[str, float]
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``robot-tt benchmark irl`` object."""
+        return {
+            "strokes": self.strokes,
+            "rallies": self.rallies,
+            **{f"{m}_s": s for m, s in self.seconds.items()},
+        }
+
+
+def run_benchmark_irl(args: argparse.Namespace) -> int:
+    import time
+
+    import numpy as np
+
+    from strategy.demos import rallies_of
+    from strategy.irl import METHODS, learn
+    from strategy.synthetic import paper_like_players, synthesise
+
+    rng = np.random.default_rng(args.seed)
+    players, expert = paper_like_players(rng)
+    demos = synthesise(players, expert, max(1, round(args.strokes / (len(players) * 3))), rng)
+    rallies = rallies_of(demos)
+    seconds: dict[str, float] = {}
+    for method in METHODS:
+        times = []
+        for _ in range(args.repeat):
+            start = time.perf_counter()
+            learn(rallies, expert.name, method)
+            times.append(time.perf_counter() - start)
+        seconds[method] = round(min(times), 4)
+    print(json.dumps(IrlBenchmark(len(demos), len(rallies), seconds).to_dict()))
+    return 0
+
+
+# --- the parsers --------------------------------------------------------------------------
+
+
+def add_parsers(sub: Subcommands) -> None:
+    """Register ``evaluate``, ``bench`` and ``benchmark irl``."""
+    evaluate = sub.add_parser(
+        "evaluate",
+        help="win rates of weight files: the robot plays N points against the opponent",
+        description="For each weight file the robot plays the same N points (point k is "
+        "seeded [seed, k]; the robot serves the even ones) against the scripted opponent, "
+        "over J processes. Prints the point win rate with its 95 % Wilson interval, the "
+        "return rate and where the returns bounced.",
+    )
+    add_weights(evaluate, f"{SHIPPED_HELP}; repeat to compare (default: mms)", repeat=True)
+    add_opponent(evaluate, default="competitive")
+    evaluate.add_argument(
+        "--points", type=int_at_least(1), default=100, help="points per file (default 100)"
+    )
+    add_seed(evaluate)
+    add_jobs(evaluate)
+    add_json(evaluate, "list")
+    evaluate.add_argument("--plot", metavar="DIR", help="write heat maps and a win-rate chart")
+    evaluate.set_defaults(func=run_evaluate)
+
+    bench_all = sub.add_parser(
+        "bench",
+        help="speed figures with their baselines, run by hand",
+        description="Real-time factor with the robot in the loop beside the bare MuJoCo step "
+        "rate of the same scene, decision latency beside the re-planning period, tracker "
+        "update cost beside the camera period, and each IRL method's time on 10,000 strokes "
+        "beside computing their features once; all measured in the same run.",
+    )
+    bench_all.add_argument(
+        "--points", type=int_at_least(1), default=6, help="points played (default 6)"
+    )
+    add_seed(bench_all)
+    add_json(bench_all)
+    bench_all.set_defaults(func=run_bench)
+
+    bench = sub.add_parser("benchmark", help="speed benchmarks, run by hand")
+    bsub = bench.add_subparsers(dest="benchmark_command", required=True, parser_class=Parser)
+    irl = bsub.add_parser("irl", help="seconds per IRL method on synthetic strokes")
+    irl.add_argument("--strokes", type=int_at_least(21), default=10000)
+    irl.add_argument("--repeat", type=int_at_least(1), default=3, help="best of this many runs")
+    add_seed(irl)
+    irl.set_defaults(func=run_benchmark_irl)

@@ -1,0 +1,192 @@
+"""What the ``robot-tt`` commands share: the parser class, argument types, option builders
+and the one resolver of ``--weights``.
+
+A bad value is a usage error: a one-line message and exit status 2, raised
+either by argparse (through :class:`Parser`) or, for what only the command can
+judge (a weight file, a video name), as :class:`UsageError`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NoReturn, TypeAlias
+
+if TYPE_CHECKING:
+    from strategy.weights import RewardWeights
+
+EXIT_FAILURE = 1
+EXIT_USAGE = 2
+
+OPPONENT_STYLES = ("cooperative", "nice", "competitive")
+"""The scripted opponent's styles (``sim.player.scripted_policy``)."""
+
+SHIPPED_HELP = "a shipped name (mms, mmg, re, centre, random) or a weight file"
+
+SYNTHETIC_EXPERT = "synthetic expert (default)"
+"""The label of the synthetic expert's weights, the default of ``rally`` and ``drill``."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (no usage block)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+Subcommands: TypeAlias = "argparse._SubParsersAction[Parser]"  # what add_subparsers returns
+"""The root parser's sub-command registry, handed to each family's ``add_parsers``."""
+
+
+class UsageError(Exception):
+    """A command-line value that only the command itself can judge."""
+
+
+# --- argument types -----------------------------------------------------------------------
+
+
+def int_at_least(minimum: int) -> Callable[[str], int]:
+    """An argument type: an integer of at least ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {value}")
+        return value
+
+    return parse
+
+
+def odd_at_least_one(text: str) -> int:
+    """An argument type: an odd positive integer (best of N)."""
+    value = int_at_least(1)(text)
+    if value % 2 == 0:
+        raise argparse.ArgumentTypeError(f"must be odd (a match is best of N), got {value}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """An argument type: a finite positive number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (value > 0.0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+# --- option builders ----------------------------------------------------------------------
+
+
+def add_seed(parser: argparse.ArgumentParser, help: str | None = None) -> None:
+    """``--seed N`` (N >= 0, default 0)."""
+    parser.add_argument("--seed", type=int_at_least(0), default=0, help=help)
+
+
+def add_json(parser: argparse.ArgumentParser, what: str = "object") -> None:
+    """``--json``: print one JSON ``what`` (object or list) instead of text."""
+    parser.add_argument("--json", action="store_true", help=f"print one JSON {what}")
+
+
+def add_opponent(parser: argparse.ArgumentParser, default: str = "nice") -> None:
+    """``--opponent STYLE``, one of :data:`OPPONENT_STYLES`."""
+    parser.add_argument("--opponent", choices=OPPONENT_STYLES, default=default)
+
+
+def add_weights(parser: argparse.ArgumentParser, help: str, repeat: bool = False) -> None:
+    """``--weights``: a shipped name or a weight file (read by :func:`weights_arg`);
+    ``repeat`` collects every one given into a list."""
+    if repeat:
+        parser.add_argument("--weights", action="append", help=help)
+    else:
+        parser.add_argument("--weights", help=help)
+
+
+def add_video(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--video MP4``: also film ``what`` off-screen (checked by :func:`check_video`)."""
+    parser.add_argument("--video", metavar="MP4", help=f"also film the {what} off-screen")
+
+
+def add_jobs(parser: argparse.ArgumentParser) -> None:
+    """``--jobs N``: processes to use (default 1)."""
+    parser.add_argument("--jobs", type=int_at_least(1), default=1, help="processes to use")
+
+
+def add_games(parser: argparse.ArgumentParser, help: str) -> None:
+    """``--games N``: a match is best of N (odd, default 5)."""
+    parser.add_argument("--games", type=odd_at_least_one, default=5, help=help)
+
+
+def add_points_to_win(parser: argparse.ArgumentParser, fewer_for: str) -> None:
+    """``--points N``: a game is won at N points, two clear (default 11)."""
+    parser.add_argument(
+        "--points",
+        type=int_at_least(1),
+        default=11,
+        help=f"a game is won at N points, two clear (default 11; fewer for {fewer_for})",
+    )
+
+
+def add_demonstration_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--demos FOLDER --expert NAME``: the demonstrations to learn from."""
+    parser.add_argument("--demos", required=True, help="demonstration folder (holding strokes.csv)")
+    parser.add_argument("--expert", required=True, help="the expert subject's name")
+
+
+def add_horizon(parser: argparse.ArgumentParser, help: str) -> None:
+    """``--horizon N``: the MMS horizon (default 3)."""
+    parser.add_argument("--horizon", type=int_at_least(1), default=3, help=help)
+
+
+def add_mms_norm(parser: argparse.ArgumentParser) -> None:
+    """``--mms-norm {l2,covariance}``: the MMS margin norm."""
+    parser.add_argument(
+        "--mms-norm",
+        choices=("l2", "covariance"),
+        default="l2",
+        help="MMS margin norm: l2 (the paper's) or covariance (undoes the features' unequal "
+        "spreads; see strategy.irl.mms)",
+    )
+
+
+# --- what the commands read from the options ------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ChosenWeights:
+    """Reward weights picked on the command line, and their label for the records."""
+
+    weights: RewardWeights
+    name: str
+
+
+def weights_arg(text: str | None, default: str | None = None) -> ChosenWeights:
+    """The one reader of ``--weights``: a shipped name (mms, mmg, re, centre, random) or a
+    weight file by path; a bad name or file is a usage error (exit 2).
+
+    Without ``text`` it is ``default``: a shipped name or a file, or, when ``default``
+    is None, the synthetic expert's weights (labelled :data:`SYNTHETIC_EXPERT`).
+    """
+    from strategy.weights import WeightsError, resolve_weights
+
+    spec = text or default
+    if spec is None:
+        from strategy.synthetic import expert_weights
+
+        return ChosenWeights(expert_weights(), SYNTHETIC_EXPERT)
+    try:
+        weights, name = resolve_weights(spec)
+    except WeightsError as exc:
+        raise UsageError(str(exc)) from exc
+    return ChosenWeights(weights, name)
+
+
+def check_video(path: str | None) -> None:
+    """A ``--video`` name must end in .mp4 (before anything is played)."""
+    if path and not path.lower().endswith(".mp4"):
+        raise UsageError(f"--video writes an MP4 file: give a name ending in .mp4, not {path!r}")

@@ -1,0 +1,571 @@
+"""Play in the MuJoCo world: ``rally`` (a virtual subject against the scripted opponent),
+``drill`` (the robot returns real incoming balls) and ``match`` (the robot against the
+scripted opponent)."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from robot_tt.app.options import (
+    SHIPPED_HELP,
+    Subcommands,
+    add_games,
+    add_json,
+    add_opponent,
+    add_points_to_win,
+    add_seed,
+    add_video,
+    add_weights,
+    check_video,
+    int_at_least,
+    weights_arg,
+)
+from robot_tt.app.output import emit, end_tty_progress, heat_map_lines, percent, tty_progress
+
+if TYPE_CHECKING:
+    from sim.match import MatchSummary
+    from sim.player import Player
+    from sim.render import LiveViewer, VideoWriter
+    from sim.world import TableWorld
+
+
+@dataclass(frozen=True)
+class VideoFile:
+    """A film written off-screen."""
+
+    path: str
+    frames: int
+
+    @classmethod
+    def of(cls, video: VideoWriter) -> VideoFile:
+        return cls(str(video.path), video.frames)
+
+    def to_dict(self) -> dict[str, object]:
+        return {"path": self.path, "frames": self.frames}
+
+
+# --- rally --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RallyStroke:
+    """One stroke of a rally, in its player's own view (rounded as printed).
+
+    Attributes:
+        time_s: When it was struck, s.
+        player: ``subject`` or ``opponent``.
+        target_xy_m: Where it aimed, m.
+        speed_mps: At what speed, m/s.
+        landed_xy_m: Where it bounced on the other court, m (None if it did not).
+    """
+
+    time_s: float
+    player: str
+    target_xy_m: tuple[float, ...]
+    speed_mps: float
+    landed_xy_m: tuple[float, ...] | None
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "time_s": self.time_s,
+            "player": self.player,
+            "target_xy_m": list(self.target_xy_m),
+            "speed_mps": self.speed_mps,
+            "landed_xy_m": None if self.landed_xy_m is None else list(self.landed_xy_m),
+        }
+
+
+@dataclass(frozen=True)
+class RallyReport:
+    """One rally and the referee's decision.
+
+    Attributes:
+        seed, opponent, server: How it was played.
+        winner: ``subject``, ``opponent`` or None (a let or an unfinished rally).
+        reason: The referee's reason.
+        point_strokes: Strokes of the point (the referee's count).
+        strokes: Both players' strokes in time order.
+        events: (time s, surface) of every contact, in order.
+        duration_s: Simulated length of the rally, s.
+    """
+
+    seed: int
+    opponent: str
+    server: str
+    winner: str | None
+    reason: str
+    point_strokes: int
+    strokes: tuple[RallyStroke, ...]
+    events: tuple[tuple[float, str], ...]
+    duration_s: float
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``robot-tt rally --json`` object."""
+        return {
+            "seed": self.seed,
+            "opponent": self.opponent,
+            "server": self.server,
+            "winner": self.winner,
+            "reason": self.reason,
+            "strokes": [s.to_dict() for s in self.strokes],
+            "events": [{"time_s": t, "surface": surface} for t, surface in self.events],
+            "duration_s": round(self.duration_s, 3),
+        }
+
+    def lines(self) -> Iterator[str]:
+        yield (
+            f"rally (seed {self.seed}): subject vs a {self.opponent} opponent, {self.server} serves"
+        )
+        for st in self.strokes:
+            landed = "did not land on the court" if not st.landed_xy_m else list(st.landed_xy_m)
+            yield (
+                f"  {st.time_s:7.3f} s  {st.player:<8} aims at {list(st.target_xy_m)} "
+                f"({st.speed_mps} m/s), landed {landed}  (own view)"
+            )
+        winner = self.winner or f"nobody ({self.reason})"
+        yield (
+            f"point to {winner}: {self.reason} after {self.point_strokes} strokes, "
+            f"{self.duration_s:.2f} s"
+        )
+
+
+def run_rally(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from robot_tt.core.geometry import Side
+    from sim.player import VirtualPlayer, scripted_policy, strategy_policy
+    from sim.rally import play_rally, rally_world
+
+    weights = weights_arg(args.weights).weights
+    players: dict[Side, Player] = {
+        Side.ROBOT: VirtualPlayer(Side.ROBOT, strategy_policy(weights), name="subject"),
+        Side.OPPONENT: VirtualPlayer(
+            Side.OPPONENT, scripted_policy(args.opponent), name="opponent"
+        ),
+    }
+    server = Side.ROBOT if args.server == "subject" else Side.OPPONENT
+    record = play_rally(rally_world(), players, server, np.random.default_rng(args.seed))
+    names = {Side.ROBOT: "subject", Side.OPPONENT: "opponent"}
+    strokes = [
+        RallyStroke(
+            time_s=round(s.time_s, 4),
+            player=names[side],
+            target_xy_m=tuple(round(float(c), 3) for c in s.intended.target_xy_m),
+            speed_mps=round(s.intended.speed_mps, 2),
+            landed_xy_m=None
+            if s.realised_xy_m is None
+            else tuple(round(float(c), 3) for c in s.realised_xy_m),
+        )
+        for side in (Side.ROBOT, Side.OPPONENT)
+        for s in record.strokes[side]
+    ]
+    strokes.sort(key=lambda s: s.time_s)
+    result = record.result
+    report = RallyReport(
+        seed=args.seed,
+        opponent=args.opponent,
+        server=args.server,
+        winner=None if result.winner is None else names[result.winner],
+        reason=result.reason,
+        point_strokes=result.strokes,
+        strokes=tuple(strokes),
+        events=tuple((round(e.time_s, 4), e.surface.value) for e in record.events),
+        duration_s=record.duration_s,
+    )
+    return emit(report, args.json)
+
+
+# --- drill --------------------------------------------------------------------------------
+
+_DRILL_LABELS = (
+    ("landing_error_m", "landing error from the target (m)"),
+    ("tracker_error_m", "tracker error of the impact point, RMS (m)"),
+    ("decision_ms", "decision time (ms)"),
+    ("limit_violations", "limit violations (control steps)"),
+)
+
+
+@dataclass(frozen=True)
+class DrillReport:
+    """The drill's figures (``sim.drill.summarize``), its set-up and its wall time.
+
+    Attributes:
+        seed: Seed of the balls' draw and of each ball's camera.
+        weights: The weights' label.
+        balls, legal_incoming: Balls launched, and those that bounced on the robot's court.
+        returned, return_rate: Of those, returned onto the opponent's court, and the share.
+        racket_hits, let_go: Balls the racket met; legal balls the robot let go.
+        landing_error_m: Median and p90 distance of the returns' bounces from the targets.
+        limit_violations: Control steps past a position, velocity or torque limit.
+        robot_table_contacts, robot_body_hits: Contacts of the robot with the table, and
+            balls that hit its links.
+        tracker_error_m: RMS tracker error of the impact point, 100 ms and 300 ms before.
+        decision_ms: Decision time percentiles and count.
+        rejected_candidates: Candidate strokes refused, per reason.
+        heat_map: ``rows``, ``columns`` and ``counts`` of the returns' bounces per cell.
+        wall_s: Wall time, s.
+        video: The film, if one was made.
+        more: Any further figures of the summary (kept in ``to_dict``).
+    """
+
+    seed: int
+    weights: str
+    balls: int
+    legal_incoming: int
+    returned: int
+    return_rate: float | None
+    racket_hits: int
+    let_go: int
+    landing_error_m: dict[str, float | None]
+    limit_violations: dict[str, int]
+    robot_table_contacts: int
+    robot_body_hits: int
+    tracker_error_m: dict[str, float | None]
+    decision_ms: dict[str, float | int | None]
+    rejected_candidates: dict[str, int]
+    heat_map: dict[str, list[Any]]
+    wall_s: float
+    video: VideoFile | None = None
+    more: Mapping[str, object] | None = None
+
+    _FIGURES = (
+        "balls",
+        "legal_incoming",
+        "returned",
+        "return_rate",
+        "racket_hits",
+        "let_go",
+        "landing_error_m",
+        "limit_violations",
+        "robot_table_contacts",
+        "robot_body_hits",
+        "tracker_error_m",
+        "decision_ms",
+        "rejected_candidates",
+        "heat_map",
+    )
+
+    @classmethod
+    def of(
+        cls,
+        seed: int,
+        weights: str,
+        summary: Mapping[str, Any],
+        wall_s: float,
+        video: VideoFile | None,
+    ) -> DrillReport:
+        """The report of a drill from ``sim.drill.summarize``'s figures."""
+        more = {k: v for k, v in summary.items() if k not in cls._FIGURES}
+        return cls(
+            seed=seed,
+            weights=weights,
+            balls=summary["balls"],
+            legal_incoming=summary["legal_incoming"],
+            returned=summary["returned"],
+            return_rate=summary["return_rate"],
+            racket_hits=summary["racket_hits"],
+            let_go=summary["let_go"],
+            landing_error_m=summary["landing_error_m"],
+            limit_violations=summary["limit_violations"],
+            robot_table_contacts=summary["robot_table_contacts"],
+            robot_body_hits=summary["robot_body_hits"],
+            tracker_error_m=summary["tracker_error_m"],
+            decision_ms=summary["decision_ms"],
+            rejected_candidates=summary["rejected_candidates"],
+            heat_map=summary["heat_map"],
+            wall_s=wall_s,
+            video=video,
+            more=more or None,
+        )
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``robot-tt drill --json`` object."""
+        doc: dict[str, object] = {
+            "seed": self.seed,
+            "weights": self.weights,
+            **{k: getattr(self, k) for k in self._FIGURES},
+            **(self.more or {}),
+            "wall_s": self.wall_s,
+        }
+        if self.video is not None:
+            doc["video"] = self.video.to_dict()
+        return doc
+
+    def lines(self) -> Iterator[str]:
+        yield (
+            f"return drill (seed {self.seed}, weights: {self.weights}): {self.balls} real "
+            f"balls, {self.legal_incoming} bounced on the robot's court"
+        )
+        yield (
+            f"  returned onto the opponent's court: {self.returned} "
+            f"({percent(self.return_rate)}); racket hits {self.racket_hits}, "
+            f"let go {self.let_go}"
+        )
+        for key, label in _DRILL_LABELS:
+            yield f"  {label}: {getattr(self, key)}"
+        yield f"  robot-table contacts: {self.robot_table_contacts}"
+        yield f"  refused candidate strokes: {self.rejected_candidates}"
+        yield from heat_map_lines(self.heat_map["counts"], "  ")
+        if self.video is not None:
+            yield f"  video: {self.video.path} ({self.video.frames} frames)"
+        yield f"  wall time {self.wall_s} s"
+
+
+def run_drill(args: argparse.Namespace) -> int:
+    import time
+
+    import numpy as np
+
+    from sim.drill import drill_balls, run_drill, summarize
+
+    check_video(args.video)
+    chosen = weights_arg(args.weights)
+    balls = drill_balls(args.balls, np.random.default_rng(args.seed))
+    filmed: list[VideoWriter] = []
+    on_step = None
+    if args.video:
+        from sim.render import VideoWriter
+
+        def on_step(world: TableWorld) -> None:
+            if not filmed:
+                filmed.append(VideoWriter(world, args.video, camera="behind_robot"))
+            filmed[0].maybe_capture()
+
+    def progress(i: int, outcome: object) -> None:
+        tty_progress(not args.json, f"ball {i + 1}/{args.balls}")
+
+    start = time.perf_counter()
+    try:
+        outcomes = run_drill(balls, chosen.weights, args.seed, progress=progress, on_step=on_step)
+    finally:
+        for video in filmed:
+            video.close()
+    end_tty_progress(not args.json)
+    report = DrillReport.of(
+        args.seed,
+        chosen.name,
+        summarize(outcomes),
+        round(time.perf_counter() - start, 1),
+        VideoFile.of(filmed[0]) if filmed else None,
+    )
+    return emit(report, args.json)
+
+
+# --- match --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class MatchReport:
+    """A match of the robot against the scripted opponent.
+
+    Attributes:
+        seed, weights, opponent, best_of: How it was played.
+        summary: The score and the figures from the robot's seat.
+        limit_violations: Control steps past a position, velocity or torque limit.
+        decision_ms: p50 and p99 of the robot's decision times (None without decisions).
+        wall_s: Wall time, s.
+        real_time_factor: Simulated seconds per wall second (None for no wall time).
+        video: The film, if one was made.
+    """
+
+    seed: int
+    weights: str
+    opponent: str
+    best_of: int
+    summary: MatchSummary
+    limit_violations: dict[str, int]
+    decision_ms: dict[str, float | None]
+    wall_s: float
+    real_time_factor: float | None
+    video: VideoFile | None = None
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``robot-tt match --json`` object."""
+        doc: dict[str, object] = {
+            "seed": self.seed,
+            "weights": self.weights,
+            "opponent": self.opponent,
+            **self.summary.to_dict(),
+            "limit_violations": dict(self.limit_violations),
+            "decision_ms": dict(self.decision_ms),
+            "wall_s": self.wall_s,
+            "real_time_factor": self.real_time_factor,
+        }
+        if self.video is not None:
+            doc["video"] = self.video.to_dict()
+        return doc
+
+    def lines(self) -> Iterator[str]:
+        s = self.summary
+        yield (
+            f"match (seed {self.seed}): the robot with weights {self.weights} against a "
+            f"{self.opponent} opponent, best of {self.best_of}"
+        )
+        for k, (a, b) in enumerate(s.games, start=1):
+            yield f"  game {k}: robot {a} : {b} opponent"
+        robot_games = sum(1 for a, b in s.games if a > b)
+        other_games = len(s.games) - robot_games
+        winner = "the robot" if robot_games > other_games else "the opponent"
+        most, least = max(robot_games, other_games), min(robot_games, other_games)
+        yield f"  {winner} wins, {most} game{'s' if most != 1 else ''} to {least}"
+        yield (
+            f"  points: robot {s.points_robot}, opponent {s.points_opponent} "
+            f"(the robot won {percent(s.win_rate)})"
+        )
+        yield (
+            f"  robot's returns: {s.returned} of {s.balls_to_return} balls "
+            f"({percent(s.return_rate)})"
+        )
+        for side in ("robot", "opponent"):
+            text = ", ".join(f"{k} {v}" for k, v in s.end_reasons[side].items()) or "none"
+            yield f"  points the {side} lost: {text}"
+        yield (
+            f"  limit violations: {self.limit_violations}; decision time p50 "
+            f"{self.decision_ms['p50']} ms, p99 {self.decision_ms['p99']} ms"
+        )
+        if self.video is not None:
+            yield f"  video: {self.video.path} ({self.video.frames} frames)"
+        yield (
+            f"  {s.play_time_s} s of play in {self.wall_s} s "
+            f"(real-time factor {self.real_time_factor})"
+        )
+
+
+def run_match(args: argparse.Namespace) -> int:
+    import itertools
+    import time
+    from collections.abc import Callable
+    from dataclasses import replace
+
+    import numpy as np
+
+    from robot_tt.core.rules import ITTF_RULES
+    from sim.match import match_summary, play_match
+    from sim.scenario import robot_vs_opponent
+    from strategy.weights import DEFAULT
+
+    check_video(args.video)
+    chosen = weights_arg(args.weights, DEFAULT)
+    setup = robot_vs_opponent(chosen.weights, args.opponent)
+    hooks: list[Callable[[], None]] = []
+    video: VideoWriter | None = None
+    viewer: LiveViewer | None = None
+    if args.viewer:
+        from sim.render import LiveViewer
+
+        viewer = LiveViewer(setup.world)
+        hooks.append(viewer.sync)
+    if args.video:
+        from sim.render import VideoWriter
+
+        video = VideoWriter(setup.world, args.video, camera="side")
+        hooks.append(video.maybe_capture)
+
+    def on_step() -> None:
+        for hook in hooks:
+            hook()
+
+    played = itertools.count(1)
+
+    def progress(record: object) -> None:
+        tty_progress(not args.json, f"points played: {next(played)}")
+
+    rules = replace(ITTF_RULES, points_to_win_game=args.points)
+    start = time.perf_counter()
+    try:
+        record = play_match(
+            setup.world,
+            setup.players,
+            np.random.default_rng(args.seed),
+            games=args.games,
+            rules=rules,
+            progress=progress,
+            on_step=on_step if hooks else None,
+        )
+    finally:
+        if video is not None:
+            video.close()
+        if viewer is not None:
+            viewer.close()
+    end_tty_progress(not args.json)
+    wall = time.perf_counter() - start
+    figures = setup.robot_figures()
+    report = MatchReport(
+        seed=args.seed,
+        weights=chosen.name,
+        opponent=args.opponent,
+        best_of=args.games,
+        summary=match_summary(record),
+        limit_violations=figures.limit_violations,
+        decision_ms={
+            f"p{q}": (
+                round(float(np.percentile(figures.decision_ms, q)), 3)
+                if figures.decision_ms
+                else None
+            )
+            for q in (50, 99)
+        },
+        wall_s=round(wall, 1),
+        real_time_factor=round(record.play_time_s / wall, 3) if wall > 0 else None,
+        video=None if video is None else VideoFile.of(video),
+    )
+    return emit(report, args.json)
+
+
+# --- the parsers --------------------------------------------------------------------------
+
+
+def add_parsers(sub: Subcommands) -> None:
+    """Register ``rally``, ``drill`` and ``match``."""
+    rally = sub.add_parser(
+        "rally",
+        help="play one rally between a subject and a scripted opponent in MuJoCo",
+        description="A virtual subject (choosing returns with reward weights) plays one rally "
+        "against the fixed opponent in the MuJoCo world; the referee decides it.",
+    )
+    add_opponent(rally)
+    add_seed(rally)
+    rally.add_argument("--server", choices=("subject", "opponent"), default="subject")
+    add_weights(rally, "the subject's reward weights (default: the synthetic expert's)")
+    add_json(rally)
+    rally.set_defaults(func=run_rally)
+
+    drill = sub.add_parser(
+        "drill",
+        help="the robot returns real incoming balls in MuJoCo",
+        description="Real post-hit ball states (D'Ambrosio et al. 2025, CC-BY 4.0), turned to "
+        "travel towards the robot, are launched in MuJoCo; the robot sees each through a noisy "
+        "camera, tracks it with a Kalman filter, picks a return with the reward weights, plans "
+        "it with IK and Ruckig and strikes under torque control. Prints the return rate, "
+        "landing and tracker errors, decision times, limit checks and where the returns bounced.",
+    )
+    drill.add_argument("--balls", type=int_at_least(1), default=20, help="balls (default 20)")
+    add_seed(drill)
+    add_weights(drill, f"{SHIPPED_HELP} (default: the synthetic expert's weights)")
+    add_json(drill)
+    add_video(drill, "drill")
+    drill.set_defaults(func=run_drill)
+
+    match = sub.add_parser(
+        "match",
+        help="a simulated match: the robot against the scripted opponent",
+        description="The robot (camera, Kalman tracker, IK and Ruckig strokes under torque "
+        "control) plays a match against the scripted opponent in MuJoCo, serving and "
+        "receiving; its reward weights choose every return and serve, and the referee "
+        "scores it by the ITTF rules. Prints the score game by game, the points, the "
+        "robot's return rate and how the points ended.",
+    )
+    add_weights(match, f"reward weights: {SHIPPED_HELP} (default: mms)")
+    add_opponent(match)
+    add_games(match, "best of N games (default 5)")
+    add_points_to_win(match, "a quick match")
+    add_seed(match)
+    add_json(match)
+    add_video(match, "match")
+    match.add_argument(
+        "--viewer", action="store_true", help="watch it in MuJoCo's viewer (needs a display)"
+    )
+    match.set_defaults(func=run_match)

@@ -1,0 +1,58 @@
+"""The shared options of the robot-tt commands: one reader of --weights, the records' JSON."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from robot_tt.app.options import SYNTHETIC_EXPERT, UsageError, weights_arg
+from robot_tt.app.play import DrillReport
+
+
+@pytest.mark.unit
+def test_weights_arg_reads_shipped_names_files_and_the_defaults(tmp_path: Path) -> None:
+    from strategy.synthetic import expert_weights
+    from strategy.weights import load_weights, shipped_path
+
+    mms = weights_arg("mms")
+    assert mms.name == "mms"
+    assert (mms.weights.vector == load_weights(shipped_path("mms")).vector).all()
+    file = tmp_path / "w.json"
+    load_weights(shipped_path("centre")).save(file)
+    assert weights_arg(str(file)).name == str(file)
+    assert weights_arg(None, "re").name == "re"
+    expert = weights_arg(None)
+    assert expert.name == SYNTHETIC_EXPERT
+    assert (expert.weights.vector == expert_weights().vector).all()
+    with pytest.raises(UsageError):
+        weights_arg("nothing")
+    with pytest.raises(UsageError):
+        weights_arg(str(tmp_path / "missing.json"))
+
+
+@pytest.mark.unit
+def test_drill_report_keeps_every_figure_of_the_summary(drill_keys: tuple[str, ...]) -> None:
+    summary: dict[str, object] = {k: 0 for k in drill_keys}
+    summary.update(
+        landing_error_m={"median": None, "p90": None},
+        heat_map={"rows": [], "columns": [], "counts": [[0] * 3] * 3},
+        a_new_figure=1,
+    )
+    doc = DrillReport.of(7, "mms", summary, 1.5, None).to_dict()
+    assert doc == {"seed": 7, "weights": "mms", **summary, "wall_s": 1.5}
+
+
+@pytest.mark.cli
+def test_rally_takes_a_shipped_name_like_drill_and_match() -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "robot_tt", "rally", "--weights", "mms", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["strokes"]
