@@ -36,7 +36,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState, impact, propagate
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState, propagate
 from robot_tt.core.ballistics import direct_speed_band_mps
 from robot_tt.core.contact import ContactEvent, Surface
 from robot_tt.core.flight import APEX, NET, PLANE, fly
@@ -44,9 +44,8 @@ from robot_tt.core.geometry import ITTF_TABLE, Side
 from robot_tt.core.shooting import (
     RacketState,
     ShootingError,
-    outgoing_velocity,
     racket_with_spin,
-    serve_velocity,
+    spin_settled_shot,
     topspin_world_radps,
 )
 from sim import SimError
@@ -79,6 +78,13 @@ class PlayerParameters:
         elbow_sigma_m: Extra aiming error for a ball at its elbow.
         speed_sigma_mps: Error of the return's speed.
         stroke_topspin_radps: Topspin its strokes give the ball (a drive).
+        spin_passes, spin_tolerance_radps: Its shot is solved again with the spin
+            its racket gives the ball until that spin changes by less than the
+            tolerance (rad/s) between passes, at most that many times (then the
+            last pass is played; :func:`robot_tt.core.shooting.spin_settled_shot`).
+        serve_bounce_depth_m: How far in front of the hitting point its serve's
+            first bounce is, m.
+        shot_step_s: The RK4 step of the flights its returns are solved on, s.
     """
 
     reaction_time_s: float = 0.2
@@ -96,6 +102,10 @@ class PlayerParameters:
     elbow_sigma_m: float = 0.1
     speed_sigma_mps: float = 0.5
     stroke_topspin_radps: float = 100.0
+    spin_passes: int = 4
+    spin_tolerance_radps: float = 2.0
+    serve_bounce_depth_m: float = 0.4
+    shot_step_s: float = 0.01
 
 
 HUMAN = PlayerParameters()
@@ -388,35 +398,25 @@ class VirtualPlayer:
         changes the flight through the Magnus force, and the flight changes the
         racket). None if no such shot exists.
         """
-        spin = np.zeros(3)
-        guess = None
-        for _ in range(4):
-            try:
-                if serve:
-                    shot = serve_velocity(
-                        hit_point, target, 0.4, spin, self.model, initial_velocity_mps=guess
-                    )
-                else:
-                    shot = outgoing_velocity(
-                        hit_point, target, speed, spin, self.model, initial_velocity_mps=guess
-                    )
-            except ShootingError:
-                return None
-            guess = shot.velocity_world_mps
-            racket = self._racket(v_in, w_in, guess)
-            _, new_spin = impact(
+        p = self.params
+        try:
+            solved = spin_settled_shot(
+                hit_point,
                 v_in,
                 w_in,
-                racket.normal_world,
-                self.model.racket,
-                self.model.ball,
-                racket.velocity_world_mps,
+                target,
+                speed,
+                passes=p.spin_passes,
+                tolerance_radps=p.spin_tolerance_radps,
+                dt_s=p.shot_step_s,
+                serve=serve,
+                serve_bounce_depth_m=p.serve_bounce_depth_m,
+                racket=lambda v_out: self._racket(v_in, w_in, v_out),
+                model=self.model,
             )
-            settled = float(np.linalg.norm(new_spin - spin)) < 2.0
-            spin = new_spin
-            if settled:
-                break
-        return guess, shot.flight_time_s
+        except ShootingError:
+            return None
+        return solved.shot.velocity_world_mps, solved.shot.flight_time_s
 
     def _schedule(
         self,

@@ -3,15 +3,19 @@
 Given where the ball is struck and where and how fast it should bounce on the
 other court, :func:`outgoing_velocity` (for a serve, :func:`serve_velocity`)
 finds the velocity it must leave the racket with, shooting on the full flight
-model (drag, Magnus with the given spin; flown by :mod:`robot_tt.core.flight`).
+model (drag, Magnus with the given spin; flown by :mod:`robot_tt.core.flight`)
+from a drag-free shot (:mod:`robot_tt.core.ballistics`).
 :func:`racket_for` finds the racket normal and velocity that turn the incoming
 ball into that outgoing one: first with a frictionless closed form,
 then corrected through the model's own impact (which has friction),
-so that the ball really leaves as wanted. Pure numpy.
+so that the ball really leaves as wanted. :func:`spin_settled_shot` solves a
+shot again with the spin its racket gives the ball until that spin settles
+(the robot's striker and the virtual players). Pure numpy.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -317,3 +321,102 @@ def racket_with_spin(
         else:
             break
     return RacketState(*unpack(best)), best_miss < 10 * tolerance_mps
+
+
+@dataclass(frozen=True)
+class SpinSettledShot:
+    """A shot solved with the spin its own racket gives the ball.
+
+    Attributes:
+        shot: The last pass's shot (flown with the spin of the pass before).
+        racket: The racket that sends the ball out on it.
+        spin_world_radps: The spin that racket gives the ball.
+        settled: Whether that spin is within the tolerance of the one the shot
+            was flown with.
+    """
+
+    shot: Shot
+    racket: RacketState
+    spin_world_radps: FloatArray
+    settled: bool
+
+
+def spin_settled_shot(
+    hit_point_m: ArrayLike,
+    velocity_in_world_mps: ArrayLike,
+    spin_in_world_radps: ArrayLike,
+    target_xy_m: ArrayLike,
+    bounce_speed_mps: float,
+    *,
+    passes: int,
+    tolerance_radps: float,
+    dt_s: float,
+    serve: bool = False,
+    serve_bounce_depth_m: float = 0.4,
+    racket: Callable[[FloatArray], RacketState] | None = None,
+    spin_world_radps: ArrayLike = (0.0, 0.0, 0.0),
+    initial_velocity_mps: ArrayLike | None = None,
+    model: BallModel = DEFAULT_BALL_MODEL,
+) -> SpinSettledShot:
+    """The shot to ``target_xy_m`` with the spin the racket that plays it gives the ball.
+
+    The spin changes the flight (through the Magnus force) and the flight the
+    racket, so: solve the shot (:func:`outgoing_velocity`, with RK4 steps of
+    ``dt_s``; a ``serve`` by :func:`serve_velocity`, its first bounce
+    ``serve_bounce_depth_m`` in front of the hitting point) with
+    ``spin_world_radps``, find the racket for it and the spin that racket
+    imparts (:func:`robot_tt.core.ball.impact`), and solve again with that
+    spin, each pass from the last one's shot (so it is cheap), until the spin
+    changes by less than ``tolerance_radps`` or ``passes`` were made.
+
+    Args:
+        hit_point_m, velocity_in_world_mps, spin_in_world_radps: The ball where
+            it is struck.
+        racket: The racket for a wanted outgoing velocity (default: the
+            frictionless inversion corrected for friction, :func:`racket_for`;
+            a player who brushes the ball for topspin passes its own).
+        spin_world_radps: The spin the first pass flies with.
+        initial_velocity_mps: The first pass's Newton start (None: the shot's own).
+
+    Raises:
+        ShootingError: if a pass finds no shot.
+    """
+    if passes < 1:
+        raise ShootingError(f"settling the spin takes at least one pass, not {passes}")
+    v_in = np.asarray(velocity_in_world_mps, dtype=float)
+    w_in = np.asarray(spin_in_world_radps, dtype=float)
+    spin = np.asarray(spin_world_radps, dtype=float)
+    guess = initial_velocity_mps
+    for _ in range(passes):
+        if serve:
+            shot = serve_velocity(
+                hit_point_m,
+                target_xy_m,
+                serve_bounce_depth_m,
+                spin,
+                model=model,
+                initial_velocity_mps=guess,
+            )
+        else:
+            shot = outgoing_velocity(
+                hit_point_m,
+                target_xy_m,
+                bounce_speed_mps,
+                spin,
+                model=model,
+                initial_velocity_mps=guess,
+                dt_s=dt_s,
+            )
+        state = (
+            racket_for(v_in, shot.velocity_world_mps, w_in, model=model)
+            if racket is None
+            else racket(shot.velocity_world_mps)
+        )
+        _, spin_now = impact(
+            v_in, w_in, state.normal_world, model.racket, model.ball, state.velocity_world_mps
+        )
+        settled = float(np.linalg.norm(spin_now - spin)) < tolerance_radps
+        spin, guess = spin_now, shot.velocity_world_mps
+        if settled:
+            break
+    return SpinSettledShot(shot, state, spin, settled)

@@ -47,17 +47,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
-from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, impact
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel
 from robot_tt.core.ballistics import drag_free_shots
 from robot_tt.core.geometry import ITTF_TABLE
-from robot_tt.core.shooting import (
-    RacketState,
-    ShootingError,
-    Shot,
-    outgoing_velocity,
-    racket_for,
-    serve_velocity,
-)
+from robot_tt.core.shooting import RacketState, ShootingError, Shot, spin_settled_shot
 from robot_tt.robot.ik import IKResult, RacketIK, rotation_onto
 from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointPlanner, JointState, Plan, PlanningError
@@ -130,7 +123,10 @@ class StrikerConfig:
         spin_passes, spin_tolerance_radps: The shot is solved again with the spin
             the racket gives the ball until that spin changes by less than the
             tolerance (rad/s) between passes; no settling in that many passes is
-            a refused shot.
+            a refused shot (:func:`robot_tt.core.shooting.spin_settled_shot`).
+        shot_step_s: The RK4 step of the flights a return's shot is solved on, s
+            (twice the default: a planner in a hurry still lands within a
+            fraction of a millimetre).
         ready_fractions: Shares of the limits a hurried move to a ready posture
             tries, fastest first, until one passes the torque check; each joint
             then moves on its own (the carriage does not wait for the arm).
@@ -166,6 +162,7 @@ class StrikerConfig:
     max_tilt_rad: float = 0.6
     spin_passes: int = 6
     spin_tolerance_radps: float = 3.0
+    shot_step_s: float = 0.02
     ready_fractions: tuple[float, ...] = (0.9, 0.7, 0.5)
     serve_bounce_depth_m: float = 0.9
     table_clearance_m: float = 0.02
@@ -568,49 +565,31 @@ class Striker:
         previous: Stroke | None,
     ) -> tuple[Shot, RacketState, FloatArray]:
         """The ball's velocity off the racket and the racket for it, with the spin the
-        racket gives the ball: solve the shot, find the racket and the spin it
-        imparts, and solve the shot again with that spin until the spin settles
-        (each pass starts from the last, so it is cheap)."""
-        spin = np.zeros(3) if previous is None else previous.ball_spin_out_world_radps
-        guess = None if previous is None else previous.ball_velocity_out_world_mps
-        if guess is None and not target.serve:  # the low shot, allowing for drag: see there
-            guess = self._drag_free(hit, target)
-        for _ in range(self.config.spin_passes):
-            if target.serve:
-                shot = serve_velocity(
-                    hit,
-                    target.target_xy_m,
-                    self.config.serve_bounce_depth_m,
-                    spin,
-                    model=self.model,
-                    initial_velocity_mps=guess,
-                )
-            else:
-                shot = outgoing_velocity(
-                    hit,
-                    target.target_xy_m,
-                    target.speed_mps,
-                    spin,
-                    model=self.model,
-                    initial_velocity_mps=guess,
-                    dt_s=0.02,
-                )
-            racket = racket_for(v_in, shot.velocity_world_mps, w_in, model=self.model)
-            _, spin_now = impact(
-                v_in,
-                w_in,
-                racket.normal_world,
-                self.model.racket,
-                self.model.ball,
-                racket.velocity_world_mps,
-            )
-            settled = float(np.linalg.norm(spin_now - spin)) < self.config.spin_tolerance_radps
-            spin, guess = spin_now, shot.velocity_world_mps
-            if settled:
-                break
-        else:
+        racket gives the ball (:func:`robot_tt.core.shooting.spin_settled_shot`),
+        from the stroke it re-plans, or else from the low drag-free shot."""
+        c = self.config
+        if previous is not None:
+            spin, guess = previous.ball_spin_out_world_radps, previous.ball_velocity_out_world_mps
+        else:  # the low shot, allowing for drag: see StrikerConfig.drag_allowance
+            spin, guess = np.zeros(3), None if target.serve else self._drag_free(hit, target)
+        solved = spin_settled_shot(
+            hit,
+            v_in,
+            w_in,
+            target.target_xy_m,
+            target.speed_mps,
+            passes=c.spin_passes,
+            tolerance_radps=c.spin_tolerance_radps,
+            dt_s=c.shot_step_s,
+            serve=target.serve,
+            serve_bounce_depth_m=c.serve_bounce_depth_m,
+            spin_world_radps=spin,
+            initial_velocity_mps=guess,
+            model=self.model,
+        )
+        if not solved.settled:
             raise ShootingError("the shot and the spin the racket gives it do not settle")
-        return shot, racket, spin
+        return solved.shot, solved.racket, solved.spin_world_radps
 
     def _follow_through(
         self, q: FloatArray, qd: FloatArray, impact_time_s: float

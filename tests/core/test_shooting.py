@@ -9,7 +9,12 @@ from robot_tt.core.ball import DEFAULT_BALL_MODEL as M
 from robot_tt.core.ball import BallModel, BallState, fly_to_first_contact, impact
 from robot_tt.core.ballistics import direct_speed_band_mps, drag_free_shots
 from robot_tt.core.geometry import ITTF_TABLE
-from robot_tt.core.shooting import ShootingError, outgoing_velocity, racket_for
+from robot_tt.core.shooting import (
+    ShootingError,
+    outgoing_velocity,
+    racket_for,
+    spin_settled_shot,
+)
 
 pytestmark = pytest.mark.unit
 
@@ -238,3 +243,22 @@ def test_the_newton_start_is_the_low_shot_over_the_net(
         assert landing == pytest.approx(fastest, rel=1e-3) and height == pytest.approx(net_top)
     else:
         assert landing == pytest.approx(slowest, rel=1e-3) or height == pytest.approx(net_top)
+
+
+def test_the_shot_is_solved_again_until_the_spin_its_racket_gives_settles() -> None:
+    hit, target = np.array([-1.55, 0.1, 0.25]), (0.9, -0.3)
+    v_in, w_in = np.array([-4.5, 0.3, 0.8]), np.array([0.0, -40.0, 0.0])
+    how = {"tolerance_radps": 3.0, "dt_s": 0.01}
+    solved = spin_settled_shot(hit, v_in, w_in, target, 6.0, passes=6, **how)
+    assert solved.settled
+    racket = solved.racket
+    _, spin = impact(v_in, w_in, racket.normal_world, M.racket, M.ball, racket.velocity_world_mps)
+    assert np.array_equal(spin, solved.spin_world_radps)  # the spin its racket gives
+    # Flown with that spin (within the tolerance of the one it was solved with), it lands.
+    r = fly_to_first_contact(BallState(hit, solved.shot.velocity_world_mps, spin), M)
+    assert r.events[-1].surface.value == "opponent_court"
+    assert np.allclose(r.events[-1].position_world_m[:2], target, atol=0.01)
+    once = spin_settled_shot(hit, v_in, w_in, target, 6.0, passes=1, **how)
+    assert not once.settled  # from no spin, one pass does not settle
+    with pytest.raises(ShootingError, match="one pass"):
+        spin_settled_shot(hit, v_in, w_in, target, 6.0, passes=0, **how)
