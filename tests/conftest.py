@@ -10,6 +10,9 @@ runs everything).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 
@@ -63,3 +66,35 @@ def drill_keys() -> tuple[str, ...]:
 def rng() -> np.random.Generator:
     """A seeded generator, so every test run draws the same cases."""
     return np.random.default_rng(12345)
+
+
+@dataclass(frozen=True)
+class Ran:
+    """What one ``robot-tt`` command did: its exit status and what it printed."""
+
+    status: int
+    out: str
+    err: str
+
+
+@pytest.fixture
+def run_cli(capsys: pytest.CaptureFixture[str]) -> Callable[..., Ran]:
+    """``run_cli("balls", "--n", "5")`` runs ``robot-tt balls --n 5`` in this process,
+    through the console script's entry point :func:`robot_tt.app.cli.main`.
+
+    Usage errors that argparse reports itself end in ``SystemExit``; its code is the
+    status, as the console script's would be.
+    """
+    from robot_tt.app.cli import main
+
+    def run(*args: str) -> Ran:
+        capsys.readouterr()  # what came before is not this command's
+        try:
+            status = main(list(args))
+        except SystemExit as exc:
+            code = exc.code
+            status = code if isinstance(code, int) else (0 if code is None else 1)
+        out, err = capsys.readouterr()
+        return Ran(int(status), out, err)
+
+    return run

@@ -1,40 +1,130 @@
-"""The robot-tt command as a user meets it: output, exit status, one-line errors."""
+"""The robot-tt command as a user meets it: output, exit status, one-line errors.
+
+The commands run in this process through :func:`robot_tt.app.cli.main` (the
+``run_cli`` fixture of tests/conftest.py); each command also runs once as its
+own process (:func:`test_every_command_runs_as_a_process`), the way a user
+starts it, on the cheapest arguments that reach its code.
+"""
 
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+
+from robot_tt.app.cli import main
 
 pytestmark = pytest.mark.cli
 
 
-def run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "robot_tt", *args], capture_output=True, text=True, timeout=300
-    )
+def run(*args: str, command: tuple[str, ...] = (sys.executable, "-m", "robot_tt")):  # type: ignore[no-untyped-def]
+    return subprocess.run([*command, *args], capture_output=True, text=True, timeout=300)
 
 
-def test_balls_json() -> None:
-    out = run("balls", "--n", "30", "--seed", "4", "--json")
-    assert out.returncode == 0, out.stderr
-    report = json.loads(out.stdout)
+def one_line_error(err: str) -> bool:
+    lines = err.strip().splitlines()
+    return len(lines) == 1 and "error" in lines[0] and "Traceback" not in err
+
+
+@pytest.fixture(scope="module")
+def synthetic_demos(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("demos")
+    assert main(["synth-demos", "--out", str(folder), "--strokes", "1500", "--seed", "2"]) == 0
+    assert (folder / "strokes.csv").exists() and (folder / "truth.json").exists()
+    return folder
+
+
+def console_script() -> tuple[str, ...]:
+    """The installed ``robot-tt`` script (``[project.scripts]``), beside this Python."""
+    script = shutil.which("robot-tt", path=str(Path(sys.executable).parent))
+    assert script is not None, "robot-tt is not installed next to this Python"
+    return (script,)
+
+
+# One process per command: the cheapest arguments that reach the command's code (a short
+# run where one is cheap, else a refused value, which still parses, exits and reports).
+PROCESSES = {
+    "balls": (("balls", "--n", "3", "--json"), 0),
+    "learn": (
+        (
+            "learn",
+            "--demos",
+            "{demos}",
+            "--expert",
+            "Expert",
+            "--method",
+            "mmg",
+            "--out",
+            "{tmp}/w.json",
+        ),
+        0,
+    ),
+    "loso": (("loso", "--demos", "{tmp}/nothing", "--expert", "Expert"), 1),
+    "weights": (("weights", "show", "{shipped}"), 0),
+    "synth-demos": (("synth-demos", "--out", "{tmp}/synth", "--strokes", "300"), 0),
+    "demos": (("demos", "--out", "{tmp}/demos", "--games", "2"), 2),
+    "rally": (("rally", "--seed", "0", "--json"), 0),
+    "drill": (("drill", "--balls", "1", "--json"), 0),
+    "match": (("match", "--weights", "nosuch"), 2),
+    "evaluate": (("evaluate", "--weights", "mms", "--weights", "nosuch.json"), 2),
+    "bench": (("bench", "--points", "0"), 2),
+    "benchmark": (("benchmark", "irl", "--strokes", "300", "--repeat", "1"), 0),
+}
+
+
+def test_every_command_has_a_process_test() -> None:
+    from robot_tt.app.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    assert set(sub.choices) == set(PROCESSES)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("command", sorted(PROCESSES))
+def test_every_command_runs_as_a_process(command: str, synthetic_demos: Path, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from strategy.weights import shipped_path
+
+    args, status = PROCESSES[command]
+    values = {
+        "demos": synthetic_demos,
+        "tmp": tmp_path,
+        "shipped": shipped_path("mms"),
+    }
+    argv = [a.format(**values) for a in args]
+    # The installed script for one of them, `python -m robot_tt` for the others.
+    out = run(*argv, command=console_script()) if command == "balls" else run(*argv)
+    assert out.returncode == status, out.stderr
+    if status:
+        assert out.stdout == "" and one_line_error(out.stderr), out.stderr
+        return
+    assert out.stdout.strip() and "Traceback" not in out.stderr
+    if "--json" in argv or command == "benchmark":
+        json.loads(out.stdout)
+    if command == "learn":
+        assert json.loads((tmp_path / "w.json").read_text())["weights"]
+
+
+def test_balls_json(run_cli) -> None:  # type: ignore[no-untyped-def]
+    out = run_cli("balls", "--n", "30", "--seed", "4", "--json")
+    assert out.status == 0, out.err
+    report = json.loads(out.out)
     for key in ("n", "landed_far_half", "own_half", "net", "long", "steps_per_second"):
         assert key in report
     assert report["n"] == 30 and 0.0 <= report["landed_far_half"] <= 1.0
-    again = json.loads(run("balls", "--n", "30", "--seed", "4", "--json").stdout)
+    again = json.loads(run_cli("balls", "--n", "30", "--seed", "4", "--json").out)
     timing = ("steps_per_second", "wall_time_s")
     assert {k: v for k, v in report.items() if k not in timing} == {
         k: v for k, v in again.items() if k not in timing
     }
 
 
-def test_balls_table() -> None:
-    out = run("balls", "--n", "5")
-    assert out.returncode == 0, out.stderr
-    assert "half it travels towards" in out.stdout and "steps/s" in out.stdout
+def test_balls_table(run_cli) -> None:  # type: ignore[no-untyped-def]
+    out = run_cli("balls", "--n", "5")
+    assert out.status == 0, out.err
+    assert "half it travels towards" in out.out and "steps/s" in out.out
 
 
 @pytest.mark.parametrize(
@@ -53,28 +143,21 @@ def test_balls_table() -> None:
         ("drill", "--video", "drill.avi"),
     ],
 )
-def test_bad_input_is_one_line_and_exit_2(args: tuple[str, ...]) -> None:
-    out = run(*args)
-    assert out.returncode == 2
-    assert out.stdout == ""
-    lines = out.stderr.strip().splitlines()
+def test_bad_input_is_one_line_and_exit_2(run_cli, args: tuple[str, ...]) -> None:  # type: ignore[no-untyped-def]
+    out = run_cli(*args)
+    assert out.status == 2
+    assert out.out == ""
+    lines = out.err.strip().splitlines()
     assert len(lines) == 1 and "error" in lines[0]
-    assert "Traceback" not in out.stderr
-
-
-@pytest.fixture(scope="module")
-def synthetic_demos(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
-    folder = tmp_path_factory.mktemp("demos")
-    out = run("synth-demos", "--out", str(folder), "--strokes", "1500", "--seed", "2")
-    assert out.returncode == 0, out.stderr
-    assert (folder / "strokes.csv").exists() and (folder / "truth.json").exists()
-    return folder
+    assert "Traceback" not in out.err
 
 
 @pytest.mark.parametrize("method", ["mmg", "mms", "re"])
-def test_learn_writes_a_weight_file_that_show_reads(synthetic_demos, tmp_path, method) -> None:  # type: ignore[no-untyped-def]
+def test_learn_writes_a_weight_file_that_show_reads(
+    run_cli, synthetic_demos, tmp_path, method
+) -> None:  # type: ignore[no-untyped-def]
     w = tmp_path / f"{method}.json"
-    out = run(
+    out = run_cli(
         "learn",
         "--demos",
         str(synthetic_demos),
@@ -85,19 +168,21 @@ def test_learn_writes_a_weight_file_that_show_reads(synthetic_demos, tmp_path, m
         "--out",
         str(w),
     )
-    assert out.returncode == 0, out.stderr
+    assert out.status == 0, out.err
     doc = json.loads(w.read_text())
     assert doc["metadata"]["method"] == method and doc["metadata"]["date"]
     png = tmp_path / "w.png"
-    shown = run("weights", "show", str(w), "--plot", str(png))
-    assert shown.returncode == 0, shown.stderr
-    assert "cell_long_backhand" in shown.stdout and png.stat().st_size > 10_000
+    shown = run_cli("weights", "show", str(w), "--plot", str(png))
+    assert shown.status == 0, shown.err
+    assert "cell_long_backhand" in shown.out and png.stat().st_size > 10_000
 
 
-def test_loso_json_has_both_tables(synthetic_demos) -> None:  # type: ignore[no-untyped-def]
-    out = run("loso", "--demos", str(synthetic_demos), "--expert", "Expert", "--json")
-    assert out.returncode == 0, out.stderr
-    doc = json.loads(out.stdout)
+def test_loso_json_has_both_tables(run_cli, synthetic_demos) -> None:  # type: ignore[no-untyped-def]
+    # One or two draws of the held-out rallies (the default is ten): the same tables, sooner.
+    demos = ("--demos", str(synthetic_demos), "--expert", "Expert", "--draws", "1")
+    out = run_cli("loso", *demos, "--json")
+    assert out.status == 0, out.err
+    doc = json.loads(out.out)
     assert set(doc["table1"]) == {"mmg", "mms", "re"}
     assert set(doc["table1"]["re"]) == {
         "Naive 1",
@@ -109,19 +194,10 @@ def test_loso_json_has_both_tables(synthetic_demos) -> None:  # type: ignore[no-
         "cooperative",
     }
     assert set(doc["table2"]["horizon"]) == {"1", "2", "3"}
-    text = run("loso", "--demos", str(synthetic_demos), "--expert", "Expert")
-    assert "Table 1" in text.stdout and "Table 2" in text.stdout
-    whitened = run(
-        "loso",
-        "--demos",
-        str(synthetic_demos),
-        "--expert",
-        "Expert",
-        "--json",
-        "--mms-norm",
-        "covariance",
-    )
-    other = json.loads(whitened.stdout)
+    text = run_cli("loso", "--demos", str(synthetic_demos), "--expert", "Expert", "--draws", "2")
+    assert "Table 1" in text.out and "Table 2" in text.out
+    whitened = run_cli("loso", *demos, "--json", "--mms-norm", "covariance")
+    other = json.loads(whitened.out)
     assert other["table1"]["re"] == doc["table1"]["re"]
     assert other["table1"]["mms"] != doc["table1"]["mms"]
 
@@ -134,14 +210,14 @@ def test_loso_json_has_both_tables(synthetic_demos) -> None:  # type: ignore[no-
         ("loso", "--demos", "/nonexistent", "--expert", "E"),
     ],
 )
-def test_bad_files_are_one_line_errors(args: tuple[str, ...]) -> None:
-    out = run(*args)
-    assert out.returncode != 0
-    assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
+def test_bad_files_are_one_line_errors(run_cli, args: tuple[str, ...]) -> None:  # type: ignore[no-untyped-def]
+    out = run_cli(*args)
+    assert out.status != 0
+    assert len(out.err.strip().splitlines()) == 1 and "Traceback" not in out.err
 
 
-def test_unknown_expert_and_bad_method(synthetic_demos) -> None:  # type: ignore[no-untyped-def]
-    out = run(
+def test_unknown_expert_and_bad_method(run_cli, synthetic_demos) -> None:  # type: ignore[no-untyped-def]
+    out = run_cli(
         "learn",
         "--demos",
         str(synthetic_demos),
@@ -152,8 +228,8 @@ def test_unknown_expert_and_bad_method(synthetic_demos) -> None:  # type: ignore
         "--out",
         "w.json",
     )
-    assert out.returncode == 1 and "no competitive rallies of expert 'Nobody'" in out.stderr
-    bad = run(
+    assert out.status == 1 and "no competitive rallies of expert 'Nobody'" in out.err
+    bad = run_cli(
         "learn",
         "--demos",
         str(synthetic_demos),
@@ -164,39 +240,39 @@ def test_unknown_expert_and_bad_method(synthetic_demos) -> None:  # type: ignore
         "--out",
         "w.json",
     )
-    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+    assert bad.status == 2 and len(bad.err.strip().splitlines()) == 1
 
 
-def test_rally_prints_strokes_and_the_decision() -> None:
-    out = run("rally", "--opponent", "competitive", "--seed", "1", "--json")
-    assert out.returncode == 0, out.stderr
-    doc = json.loads(out.stdout)
+def test_rally_prints_strokes_and_the_decision(run_cli) -> None:  # type: ignore[no-untyped-def]
+    out = run_cli("rally", "--opponent", "competitive", "--seed", "1", "--json")
+    assert out.status == 0, out.err
+    doc = json.loads(out.out)
     assert doc["winner"] in ("subject", "opponent", None)
     from sim.referee import REASONS
 
     assert doc["reason"] in (*REASONS, "let")
     assert doc["strokes"] and doc["events"][0]["surface"] == "robot_racket"
-    again = json.loads(run("rally", "--opponent", "competitive", "--seed", "1", "--json").stdout)
+    again = json.loads(run_cli("rally", "--opponent", "competitive", "--seed", "1", "--json").out)
     assert again == doc  # the same seed gives the same rally
-    text = run("rally", "--seed", "0")
-    assert text.returncode == 0 and "point to" in text.stdout
-    bad = run("rally", "--opponent", "bogus")
-    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+    text = run_cli("rally", "--seed", "0")
+    assert text.status == 0 and "point to" in text.out
+    bad = run_cli("rally", "--opponent", "bogus")
+    assert bad.status == 2 and len(bad.err.strip().splitlines()) == 1
 
 
-def test_drill_json_has_every_figure(drill_keys: tuple[str, ...]) -> None:
-    out = run("drill", "--balls", "2", "--seed", "3", "--json")
-    assert out.returncode == 0, out.stderr
-    doc = json.loads(out.stdout)
+def test_drill_json_has_every_figure(run_cli, drill_keys: tuple[str, ...]) -> None:  # type: ignore[no-untyped-def]
+    out = run_cli("drill", "--balls", "2", "--seed", "3", "--json")
+    assert out.status == 0, out.err
+    doc = json.loads(out.out)
     for key in (*drill_keys, "seed", "wall_s"):
         assert key in doc, key
     assert doc["balls"] == 2 and set(doc["decision_ms"]) >= {"p50", "p99"}
     assert set(doc["tracker_error_m"]) == {"100ms", "300ms"}
 
 
-def test_drill_with_a_bad_weight_file_is_one_line(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_drill_with_a_bad_weight_file_is_one_line(run_cli, tmp_path) -> None:  # type: ignore[no-untyped-def]
     bad = tmp_path / "w.json"
     bad.write_text('{"weights": {"speed": NaN}}')
-    out = run("drill", "--balls", "1", "--weights", str(bad))
-    assert out.returncode == 2 and "Traceback" not in out.stderr
-    assert len(out.stderr.strip().splitlines()) == 1
+    out = run_cli("drill", "--balls", "1", "--weights", str(bad))
+    assert out.status == 2 and "Traceback" not in out.err
+    assert len(out.err.strip().splitlines()) == 1
