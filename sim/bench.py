@@ -60,7 +60,7 @@ def _play(points: int, seed: int) -> tuple[float, float, list[float]]:
     for k in range(points):
         server = Side.ROBOT if k % 2 == 0 else Side.OPPONENT
         simulated += play_rally(setup.world, setup.players, server, rng).duration_s
-    return simulated, time.perf_counter() - start, list(setup.robot_figures().decision_ms)
+    return simulated, time.perf_counter() - start, list(setup.robot.stats.decision_ms)
 
 
 def _tracker_cost(detections: int, seed: int) -> tuple[float, float]:

@@ -125,7 +125,7 @@ class RobotPlayer:
         self.agent = RobotAgent(
             robot, weights, self._body_tracker, config.camera.noise_sigma_m, config.agent
         )
-        self.blade_thickness_m = 0.007
+        self.blade_thickness_m = self.agent.striker.config.racket.blade_thickness_m
         self.strokes: list[StrokeRecord] = []
         self._camera: Camera | None = None
         self._ready = False
@@ -134,20 +134,6 @@ class RobotPlayer:
     def stats(self) -> AgentStats:
         """The agent's decisions, refusals and limit violations (all rallies)."""
         return self.agent.stats
-
-    # TEMPORARY while the CLI is split: the old names of what ``stats`` holds.
-    @property
-    def brain(self) -> RobotAgent:
-        return self.agent
-
-    @property
-    def decision_ms(self) -> list[float]:
-        return list(self.agent.stats.decision_ms)
-
-    @property
-    def limit_violations(self) -> dict[str, int]:
-        v = self.agent.stats.limit_violations
-        return {"position": v["position"], "velocity": v["velocity"]}
 
     # --- what the other player's strategy reads ----------------------------------------
 

@@ -6,10 +6,8 @@ MuJoCo world, as ``robot-tt match``, ``robot-tt evaluate`` (one point per
 fresh set-up), ``robot-tt bench`` and example 3 play it. The construction
 order is fixed (the world, the robot, the opponent), so a set-up built here
 plays bit for bit the same points as one wired by hand in that order.
-
-:func:`robot_figures` is the one place that reads the robot player's own
-counters (limit violations, decision times, torque saturation): a change of
-the robot player's internals changes that function only.
+What the robot did (decisions, refusals, limit violations) is its agent's
+record, ``setup.robot.stats`` (:class:`robot_tt.robot.agent.AgentStats`).
 """
 
 from __future__ import annotations
@@ -30,28 +28,6 @@ if TYPE_CHECKING:
 
 
 @dataclass(frozen=True)
-class RobotFigures:
-    """What the robot player counted over everything it played.
-
-    Attributes:
-        limit_violations: Control steps with a joint past its position or velocity
-            limit (``position``, ``velocity``) and with a saturated torque (``torque``).
-        decision_ms: Wall time of every decision, ms, in order.
-    """
-
-    limit_violations: dict[str, int]
-    decision_ms: tuple[float, ...]
-
-
-def robot_figures(robot: RobotPlayer) -> RobotFigures:
-    """The robot player's counters (the one place that reads its internals)."""
-    return RobotFigures(
-        limit_violations={**robot.limit_violations, "torque": robot.brain.control.saturated},
-        decision_ms=tuple(robot.decision_ms),
-    )
-
-
-@dataclass(frozen=True)
 class RobotMatchSetup:
     """The robot against the scripted opponent in one world.
 
@@ -68,10 +44,6 @@ class RobotMatchSetup:
     opponent: VirtualPlayer
     opponent_style: str
     players: dict[Side, Player] = field(repr=False)
-
-    def robot_figures(self) -> RobotFigures:
-        """The robot's counters so far (:func:`robot_figures`)."""
-        return robot_figures(self.robot)
 
 
 def robot_vs_opponent(

@@ -492,14 +492,14 @@ def run_match(args: argparse.Namespace) -> int:
             viewer.close()
     end_tty_progress(not args.json)
     wall = time.perf_counter() - start
-    figures = setup.robot_figures()
+    figures = setup.robot.stats
     report = MatchReport(
         seed=args.seed,
         weights=chosen.name,
         opponent=args.opponent,
         best_of=args.games,
         summary=match_summary(record),
-        limit_violations=figures.limit_violations,
+        limit_violations=dict(figures.limit_violations),
         decision_ms={
             f"p{q}": (
                 round(float(np.percentile(figures.decision_ms, q)), 3)
