@@ -40,7 +40,7 @@ from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState, propaga
 from robot_tt.core.ballistics import direct_speed_band_mps
 from robot_tt.core.contact import ContactEvent, Surface
 from robot_tt.core.flight import APEX, NET, PLANE, fly
-from robot_tt.core.geometry import ITTF_TABLE, Side
+from robot_tt.core.geometry import DEFAULT_RACKET, ITTF_TABLE, Side
 from robot_tt.core.shooting import (
     RacketState,
     ShootingError,
@@ -239,7 +239,7 @@ class VirtualPlayer:
     params: PlayerParameters = HUMAN
     model: BallModel = DEFAULT_BALL_MODEL
     name: str = "player"
-    blade_thickness_m: float = 0.007
+    blade_thickness_m: float = DEFAULT_RACKET.blade_thickness_m
     """Thickness of its racket's blade (the rally runner sets the world's)."""
     body: _Body = field(default_factory=lambda: _Body(0.0))
     strokes: list[StrokeRecord] = field(default_factory=list)

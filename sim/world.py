@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -50,7 +50,7 @@ from robot_tt.core.ball import (
     impact,
 )
 from robot_tt.core.contact import ContactEvent, Surface, classify_table_contact
-from robot_tt.core.geometry import ITTF_TABLE, TableGeometry
+from robot_tt.core.geometry import DEFAULT_RACKET, ITTF_TABLE, RacketGeometry, TableGeometry
 from sim import SimError
 
 FloatArray = NDArray[np.float64]
@@ -65,24 +65,6 @@ step, nor have crossed a blade's face in the last one (it would move over 100 m/
 
 
 @dataclass(frozen=True)
-class RacketGeometry:
-    """A table tennis racket: a round blade (rubbers included) on a handle.
-
-    The racket frame has its origin at the blade's centre and its z axis along
-    the blade normal (the forehand face); the handle points along -x.
-
-    Attributes:
-        blade_radius_m: Radius of the blade (real blades are about 15 cm across).
-        blade_thickness_m: Thickness of blade plus both rubbers.
-        handle_length_m: Length of the handle.
-    """
-
-    blade_radius_m: float = 0.076
-    blade_thickness_m: float = 0.007
-    handle_length_m: float = 0.10
-
-
-@dataclass(frozen=True)
 class WorldConfig:
     """Configuration of the table world.
 
@@ -91,7 +73,9 @@ class WorldConfig:
             millimetres of the model over a second.
         table: Table, net and floor geometry.
         ball_model: Flight and impact parameters of the ball (shared model).
-        racket: Geometry of the virtual players' rackets.
+        racket: Geometry of the virtual players' rackets (a mocap racket's frame
+            has its origin at the blade's centre and its z axis along the blade
+            normal, the forehand face; the handle points along -x).
         mocap_rackets: Which kinematic rackets to add, by the surface they are.
         event_speed_mps: Impacts slower than this along the normal (a ball
             resting or rolling) are resolved but not reported again.
@@ -100,7 +84,7 @@ class WorldConfig:
     timestep_s: float = 0.0005
     table: TableGeometry = ITTF_TABLE
     ball_model: BallModel = DEFAULT_BALL_MODEL
-    racket: RacketGeometry = field(default_factory=RacketGeometry)
+    racket: RacketGeometry = DEFAULT_RACKET
     mocap_rackets: tuple[Surface, ...] = (Surface.OPPONENT_RACKET,)
     event_speed_mps: float = 0.05
 

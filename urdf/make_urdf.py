@@ -31,6 +31,8 @@ from pathlib import Path
 
 import example_robot_data
 
+from robot_tt.core.geometry import DEFAULT_RACKET
+
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "robot.urdf"
 
@@ -55,13 +57,8 @@ GANTRY_JERK = 1000.0  # m/s^3
 SLIDE_ACCELERATION = 20.0  # m/s^2
 SLIDE_JERK = 2000.0  # m/s^3
 
-RACKET = {
-    "handle_length_m": 0.10,
-    "handle_radius_m": 0.014,
-    "blade_radius_m": 0.076,
-    "blade_thickness_m": 0.007,  # wood and two rubbers
-    "mass_kg": 0.18,
-}
+RACKET = DEFAULT_RACKET
+"""The racket at the flange: the one the striker plans with (``robot_tt.core.geometry``)."""
 
 
 def _panda_root() -> ET.Element:
@@ -171,17 +168,13 @@ def build() -> ET.Element:
     # The racket at the flange: a handle along the flange axis, the blade beyond it; the
     # blade's frame has its z axis along the blade normal (the forehand face).
     r = RACKET
-    handle = ET.Element(
-        "cylinder", radius=str(r["handle_radius_m"]), length=str(r["handle_length_m"])
-    )
+    handle = ET.Element("cylinder", radius=str(r.handle_radius_m), length=str(r.handle_length_m))
     racket = _link(
-        robot, "racket", r["mass_kg"], (0.15, 0.03, 0.25), f"0 0 {r['handle_length_m'] / 2}", handle
+        robot, "racket", r.mass_kg, (0.15, 0.03, 0.25), f"0 0 {r.handle_length_m / 2}", handle
     )
     _joint(robot, "racket_mount", "fixed", "panda_link8", "racket")
-    centre = r["handle_length_m"] + r["blade_radius_m"]
-    blade = ET.Element(
-        "cylinder", radius=str(r["blade_radius_m"]), length=str(r["blade_thickness_m"])
-    )
+    centre = r.handle_length_m + r.blade_radius_m
+    blade = ET.Element("cylinder", radius=str(r.blade_radius_m), length=str(r.blade_thickness_m))
     for tag in ("visual", "collision"):
         part = ET.SubElement(racket, tag, **({"name": "blade"} if tag == "collision" else {}))
         ET.SubElement(part, "origin", xyz=f"0 0 {centre}", rpy="0 1.5707963267948966 0")

@@ -1,4 +1,4 @@
-"""ITTF table and ball geometry in the world frame.
+"""ITTF table and ball geometry in the world frame, and the rackets'.
 
 World frame: origin at the centre of the table's playing surface; x along the
 table's length, from the robot's end line (x = -1.37 m) to the opponent's end
@@ -152,6 +152,29 @@ class BallProperties:
         return self.inertia_factor * self.mass_kg * self.radius_m**2
 
 
+@dataclass(frozen=True)
+class RacketGeometry:
+    """A table tennis racket: a round blade (rubbers included) on a handle.
+
+    The one racket of the game: the robot's (its description, ``urdf/robot.urdf``,
+    is written from it, and its striker plans with it) and the virtual players'
+    (the world's mocap rackets).
+
+    Attributes:
+        blade_radius_m: Radius of the blade (real blades are about 15 cm across).
+        blade_thickness_m: Thickness of blade plus both rubbers.
+        handle_length_m: Length of the handle, from its end to the blade's rim.
+        handle_radius_m: Radius of the handle (a cylinder in the robot description).
+        mass_kg: Mass of the whole racket.
+    """
+
+    blade_radius_m: float = 0.076
+    blade_thickness_m: float = 0.007
+    handle_length_m: float = 0.10
+    handle_radius_m: float = 0.014
+    mass_kg: float = 0.18
+
+
 class Side(enum.IntEnum):
     """The two ends of the table: the robot plays from x < 0, the opponent from x > 0."""
 
@@ -166,3 +189,4 @@ class Side(enum.IntEnum):
 
 ITTF_TABLE = TableGeometry()
 ITTF_BALL = BallProperties()
+DEFAULT_RACKET = RacketGeometry()

@@ -49,7 +49,7 @@ from numpy.typing import ArrayLike, NDArray
 from robot_tt import RobotTTError
 from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel
 from robot_tt.core.ballistics import drag_free_shots
-from robot_tt.core.geometry import ITTF_TABLE
+from robot_tt.core.geometry import DEFAULT_RACKET, ITTF_TABLE, RacketGeometry
 from robot_tt.core.shooting import RacketState, ShootingError, Shot, spin_settled_shot
 from robot_tt.robot.ik import IKResult, RacketIK, rotation_onto
 from robot_tt.robot.kinematics import RobotModel
@@ -108,7 +108,9 @@ class StrikerConfig:
     """How the robot strikes.
 
     Attributes:
-        blade_thickness_m: Its blade's thickness (wood and two rubbers), m.
+        racket: Its racket (the one the robot description is written with,
+            ``urdf/make_urdf.py``): the blade's thickness sets where its centre
+            meets the ball, the blade rim and handle are kept off the table.
         nominal_hit_m: A typical hitting point (world, m): the striking posture
             meets a ball there with the blade facing +x (its y is where the
             carriage then stands; each stroke's carriage seed is the ball's y).
@@ -132,8 +134,6 @@ class StrikerConfig:
             then moves on its own (the carriage does not wait for the arm).
         table_clearance_m: Least distance kept between the racket (its blade rim
             and handle) and the table top, m.
-        blade_radius_m, handle_length_m: The racket's blade and handle (as in
-            the robot description), m.
         serve_bounce_depth_m: How far in front of the hitting point a serve's
             first bounce is, m.
         correction_tolerance_m, correction_tolerance_mps: How far a late wrist
@@ -152,7 +152,7 @@ class StrikerConfig:
             0.4 rad: too slow to be ready in time.
     """
 
-    blade_thickness_m: float = 0.007
+    racket: RacketGeometry = DEFAULT_RACKET
     nominal_hit_m: tuple[float, float, float] = (-1.55, 0.0, 0.25)
     strike_slide_m: float = -0.3
     ready_slide_m: float = -0.65
@@ -166,8 +166,6 @@ class StrikerConfig:
     ready_fractions: tuple[float, ...] = (0.9, 0.7, 0.5)
     serve_bounce_depth_m: float = 0.9
     table_clearance_m: float = 0.02
-    blade_radius_m: float = 0.076
-    handle_length_m: float = 0.10
     correction_tolerance_m: float = 0.015
     correction_tolerance_mps: float = 0.2
     drag_allowance: float = 0.9
@@ -239,16 +237,16 @@ class Striker:
             JointPlanner(robot.limits, speed_fraction=f, synchronize=False)
             for f in config.ready_fractions
         )
-        self._offset = self.model.ball.radius_m + 0.5 * config.blade_thickness_m
+        r = config.racket
+        self._offset = self.model.ball.radius_m + 0.5 * r.blade_thickness_m
         # The racket in its blade frame (z: the normal; the handle runs along +x):
         # both faces of the blade rim, its centre, and the handle to the flange.
         angles = np.linspace(0.0, 2.0 * np.pi, 16, endpoint=False)
-        rim = config.blade_radius_m * np.column_stack([np.cos(angles), np.sin(angles)])
-        half = 0.5 * config.blade_thickness_m
+        rim = r.blade_radius_m * np.column_stack([np.cos(angles), np.sin(angles)])
+        half = 0.5 * r.blade_thickness_m
         faces = [np.column_stack([rim, np.full(len(rim), z)]) for z in (-half, half)]
         handle = np.outer(
-            np.linspace(config.blade_radius_m, config.blade_radius_m + config.handle_length_m, 4),
-            [1.0, 0.0, 0.0],
+            np.linspace(r.blade_radius_m, r.blade_radius_m + r.handle_length_m, 4), [1.0, 0.0, 0.0]
         )
         self._racket_points = np.vstack([*faces, np.zeros((1, 3)), handle])
         self._weights2 = robot.limits.acceleration**2

@@ -11,6 +11,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from robot_tt.core.geometry import DEFAULT_RACKET
+
 pytestmark = pytest.mark.unit
 
 URDF = Path(__file__).resolve().parents[2] / "urdf" / "robot.urdf"
@@ -69,6 +71,14 @@ def test_the_racket_stands_behind_the_robots_end_line(models) -> None:  # type: 
     pin.framesForwardKinematics(p, pd, q)
     base = pd.oMf[p.getFrameId("panda_link0")].translation
     assert base[0] == pytest.approx(-1.87) and base[2] == pytest.approx(0.0)
+
+
+def test_its_racket_is_the_one_racket(models) -> None:  # type: ignore[no-untyped-def]
+    _, m = models
+    r = DEFAULT_RACKET  # the striker's and the world's as well
+    blade = m.geom("blade").id
+    assert np.array_equal(m.geom_size[blade][:2], [r.blade_radius_m, 0.5 * r.blade_thickness_m])
+    assert m.body_mass[m.body("racket").id] == pytest.approx(r.mass_kg)
 
 
 def test_the_committed_urdf_is_what_the_generator_writes() -> None:

@@ -66,7 +66,7 @@ def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: S
         assert np.allclose(end.position, stroke.q_impact) and np.allclose(
             end.velocity, stroke.qd_impact
         )
-        offset = DEFAULT_BALL_MODEL.ball.radius_m + 0.5 * striker.config.blade_thickness_m
+        offset = DEFAULT_BALL_MODEL.ball.radius_m + 0.5 * striker.config.racket.blade_thickness_m
         assert np.linalg.norm(centre + offset * rot[:, 2] - hit) < 2e-3
         assert rot[:, 2] @ stroke.racket_normal_world > np.cos(2e-3)
         blade_v = robot.racket_jacobian(stroke.q_impact)[:3] @ stroke.qd_impact
@@ -87,7 +87,7 @@ def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: S
         assert np.linalg.norm(landing - stroke.target.target_xy_m) < 0.03
         # Both moves stay inside every limit, the torques included, and the blade off
         # the table (its lowest rim point over the table top stays above the surface).
-        radius = striker.config.blade_radius_m
+        radius = striker.config.racket.blade_radius_m
         for plan in (stroke.plan, stroke.follow_through):
             for s in sample(plan):
                 c, r = robot.racket_pose(s.position)
@@ -214,7 +214,7 @@ def test_a_late_correction_only_turns_the_wrist(striker: Striker) -> None:
     centre, rot = striker.robot.racket_pose(fixed.q_impact)
     assert rot[:, 2] @ fixed.racket_normal_world > np.cos(3e-3)
     assert rot[:, 2] @ stroke.racket_normal_world < np.cos(0.01)  # it did turn
-    offset = striker.model.ball.radius_m + 0.5 * striker.config.blade_thickness_m
+    offset = striker.model.ball.radius_m + 0.5 * striker.config.racket.blade_thickness_m
     wanted = moved - offset * fixed.racket_normal_world
     assert np.linalg.norm(centre - wanted) <= striker.config.correction_tolerance_m
     assert np.array_equal(fixed.hit_point_m, moved)
