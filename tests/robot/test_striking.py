@@ -1,4 +1,4 @@
-"""Stroke planning against the physics and the limits, and the return drill end to end."""
+"""Stroke planning against the physics and the limits (the drill is tests/sim/test_drill.py)."""
 
 from __future__ import annotations
 
@@ -17,10 +17,9 @@ from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState, Plan
 from robot_tt.robot.refusal import Reason, Refusal
 from robot_tt.robot.striking import Striker, StrikerConfig, StrikingError, Stroke, StrokeTarget
-from sim.drill import DrillConfig, drill_balls, run_drill, summarize
-from sim.world import TableWorld
 from strategy.selection import candidate_actions
-from strategy.synthetic import expert_weights
+
+pytestmark = pytest.mark.unit
 
 CANDIDATES = [
     StrokeTarget(np.array([x, y]), v)
@@ -49,7 +48,6 @@ def sample(plan: Plan, dt: float = 1e-3) -> list[JointState]:
     return [plan.at(float(t)) for t in times]
 
 
-@pytest.mark.unit
 def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: Striker) -> None:
     robot, lim = striker.robot, striker.robot.limits
     accepted = 0
@@ -104,7 +102,6 @@ def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: S
     assert accepted >= 8  # most real balls are playable half a second ahead
 
 
-@pytest.mark.unit
 def test_a_served_ball_bounces_on_the_own_court_then_on_the_target(striker: Striker) -> None:
     g = DEFAULT_BALL_MODEL.gravity_mps2
     up = float(np.sqrt(2.0 * g * 0.4))  # tossed from 0.1 m to rise 0.4 m, struck at 0.3 m
@@ -131,7 +128,6 @@ def test_a_served_ball_bounces_on_the_own_court_then_on_the_target(striker: Stri
     assert np.linalg.norm(second[:2] - stroke.target.target_xy_m) < 0.03
 
 
-@pytest.mark.unit
 def test_an_impossible_deadline_is_refused_with_reasons(striker: Striker) -> None:
     hit, v_in, w_in = real_hits(1)[0]
     before = dict(striker.rejections)
@@ -145,7 +141,6 @@ def test_an_impossible_deadline_is_refused_with_reasons(striker: Striker) -> Non
     assert refused[Reason.LATE] > 0
 
 
-@pytest.mark.unit
 def test_a_short_return_is_a_low_shot_the_shoulder_barely_turns_for(striker: Striker) -> None:
     # A ball met behind the end line, returned to the short backhand third at the
     # pace of a drop that clears the net: the low shot, not the lob at that pace.
@@ -166,7 +161,6 @@ def test_a_short_return_is_a_low_shot_the_shoulder_barely_turns_for(striker: Str
         StrikerConfig(drag_allowance=0.2)
 
 
-@pytest.mark.unit
 def test_a_candidate_is_played_from_the_drag_free_shot_it_was_screened_with(
     striker: Striker, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -198,7 +192,6 @@ def test_a_candidate_is_played_from_the_drag_free_shot_it_was_screened_with(
         assert np.array_equal(after.qd_impact, before.qd_impact)
 
 
-@pytest.mark.unit
 def test_a_late_correction_only_turns_the_wrist(striker: Striker) -> None:
     hit, v_in, w_in = real_hits(3)[2]
     start = JointState.at_rest(striker.ready_posture(float(hit[1])))
@@ -222,38 +215,3 @@ def test_a_late_correction_only_turns_the_wrist(striker: Striker) -> None:
     far = hit + np.array([0.0, 0.1, 0.0])
     refused = striker.correct_stroke(stroke, stroke.plan.at(now), now, far, v_in, w_in)
     assert isinstance(refused, Refusal) and refused.reason is Reason.UNREACHABLE
-
-
-@pytest.mark.sim
-def test_the_drill_returns_real_balls_within_the_limits(drill_keys: tuple[str, ...]) -> None:
-    balls = drill_balls(4, np.random.default_rng(5))
-    outcomes = run_drill(balls, expert_weights(), seed=5)
-    doc = summarize(outcomes)
-    for key in drill_keys:
-        assert key in doc, key
-    assert doc["balls"] == 4 and doc["legal_incoming"] == 4
-    assert doc["return_rate"] >= 0.5  # 3 of 4 here; the 200-ball figure is in the README
-    assert doc["limit_violations"]["total"] == 0 and doc["robot_table_contacts"] == 0
-    # The same seed plays the same drill.
-    again = summarize(run_drill(balls, expert_weights(), seed=5))
-    assert {k: v for k, v in again.items() if k != "decision_ms"} == {
-        k: v for k, v in doc.items() if k != "decision_ms"
-    }
-
-
-@pytest.mark.sim
-def test_searches_that_find_nothing_back_off_and_torques_come_at_1_khz() -> None:
-    balls = drill_balls(1, np.random.default_rng(5))
-    never = DrillConfig(agent=AgentConfig(max_checks=0))  # every search finds nothing
-    torques: list[np.ndarray] = []
-
-    def record(world: TableWorld) -> None:
-        torques.append(world.data.ctrl.copy())
-
-    backed_off = run_drill(balls, expert_weights(), seed=5, config=never, on_step=record)[0]
-    every = DrillConfig(agent=replace(never.agent, search_backoff_max_s=0.0))  # every re-plan
-    eager = run_drill(balls, expert_weights(), seed=5, config=every)[0]
-    assert not backed_off.racket_hit and not eager.racket_hit
-    assert 3 <= len(backed_off.decision_ms) < len(eager.decision_ms) / 2
-    changed = np.flatnonzero(np.any(np.diff(np.array(torques), axis=0) != 0.0, axis=1))
-    assert len(changed) > 100 and np.all(np.diff(changed) % 2 == 0)  # every other 0.5 ms step

@@ -1,0 +1,21 @@
+"""robot-tt bench: each speed figure with its baseline, measured in one run."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytestmark = pytest.mark.cli
+
+
+def test_bench_json_gives_every_figure_with_its_baseline(run_cli) -> None:  # type: ignore[no-untyped-def]
+    out = run_cli("bench", "--points", "1", "--json")
+    assert out.status == 0, out.err
+    doc = json.loads(out.out)
+    rtf = doc["real_time_factor"]
+    assert rtf["robot_in_the_loop"] > 0 and rtf["bare_mujoco_step"] > rtf["robot_in_the_loop"]
+    assert {"p50", "p99", "replan_period_ms"} <= set(doc["decision_ms"])
+    assert doc["tracker_update_us"]["per_detection"] > 0
+    irl = doc["irl_s_on_10000_strokes"]
+    assert {"mmg_s", "mms_s", "re_s", "features_once_s"} <= set(irl)

@@ -1,0 +1,68 @@
+"""The return drill end to end: real incoming balls, the robot's returns, its limits."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robot_tt.core.geometry import ITTF_TABLE
+from robot_tt.robot.agent import AgentConfig
+from sim.drill import DrillConfig, drill_balls, run_drill, summarize
+from sim.world import TableWorld
+from strategy.synthetic import expert_weights
+from strategy.weights import resolve_weights
+
+pytestmark = pytest.mark.sim
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+def test_the_drill_returns_real_balls_within_the_limits(drill_keys: tuple[str, ...]) -> None:
+    balls = drill_balls(4, np.random.default_rng(5))
+    outcomes = run_drill(balls, expert_weights(), seed=5)
+    doc = summarize(outcomes)
+    for key in drill_keys:
+        assert key in doc, key
+    assert doc["balls"] == 4 and doc["legal_incoming"] == 4
+    assert doc["return_rate"] >= 0.5  # 3 of 4 here; the 200-ball figure is in the README
+    assert doc["limit_violations"]["total"] == 0 and doc["robot_table_contacts"] == 0
+    # The same seed plays the same drill.
+    again = summarize(run_drill(balls, expert_weights(), seed=5))
+    assert {k: v for k, v in again.items() if k != "decision_ms"} == {
+        k: v for k, v in doc.items() if k != "decision_ms"
+    }
+
+
+def test_searches_that_find_nothing_back_off_and_torques_come_at_1_khz() -> None:
+    balls = drill_balls(1, np.random.default_rng(5))
+    never = DrillConfig(agent=AgentConfig(max_checks=0))  # every search finds nothing
+    torques: list[np.ndarray] = []
+
+    def record(world: TableWorld) -> None:
+        torques.append(world.data.ctrl.copy())
+
+    backed_off = run_drill(balls, expert_weights(), seed=5, config=never, on_step=record)[0]
+    every = DrillConfig(agent=replace(never.agent, search_backoff_max_s=0.0))  # every re-plan
+    eager = run_drill(balls, expert_weights(), seed=5, config=every)[0]
+    assert not backed_off.racket_hit and not eager.racket_hit
+    assert 3 <= len(backed_off.decision_ms) < len(eager.decision_ms) / 2
+    changed = np.flatnonzero(np.any(np.diff(np.array(torques), axis=0) != 0.0, axis=1))
+    assert len(changed) > 100 and np.all(np.diff(changed) % 2 == 0)  # every other 0.5 ms step
+
+
+def test_swapping_weights_moves_the_returns() -> None:
+    # The example weight files that reward one cell each (README, "Swapping weights").
+    balls = drill_balls(8, np.random.default_rng(3))
+    landings = {}
+    for cell in ("long_forehand", "short_backhand"):
+        weights, _ = resolve_weights(str(EXAMPLES / "weights" / f"{cell}.json"))
+        outcomes = run_drill(balls, weights, seed=3)
+        landings[cell] = np.array([o.landing_xy_m for o in outcomes if o.returned])
+        assert len(landings[cell]) >= 5
+    for cell, wanted in (("long_forehand", (2, 2)), ("short_backhand", (0, 0))):
+        cells = [ITTF_TABLE.cell_of(p) for p in landings[cell]]
+        assert sum(c == wanted for c in cells) > len(cells) / 2, (cell, cells)  # most land there
+    assert landings["short_backhand"][:, 0].mean() < landings["long_forehand"][:, 0].mean() - 0.6
