@@ -78,13 +78,6 @@ class PlayerParameters:
         elbow_sigma_m: Extra aiming error for a ball at its elbow.
         speed_sigma_mps: Error of the return's speed.
         stroke_topspin_radps: Topspin its strokes give the ball (a drive).
-        spin_passes, spin_tolerance_radps: Its shot is solved again with the spin
-            its racket gives the ball until that spin changes by less than the
-            tolerance (rad/s) between passes, at most that many times (then the
-            last pass is played; :func:`robot_tt.core.shooting.spin_settled_shot`).
-        serve_bounce_depth_m: How far in front of the hitting point its serve's
-            first bounce is, m.
-        shot_step_s: The RK4 step of the flights its returns are solved on, s.
     """
 
     reaction_time_s: float = 0.2
@@ -102,13 +95,29 @@ class PlayerParameters:
     elbow_sigma_m: float = 0.1
     speed_sigma_mps: float = 0.5
     stroke_topspin_radps: float = 100.0
-    spin_passes: int = 4
-    spin_tolerance_radps: float = 2.0
-    serve_bounce_depth_m: float = 0.4
-    shot_step_s: float = 0.01
 
 
 HUMAN = PlayerParameters()
+
+
+@dataclass(frozen=True)
+class ShotSolving:
+    """How a virtual player solves its shots (numerics, not one of its limits).
+
+    Attributes:
+        spin_passes, spin_tolerance_radps: A shot is solved again with the spin
+            its racket gives the ball until that spin changes by less than the
+            tolerance (rad/s) between passes, at most that many times (then the
+            last pass is played; :func:`robot_tt.core.shooting.spin_settled_shot`).
+        serve_bounce_depth_m: How far in front of the hitting point a serve's
+            first bounce is, m.
+        step_s: The RK4 step of the flights a return is solved on, s.
+    """
+
+    spin_passes: int = 4
+    spin_tolerance_radps: float = 2.0
+    serve_bounce_depth_m: float = 0.4
+    step_s: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -232,6 +241,7 @@ class VirtualPlayer:
         params: Its limits.
         model: The ball model it predicts with.
         name: For records.
+        shots: How it solves its shots.
     """
 
     side: Side
@@ -241,6 +251,7 @@ class VirtualPlayer:
     name: str = "player"
     blade_thickness_m: float = DEFAULT_RACKET.blade_thickness_m
     """Thickness of its racket's blade (the rally runner sets the world's)."""
+    shots: ShotSolving = ShotSolving()
     body: _Body = field(default_factory=lambda: _Body(0.0))
     strokes: list[StrokeRecord] = field(default_factory=list)
     trace: list[tuple[float, float]] | None = None
@@ -398,7 +409,7 @@ class VirtualPlayer:
         changes the flight through the Magnus force, and the flight changes the
         racket). None if no such shot exists.
         """
-        p = self.params
+        how = self.shots
         try:
             solved = spin_settled_shot(
                 hit_point,
@@ -406,11 +417,11 @@ class VirtualPlayer:
                 w_in,
                 target,
                 speed,
-                passes=p.spin_passes,
-                tolerance_radps=p.spin_tolerance_radps,
-                dt_s=p.shot_step_s,
+                passes=how.spin_passes,
+                tolerance_radps=how.spin_tolerance_radps,
+                dt_s=how.step_s,
                 serve=serve,
-                serve_bounce_depth_m=p.serve_bounce_depth_m,
+                serve_bounce_depth_m=how.serve_bounce_depth_m,
                 racket=lambda v_out: self._racket(v_in, w_in, v_out),
                 model=self.model,
             )
