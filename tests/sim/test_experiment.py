@@ -64,8 +64,37 @@ def test_a_condition_records_the_subjects_struck_strokes() -> None:
     assert [row["action"] for row in again.rows] == [row["action"] for row in r.rows]
 
 
+def check_demonstration_folder(out: Path, subjects: tuple[str, ...]) -> None:
+    """What ``robot-tt demos`` writes: every subject's strokes, scores and truth."""
+    demos = load_demonstrations(out)
+    scores = json.loads((out / "scores.json").read_text())
+    truth = json.loads((out / "truth.json").read_text())
+    assert set(demos.subjects) == set(subjects) == set(scores["subjects"])
+    assert set(truth["subjects"]) == set(subjects) and truth["expert"] == EXPERT
+    for name, conditions in scores["subjects"].items():
+        assert set(conditions) == {"cooperative", "nice", "competitive"}
+        recorded = int(np.sum(demos.subject == name))
+        assert recorded == sum(c["strokes_recorded"] for c in conditions.values())
+        for c in ("nice", "competitive"):
+            assert max(conditions[c]["points_subject"], conditions[c]["points_opponent"]) >= 2
+    # Every rally's outcome is the subject's point, as the referee gave it.
+    rallies = rallies_of(demos)
+    expert_comp = [r for r in rallies if r.subject == EXPERT and r.condition == "competitive"]
+    assert (
+        sum(r.won for r in expert_comp)
+        <= scores["subjects"][EXPERT]["competitive"]["points_subject"]
+    )
+
+
 @pytest.mark.cli
-def test_demos_writes_a_demonstration_folder(tmp_path: Path) -> None:
+def test_demos_writes_a_demonstration_folder(tiny_experiment) -> None:  # type: ignore[no-untyped-def]
+    # Two subjects (tests/sim/conftest.py); the seven are the slow test below.
+    check_demonstration_folder(tiny_experiment.folder, tiny_experiment.subjects)
+
+
+@pytest.mark.cli
+@pytest.mark.slow
+def test_demos_writes_a_demonstration_folder_of_the_seven_subjects(tmp_path: Path) -> None:
     out = tmp_path / "demos"
     status = main(
         [
@@ -84,24 +113,7 @@ def test_demos_writes_a_demonstration_folder(tmp_path: Path) -> None:
         ]
     )
     assert status == 0
-    demos = load_demonstrations(out)
-    scores = json.loads((out / "scores.json").read_text())
-    truth = json.loads((out / "truth.json").read_text())
-    assert set(demos.subjects) == set(SUBJECT_NAMES) == set(scores["subjects"])
-    assert set(truth["subjects"]) == set(SUBJECT_NAMES) and truth["expert"] == EXPERT
-    for name, conditions in scores["subjects"].items():
-        assert set(conditions) == {"cooperative", "nice", "competitive"}
-        recorded = int(np.sum(demos.subject == name))
-        assert recorded == sum(c["strokes_recorded"] for c in conditions.values())
-        for c in ("nice", "competitive"):
-            assert max(conditions[c]["points_subject"], conditions[c]["points_opponent"]) >= 2
-    # Every rally's outcome is the subject's point, as the referee gave it.
-    rallies = rallies_of(demos)
-    expert_comp = [r for r in rallies if r.subject == EXPERT and r.condition == "competitive"]
-    assert (
-        sum(r.won for r in expert_comp)
-        <= scores["subjects"][EXPERT]["competitive"]["points_subject"]
-    )
+    check_demonstration_folder(out, SUBJECT_NAMES)
 
 
 @pytest.mark.cli

@@ -1,7 +1,13 @@
-"""What the shipped simulated experiment (``robot-tt demos --seed 0``) must show.
+"""What the simulated experiment (``robot-tt demos --seed 0``) must show.
 
-The folder ``sim/data/sim_experiment`` is that command's output; the slow
-test regenerates it and checks that it is the same, bit for bit.
+The folder ``sim/data/sim_experiment`` is that command's output. Its claims about
+the scoreboard (the Expert alone wins, and by its strategy) are checked on the
+command's output, run again in the slow tier (about 25 minutes on two cores),
+which must also be the shipped folder bit for bit; in the default tier a tiny
+run of the same command (tests/sim/conftest.py) writes every game those claims
+read. The learned rewards are checked on the shipped folder in the slow tier
+(ten draws of the held-out rallies); tests/strategy/test_evaluation.py makes the
+same checks on a small synthetic folder in the default tier.
 """
 
 from __future__ import annotations
@@ -27,8 +33,16 @@ SHIPPED = Path(sim.__file__).parent / "data" / "sim_experiment"
 
 
 @pytest.fixture(scope="module")
-def scores() -> dict:  # type: ignore[type-arg]
-    return json.loads((SHIPPED / "scores.json").read_text())
+def regenerated(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``robot-tt demos --seed 0 --jobs 2`` run again."""
+    out = tmp_path_factory.mktemp("again") / "sim_experiment"
+    assert main(["demos", "--out", str(out), "--seed", "0", "--jobs", "2"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def scores(regenerated: Path) -> dict:  # type: ignore[type-arg]
+    return json.loads((regenerated / "scores.json").read_text())
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +52,15 @@ def loso():  # type: ignore[no-untyped-def]
     return repeated_leave_one_subject_out(rallies, EXPERT, np.random.default_rng(0), draws=10)
 
 
-@pytest.mark.unit
+@pytest.mark.cli
+@pytest.mark.slow
+def test_seed_0_regenerates_the_shipped_experiment(regenerated: Path) -> None:
+    for name in ("strokes.csv", "scores.json", "truth.json"):
+        assert (regenerated / name).read_bytes() == (SHIPPED / name).read_bytes(), name
+
+
+@pytest.mark.cli
+@pytest.mark.slow
 def test_only_the_expert_wins_its_competitive_game(scores) -> None:  # type: ignore[no-untyped-def]
     for name, conditions in scores["subjects"].items():
         c = conditions["competitive"]
@@ -46,7 +68,8 @@ def test_only_the_expert_wins_its_competitive_game(scores) -> None:  # type: ign
         assert won == (name == EXPERT), (name, c["points_subject"], c["points_opponent"])
 
 
-@pytest.mark.unit
+@pytest.mark.cli
+@pytest.mark.slow
 def test_the_expert_wins_by_its_strategy_not_its_noise(scores) -> None:  # type: ignore[no-untyped-def]
     # The Expert's body and noise with each other subject's weights: all lose.
     swapped = scores["swapped"]
@@ -61,7 +84,29 @@ def test_the_expert_wins_by_its_strategy_not_its_noise(scores) -> None:  # type:
         )
 
 
+@pytest.mark.cli
+def test_a_tiny_experiment_scores_every_game_the_two_claims_read(tiny_experiment) -> None:  # type: ignore[no-untyped-def]
+    # Too few points for the claims themselves (the slow tests above): every subject's
+    # competitive game and the Expert's game with each other subject's weights, each
+    # decided, its points the sum of its games', one end reason per rally.
+    scores = json.loads((tiny_experiment.folder / "scores.json").read_text())
+    subjects, swapped = scores["subjects"], scores["swapped"]
+    assert set(subjects) == set(tiny_experiment.subjects)
+    others = [s for s in tiny_experiment.subjects if s != EXPERT]
+    assert set(swapped) == {f"{EXPERT} with {s}'s weights" for s in others}
+    assert len(swapped) == len(subjects) - 1
+    assert all(set(conditions) == {"competitive"} for conditions in swapped.values())
+    games = [c["competitive"] for c in subjects.values()] + [
+        c["competitive"] for c in swapped.values()
+    ]
+    for c in games:
+        a, b = c["points_subject"], c["points_opponent"]
+        assert a != b and [a, b] == [sum(g[0] for g in c["games"]), sum(g[1] for g in c["games"])]
+        assert a + b == c["rallies"] == sum(c["reasons"].values())
+
+
 @pytest.mark.unit
+@pytest.mark.slow
 def test_loso_gives_the_expert_the_highest_reward_for_every_method(loso) -> None:  # type: ignore[no-untyped-def]
     assert set(loso.table1) == {"mmg", "mms", "re"}
     for method, row in loso.table1.items():
@@ -71,18 +116,21 @@ def test_loso_gives_the_expert_the_highest_reward_for_every_method(loso) -> None
 
 
 @pytest.mark.unit
+@pytest.mark.slow
 def test_the_re_reward_ranks_the_subjects_as_the_scoreboard(loso) -> None:  # type: ignore[no-untyped-def]
     rho = deficit_correlation(loso.table1, load_scores(SHIPPED))
     assert rho["re"] >= 0.7, rho
 
 
 @pytest.mark.unit
+@pytest.mark.slow
 def test_the_mms_reward_ranks_the_subjects_as_the_scoreboard(loso) -> None:  # type: ignore[no-untyped-def]
     rho = deficit_correlation(loso.table1, load_scores(SHIPPED))
     assert rho["mms"] >= 0.7, rho
 
 
 @pytest.mark.unit
+@pytest.mark.slow
 def test_one_draw_is_the_papers_procedure_and_draws_differ() -> None:
     rallies = rallies_of(load_demonstrations(SHIPPED))
     one = repeated_leave_one_subject_out(rallies, EXPERT, np.random.default_rng(3), draws=1)
@@ -91,12 +139,3 @@ def test_one_draw_is_the_papers_procedure_and_draws_differ() -> None:
     two = repeated_leave_one_subject_out(rallies, EXPERT, np.random.default_rng(3), draws=2)
     spread = [v for row in (two.table1_spread or {}).values() for v in row.values()]
     assert max(spread) > 0.0  # the held-out draw matters: that is why the mean is reported
-
-
-@pytest.mark.cli
-@pytest.mark.slow
-def test_seed_0_regenerates_the_shipped_experiment(tmp_path: Path) -> None:
-    out = tmp_path / "again"
-    assert main(["demos", "--out", str(out), "--seed", "0", "--jobs", "2"]) == 0
-    for name in ("strokes.csv", "scores.json", "truth.json"):
-        assert (out / name).read_bytes() == (SHIPPED / name).read_bytes(), name
