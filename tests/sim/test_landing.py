@@ -53,6 +53,12 @@ def check_report(n: int, seed: int) -> None:
 
 
 @pytest.mark.sim
+def test_200_real_states_land_on_the_far_half_in_mujoco() -> None:
+    check_report(200, seed=0)
+
+
+@pytest.mark.sim
+@pytest.mark.slow
 def test_1000_real_states_land_on_the_far_half_in_mujoco() -> None:
     check_report(1000, seed=0)
 
