@@ -346,6 +346,12 @@ class RobotAgent:
             raise AgentError(f"the camera noise must be non-negative, got {camera_noise_sigma_m}")
         self.robot, self.weights, self.config = robot, weights, config
         self.striker = Striker(robot)
+        if config.grid.drag_allowance != self.striker.config.drag_allowance:
+            raise AgentError(
+                "the candidate grid's drag allowance must be the striker's "
+                f"({self.striker.config.drag_allowance}): the strategy screens candidates "
+                "with the drag-free shot the striker then plays"
+            )
         self.control = TorqueController(robot)
         self._opponent = opponent
         self._opponent_seen: OpponentEstimate | None = None

@@ -1,0 +1,180 @@
+"""The robot's brain without a simulator: real incoming balls flown by the core's ball
+model, seen at the camera's rate and latency, the arm's encoders at ready.
+
+The agent must choose one return per ball and report it once, meet the ball
+where it really is, keep re-planning until it is struck, command torques at
+the controller's rate, ask the opponent view once per fresh choice and know an
+opponent's serve from a rally return.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+from robot_tt.core.ball import BallState, sample_trajectory
+from robot_tt.core.ball_data import load_real_ball_states
+from robot_tt.core.contact import ContactEvent, Surface
+from robot_tt.core.geometry import DEFAULT_RACKET, ITTF_TABLE
+from robot_tt.robot.agent import (
+    AgentConfig,
+    AgentError,
+    Chosen,
+    OpponentEstimate,
+    RobotAgent,
+    Sensed,
+    StandingOpponent,
+)
+from robot_tt.robot.kinematics import RobotModel
+from robot_tt.robot.planner import JointState
+from robot_tt.robot.refusal import Reason
+from strategy.mdp import RallyState
+from strategy.selection import CandidateGrid
+from strategy.weights import resolve_weights
+
+pytestmark = pytest.mark.unit
+
+TICK_S = 0.0005  # the physics step the adapters call the agent at
+CAMERA_PERIOD_S, CAMERA_LATENCY_S = 0.005, 0.010
+TIMES = np.arange(0.0, 1.0, TICK_S)
+
+
+@dataclass(frozen=True)
+class Detection:
+    capture_time_s: float
+    position_world_m: NDArray[np.float64]
+
+
+class CountingOpponent:
+    """A standing opponent that counts how often the strategy reads it."""
+
+    def __init__(self) -> None:
+        self.reads = 0
+        self._standing = StandingOpponent((1.8, -0.4))
+
+    def observe(self) -> OpponentEstimate:
+        self.reads += 1
+        return self._standing.observe()
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return RobotModel()
+
+
+@pytest.fixture(scope="module")
+def balls() -> BallState:
+    data = load_real_ball_states().mirrored_towards_robot()
+    return data.sample(3, np.random.default_rng(1)).states
+
+
+def play(
+    agent: RobotAgent,
+    ball: BallState,
+    first_events: tuple[ContactEvent, ...] = (),
+    struck_at_s: float | None = None,
+) -> tuple[list[tuple[float, Chosen]], int, NDArray[np.float64]]:
+    """Feed one ball (perfect detections, camera rate and latency) to ``agent``: what it
+    chose (tick time, choice), how many ticks carried torques, and the ball's positions."""
+    positions, _ = sample_trajectory(ball, TIMES)
+    ready = JointState.at_rest(agent.ready_posture(0.0))
+    per_frame = round(CAMERA_PERIOD_S / TICK_S)
+    late = round(CAMERA_LATENCY_S / TICK_S)
+    chosen, torques = [], 0
+    for k, now in enumerate(TIMES):
+        seen = k - late
+        detections = (
+            [Detection(TIMES[seen], positions[seen])] if seen >= 0 and seen % per_frame == 0 else []
+        )
+        events = list(first_events) if k == 0 else []
+        if struck_at_s is not None and abs(now - struck_at_s) < TICK_S / 2:
+            events.append(contact(now, Surface.ROBOT_RACKET, positions[k]))
+        command = agent.step(Sensed(float(now), ready, detections, events))
+        torques += command.torque is not None
+        if command.chosen is not None:
+            chosen.append((float(now), command.chosen))
+    return chosen, torques, positions
+
+
+def contact(time_s: float, surface: Surface, where: NDArray[np.float64]) -> ContactEvent:
+    z = np.zeros(3)
+    return ContactEvent(time_s, surface, np.asarray(where), np.array([0.0, 0.0, 1.0]), z, z, z, z)
+
+
+def test_one_return_per_ball_met_where_the_ball_really_is(
+    robot: RobotModel, balls: BallState
+) -> None:
+    agent = RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.0)
+    c = agent.config
+    for i in range(balls.batch_size or 1):
+        before = agent.stats.decisions
+        agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
+        chosen, torques, positions = play(agent, balls[i])
+        assert len(chosen) == 1, "one return chosen, and reported once"
+        decided_s, choice = chosen[0]
+        stroke = choice.stroke
+        assert 0.0 < stroke.impact_time_s - decided_s <= c.decide_margin_s + 1e-9
+        assert min(abs(stroke.hit_point_m[0] - x) for x in c.hitting_planes_x_m) < 1e-6
+        # The tracker's prediction (and so the stroke) meets the real ball on the blade:
+        # where the ball really crosses the plane lies within the blade's radius.
+        plane = stroke.hit_point_m[0]
+        k = int(np.flatnonzero(positions[:, 0] <= plane)[0])
+        s = (positions[k - 1, 0] - plane) / (positions[k - 1, 0] - positions[k, 0])
+        crossing = positions[k - 1] + s * (positions[k] - positions[k - 1])
+        assert np.linalg.norm(stroke.hit_point_m - crossing) < DEFAULT_RACKET.blade_radius_m
+        assert abs(TIMES[k] - stroke.impact_time_s) < 0.01
+        x, y = stroke.target.target_xy_m
+        assert 0.0 < x < ITTF_TABLE.half_length_m and abs(y) < ITTF_TABLE.half_width_m
+        # It kept re-planning as the prediction sharpened, and controlled at 1 kHz.
+        assert agent.stats.decisions - before >= 3
+        assert torques == len(TIMES) // 2
+        summary = agent.track_summary()
+        assert summary.stroke is not None
+        assert summary.plane_x_m == pytest.approx(stroke.hit_point_m[0], abs=1e-6)
+        assert len(summary.decision_ms) == agent.stats.decisions - before
+    assert set(agent.stats.refusals) <= {r.value for r in Reason}  # counted by reason
+
+
+def test_the_opponent_is_read_once_per_fresh_choice_and_a_serve_is_known(
+    robot: RobotModel, balls: BallState
+) -> None:
+    opponent = CountingOpponent()
+    agent = RobotAgent(robot, resolve_weights("mms")[0], opponent, 0.003)
+    ready = JointState.at_rest(agent.ready_posture(0.0))
+    agent.reset(0.0, ready)  # a rally the robot does not serve: it waits for the ball
+    struck = contact(0.0, Surface.OPPONENT_RACKET, balls[0].position_world_m)
+    chosen, _, _ = play(agent, balls[0], first_events=(struck,))
+    assert len(chosen) == 1
+    state = chosen[0][1].state
+    assert state.rally_state[0] == int(RallyState.OPPONENT_SERVE)
+    assert np.allclose(state.opponent_xy_m[0], [1.8, -0.4])
+    assert 1 <= opponent.reads <= agent.stats.decisions  # re-plans keep the chosen return
+    # The next ball of the same rally is a rally return, not a serve.
+    again, _, _ = play(agent, balls[1], first_events=(struck,))
+    assert len(again) == 1
+    assert again[0][1].state.rally_state[0] == int(RallyState.NOT_SERVED)
+
+
+def test_a_struck_ball_is_not_planned_again(robot: RobotModel, balls: BallState) -> None:
+    agent = RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.0)
+    agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
+    chosen, _, _ = play(agent, balls[0], struck_at_s=0.3)
+    decisions = agent.stats.decisions
+    assert chosen == [] or chosen[0][0] < 0.3
+    # After the blade's contact is heard, nothing more is decided for this ball.
+    agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
+    play(agent, balls[0], struck_at_s=0.0)
+    assert agent.stats.decisions == decisions
+
+
+def test_a_grid_screened_with_another_shot_than_the_strikers_is_refused(
+    robot: RobotModel,
+) -> None:
+    config = AgentConfig(grid=CandidateGrid(drag_allowance=1.0))
+    with pytest.raises(AgentError, match="drag allowance"):
+        RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.003, config)
+    with pytest.raises(AgentError, match="camera noise"):
+        RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), -1.0)
