@@ -12,9 +12,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
+
+if TYPE_CHECKING:
+    from robot_tt.robot.kinematics import RobotModel
 
 TIERS = ("unit", "sim", "cli")
 
@@ -60,6 +64,17 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 def drill_keys() -> tuple[str, ...]:
     """The figures the README promises in ``robot-tt drill --json`` (``sim.drill.summarize``)."""
     return _DRILL_KEYS
+
+
+@pytest.fixture(scope="session")
+def robot() -> RobotModel:
+    """The arm's kinematics and dynamics (:class:`robot_tt.robot.kinematics.RobotModel`).
+
+    It keeps no state between calls, so the test files share one.
+    """
+    from robot_tt.robot.kinematics import RobotModel
+
+    return RobotModel()
 
 
 @pytest.fixture

@@ -61,11 +61,6 @@ class CountingOpponent:
 
 
 @pytest.fixture(scope="module")
-def robot() -> RobotModel:
-    return RobotModel()
-
-
-@pytest.fixture(scope="module")
 def balls() -> BallState:
     data = load_real_ball_states().mirrored_towards_robot()
     return data.sample(3, np.random.default_rng(1)).states

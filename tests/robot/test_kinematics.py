@@ -12,11 +12,6 @@ from robot_tt.robot.refusal import Reason, Refusal
 pytestmark = pytest.mark.unit
 
 
-@pytest.fixture(scope="module")
-def robot() -> RobotModel:
-    return RobotModel()
-
-
 def random_q(robot: RobotModel, rng: np.random.Generator, inner: float = 0.1) -> np.ndarray:
     lo, hi = robot.limits.lower, robot.limits.upper
     return lo + (hi - lo) * rng.uniform(inner, 1.0 - inner, robot.nq)

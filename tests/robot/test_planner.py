@@ -12,11 +12,6 @@ from robot_tt.robot.refusal import Reason, Refusal
 pytestmark = pytest.mark.unit
 
 
-@pytest.fixture(scope="module")
-def robot() -> RobotModel:
-    return RobotModel()
-
-
 def sample(plan: Plan, dt: float = 5e-4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     times = np.append(np.arange(plan.start_time_s, plan.end_time_s, dt), plan.end_time_s)
     states = [plan.at(t) for t in times]

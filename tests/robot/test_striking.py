@@ -30,8 +30,8 @@ CANDIDATES = [
 
 
 @pytest.fixture(scope="module")
-def striker() -> Striker:
-    return Striker(RobotModel())
+def striker(robot: RobotModel) -> Striker:
+    return Striker(robot)
 
 
 def real_hits(n: int, plane_x_m: float = -1.55) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:

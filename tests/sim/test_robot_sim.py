@@ -16,11 +16,6 @@ from sim.robot import robot_world
 pytestmark = pytest.mark.sim
 
 
-@pytest.fixture(scope="module")
-def robot() -> RobotModel:
-    return RobotModel()
-
-
 def test_the_composed_world_puts_the_racket_where_pinocchio_does(
     robot: RobotModel, rng: np.random.Generator
 ) -> None:
