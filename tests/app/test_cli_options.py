@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -47,12 +45,7 @@ def test_drill_report_keeps_every_figure_of_the_summary(drill_keys: tuple[str, .
 
 
 @pytest.mark.cli
-def test_rally_takes_a_shipped_name_like_drill_and_match() -> None:
-    out = subprocess.run(
-        [sys.executable, "-m", "robot_tt", "rally", "--weights", "mms", "--json"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert out.returncode == 0, out.stderr
-    assert json.loads(out.stdout)["strokes"]
+def test_rally_takes_a_shipped_name_like_drill_and_match(run_cli) -> None:  # type: ignore[no-untyped-def]
+    out = run_cli("rally", "--weights", "mms", "--json")
+    assert out.status == 0, out.err
+    assert json.loads(out.out)["strokes"]
