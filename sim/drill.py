@@ -155,7 +155,7 @@ class DrillRobot:
             now = world.time_s
             camera.sample(now, world.ball_position_m())
             o = self.arm.observe()
-            joints = JointState(o.q, o.qd, np.zeros_like(o.q))
+            joints = JointState.measured(o.q, o.qd)
             command = agent.step(Sensed(now, joints, camera.deliver(now), events))
             if command.torque is not None:
                 self.arm.command(command.torque)

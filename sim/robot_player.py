@@ -217,4 +217,4 @@ class RobotPlayer:
     def _joints(self) -> JointState:
         """The encoders now (the acceleration is not measured)."""
         o = self.arm.observe()
-        return JointState(o.q, o.qd, np.zeros_like(o.q))
+        return JointState.measured(o.q, o.qd)

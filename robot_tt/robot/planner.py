@@ -49,6 +49,13 @@ class JointState:
         q = np.asarray(q, dtype=float)
         return JointState(q.copy(), np.zeros_like(q), np.zeros_like(q))
 
+    @staticmethod
+    def measured(q: ArrayLike, qd: ArrayLike) -> JointState:
+        """What the encoders report: positions and velocities (the acceleration is not
+        measured and reads zero)."""
+        q = np.asarray(q, dtype=float)
+        return JointState(q, np.asarray(qd, dtype=float), np.zeros_like(q))
+
 
 class Plan:
     """A checked joint trajectory from ``start_time_s`` for ``duration_s``."""
