@@ -137,8 +137,10 @@ def test_free_flight_matches_the_model_within_1mm(
         assert np.max(np.linalg.norm(sim_p - model_p, axis=1)) < 0.001
 
 
-def test_table_bounce_matches_the_model_within_5mm(world: TableWorld) -> None:
-    data = load_real_ball_states().sample(60, np.random.default_rng(7))
+def check_table_bounces(world: TableWorld, n: int) -> None:
+    """``n`` real states flown through their first bounce on the table in the world and by
+    the model's reference integrator (pure Python: about a quarter second a state)."""
+    data = load_real_ball_states().sample(n, np.random.default_rng(7))
     checked = 0
     for i in range(len(data)):
         s = data.states[i]
@@ -157,7 +159,16 @@ def test_table_bounce_matches_the_model_within_5mm(world: TableWorld) -> None:
             model.events[0].time_s, abs=1e-3
         )
         checked += 1
-    assert checked >= 45
+    assert checked >= 0.75 * n  # the rest hit something else first
+
+
+def test_table_bounce_matches_the_model_within_5mm(world: TableWorld) -> None:
+    check_table_bounces(world, 15)
+
+
+@pytest.mark.slow
+def test_60_table_bounces_match_the_model_within_5mm(world: TableWorld) -> None:
+    check_table_bounces(world, 60)
 
 
 def test_events_come_in_order_with_their_times(world: TableWorld) -> None:
