@@ -18,16 +18,17 @@ class TinyExperiment(NamedTuple):
 @pytest.fixture(scope="session")
 def tiny_experiment(tmp_path_factory: pytest.TempPathFactory) -> TinyExperiment:
     """``robot-tt demos --games 1 --points 2 --cooperative-s 5 --jobs 2``, weight swaps
-    included, with two of the seven subjects: Naive 5 and the Expert.
+    included, with two of the seven subjects: Naive 4 and the Expert.
 
-    All seven take a minute or more even at this size (their nice games rally on);
-    the seven are played in the slow tier. The command is the same: only
-    :func:`sim.experiment.paper_subjects`, which it calls, answers with two.
+    All seven take a minute or more even at this size (most nice games rally on;
+    these two subjects' are short); the seven are played in the slow tier. The
+    command is the same: only :func:`sim.experiment.paper_subjects`, which it
+    calls, answers with two.
     """
     import sim.experiment
     from robot_tt.app.cli import main
 
-    names = ("Naive 5", sim.experiment.EXPERT)
+    names = ("Naive 4", sim.experiment.EXPERT)
     every = sim.experiment.paper_subjects
 
     def two(*args: object, **kwargs: object) -> tuple[sim.experiment.Subject, ...]:
