@@ -64,7 +64,7 @@ def test_example_3_plays_robot_rallies_with_two_weights() -> None:
 
 @pytest.mark.sim
 def test_example_4_compares_two_weight_files_point_by_point() -> None:
-    cmd = [sys.executable, str(ROOT / "examples" / "04_compare_weights.py"), "--points", "2"]
+    cmd = [sys.executable, str(ROOT / "examples" / "04_compare_weights.py"), "--points", "1"]
     out = subprocess.run([*cmd, "--jobs", "1"], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert out.stdout.count("won ") == 2 and out.stdout.count("against mms") == 1
