@@ -19,7 +19,8 @@ world's contact events, as the referee would see them.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -284,15 +285,52 @@ def _percentiles(values: list[float], qs: tuple[int, ...]) -> dict[str, float | 
     return {f"p{q}": (None if v.size == 0 else round(float(np.percentile(v, q)), 4)) for q in qs}
 
 
-def summarize(outcomes: list[BallOutcome]) -> dict[str, object]:
-    """The drill's figures (the keys of ``robot-tt drill --json``).
+@dataclass(frozen=True)
+class DrillSummary:
+    """The drill's figures (in this order, the keys of ``robot-tt drill --json``).
 
     ``return_rate`` is the share of the legal incoming balls (first contact on
     the robot's court) that the robot returned onto the opponent's court.
     Distances are in m, times in ms. ``heat_map`` counts where those returns
     bounced on the opponent's court, per cell of the reward features (rows from
     the net, columns from the opponent's backhand side).
+
+    Attributes:
+        balls, legal_incoming: Balls launched, and those that bounced on the robot's court.
+        returned, return_rate: Of those, returned onto the opponent's court, and the share.
+        racket_hits, let_go: Balls the racket met; legal balls the robot let go.
+        landing_error_m: Median and p90 distance of the returns' bounces from the targets.
+        limit_violations: Control steps past a position, velocity or torque limit.
+        robot_table_contacts, robot_body_hits: Contacts of the robot with the table, and
+            balls that hit its links.
+        tracker_error_m: RMS tracker error of the impact point, 100 ms and 300 ms before.
+        decision_ms: Decision time percentiles and count.
+        rejected_candidates: Candidate strokes refused, per reason.
+        heat_map: ``rows``, ``columns`` and ``counts`` of the returns' bounces per cell.
     """
+
+    balls: int
+    legal_incoming: int
+    returned: int
+    return_rate: float | None
+    racket_hits: int
+    let_go: int
+    landing_error_m: dict[str, float | None]
+    limit_violations: dict[str, int]
+    robot_table_contacts: int
+    robot_body_hits: int
+    tracker_error_m: dict[str, float | None]
+    decision_ms: dict[str, float | int | None]
+    rejected_candidates: dict[str, int]
+    heat_map: dict[str, list[Any]]
+
+    def to_dict(self) -> dict[str, object]:
+        """The figures as JSON-ready values, in field order."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def drill_summary(outcomes: list[BallOutcome]) -> DrillSummary:
+    """The drill's figures over ``outcomes`` (see :class:`DrillSummary`)."""
     legal = [o for o in outcomes if o.legal_incoming]
     returned = sum(o.returned for o in legal)
     decisions = [d for o in outcomes for d in o.decision_ms]
@@ -305,33 +343,39 @@ def summarize(outcomes: list[BallOutcome]) -> dict[str, object]:
     for o in outcomes:
         for k, v in o.rejected.items():
             rejected[k] = rejected.get(k, 0) + v
-    return {
-        "balls": len(outcomes),
-        "legal_incoming": len(legal),
-        "returned": returned,
-        "return_rate": round(returned / len(legal), 4) if legal else None,
-        "racket_hits": sum(o.racket_hit for o in outcomes),
-        "let_go": sum(o.target_xy_m is None for o in legal),
-        "landing_error_m": {"median": landing["p50"], "p90": landing["p90"]},
-        "limit_violations": {**violations, "total": sum(violations.values())},
-        "robot_table_contacts": sum(o.table_contacts for o in outcomes),
-        "robot_body_hits": sum(o.body_hits for o in outcomes),
-        "tracker_error_m": {
+    return DrillSummary(
+        balls=len(outcomes),
+        legal_incoming=len(legal),
+        returned=returned,
+        return_rate=round(returned / len(legal), 4) if legal else None,
+        racket_hits=sum(o.racket_hit for o in outcomes),
+        let_go=sum(o.target_xy_m is None for o in legal),
+        landing_error_m={"median": landing["p50"], "p90": landing["p90"]},
+        limit_violations={**violations, "total": sum(violations.values())},
+        robot_table_contacts=sum(o.table_contacts for o in outcomes),
+        robot_body_hits=sum(o.body_hits for o in outcomes),
+        tracker_error_m={
             "100ms": _rms([o.tracker_error_m["100ms"] for o in outcomes]),
             "300ms": _rms([o.tracker_error_m["300ms"] for o in outcomes]),
         },
-        "decision_ms": {
+        decision_ms={
             **_percentiles(decisions, (50, 99)),
             "first_p50": _percentiles(first, (50,))["p50"],
             "first_p99": _percentiles(first, (99,))["p99"],
             "count": len(decisions),
         },
-        "rejected_candidates": dict(sorted(rejected.items())),
-        "heat_map": {
+        rejected_candidates=dict(sorted(rejected.items())),
+        heat_map={
             "rows": list(CELL_ROWS),
             "columns": list(CELL_COLUMNS),
             "counts": ITTF_TABLE.heat_map(
                 [o.landing_xy_m for o in legal if o.returned and o.landing_xy_m is not None]
             ).tolist(),
         },
-    }
+    )
+
+
+def summarize(outcomes: list[BallOutcome]) -> dict[str, object]:
+    """The drill's figures as the dict ``robot-tt drill --json`` prints
+    (:func:`drill_summary`)."""
+    return drill_summary(outcomes).to_dict()

@@ -5,9 +5,9 @@ scripted opponent)."""
 from __future__ import annotations
 
 import argparse
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from robot_tt.app.options import (
     SHIPPED_HELP,
@@ -26,6 +26,7 @@ from robot_tt.app.options import (
 from robot_tt.app.output import emit, end_tty_progress, heat_map_lines, percent, tty_progress
 
 if TYPE_CHECKING:
+    from sim.drill import DrillSummary
     from sim.match import MatchSummary
     from sim.player import Player
     from sim.render import LiveViewer, VideoWriter
@@ -190,104 +191,28 @@ _DRILL_LABELS = (
 
 @dataclass(frozen=True)
 class DrillReport:
-    """The drill's figures (``sim.drill.summarize``), its set-up and its wall time.
+    """What ``robot-tt drill`` prints.
 
     Attributes:
         seed: Seed of the balls' draw and of each ball's camera.
         weights: The weights' label.
-        balls, legal_incoming: Balls launched, and those that bounced on the robot's court.
-        returned, return_rate: Of those, returned onto the opponent's court, and the share.
-        racket_hits, let_go: Balls the racket met; legal balls the robot let go.
-        landing_error_m: Median and p90 distance of the returns' bounces from the targets.
-        limit_violations: Control steps past a position, velocity or torque limit.
-        robot_table_contacts, robot_body_hits: Contacts of the robot with the table, and
-            balls that hit its links.
-        tracker_error_m: RMS tracker error of the impact point, 100 ms and 300 ms before.
-        decision_ms: Decision time percentiles and count.
-        rejected_candidates: Candidate strokes refused, per reason.
-        heat_map: ``rows``, ``columns`` and ``counts`` of the returns' bounces per cell.
+        summary: The drill's figures (:class:`sim.drill.DrillSummary`).
         wall_s: Wall time, s.
         video: The film, if one was made.
-        more: Any further figures of the summary (kept in ``to_dict``).
     """
 
     seed: int
     weights: str
-    balls: int
-    legal_incoming: int
-    returned: int
-    return_rate: float | None
-    racket_hits: int
-    let_go: int
-    landing_error_m: dict[str, float | None]
-    limit_violations: dict[str, int]
-    robot_table_contacts: int
-    robot_body_hits: int
-    tracker_error_m: dict[str, float | None]
-    decision_ms: dict[str, float | int | None]
-    rejected_candidates: dict[str, int]
-    heat_map: dict[str, list[Any]]
+    summary: DrillSummary
     wall_s: float
     video: VideoFile | None = None
-    more: Mapping[str, object] | None = None
-
-    _FIGURES = (
-        "balls",
-        "legal_incoming",
-        "returned",
-        "return_rate",
-        "racket_hits",
-        "let_go",
-        "landing_error_m",
-        "limit_violations",
-        "robot_table_contacts",
-        "robot_body_hits",
-        "tracker_error_m",
-        "decision_ms",
-        "rejected_candidates",
-        "heat_map",
-    )
-
-    @classmethod
-    def of(
-        cls,
-        seed: int,
-        weights: str,
-        summary: Mapping[str, Any],
-        wall_s: float,
-        video: VideoFile | None,
-    ) -> DrillReport:
-        """The report of a drill from ``sim.drill.summarize``'s figures."""
-        more = {k: v for k, v in summary.items() if k not in cls._FIGURES}
-        return cls(
-            seed=seed,
-            weights=weights,
-            balls=summary["balls"],
-            legal_incoming=summary["legal_incoming"],
-            returned=summary["returned"],
-            return_rate=summary["return_rate"],
-            racket_hits=summary["racket_hits"],
-            let_go=summary["let_go"],
-            landing_error_m=summary["landing_error_m"],
-            limit_violations=summary["limit_violations"],
-            robot_table_contacts=summary["robot_table_contacts"],
-            robot_body_hits=summary["robot_body_hits"],
-            tracker_error_m=summary["tracker_error_m"],
-            decision_ms=summary["decision_ms"],
-            rejected_candidates=summary["rejected_candidates"],
-            heat_map=summary["heat_map"],
-            wall_s=wall_s,
-            video=video,
-            more=more or None,
-        )
 
     def to_dict(self) -> dict[str, object]:
         """The ``robot-tt drill --json`` object."""
         doc: dict[str, object] = {
             "seed": self.seed,
             "weights": self.weights,
-            **{k: getattr(self, k) for k in self._FIGURES},
-            **(self.more or {}),
+            **self.summary.to_dict(),
             "wall_s": self.wall_s,
         }
         if self.video is not None:
@@ -296,19 +221,19 @@ class DrillReport:
 
     def lines(self) -> Iterator[str]:
         yield (
-            f"return drill (seed {self.seed}, weights: {self.weights}): {self.balls} real "
-            f"balls, {self.legal_incoming} bounced on the robot's court"
+            f"return drill (seed {self.seed}, weights: {self.weights}): {self.summary.balls} real "
+            f"balls, {self.summary.legal_incoming} bounced on the robot's court"
         )
         yield (
-            f"  returned onto the opponent's court: {self.returned} "
-            f"({percent(self.return_rate)}); racket hits {self.racket_hits}, "
-            f"let go {self.let_go}"
+            f"  returned onto the opponent's court: {self.summary.returned} "
+            f"({percent(self.summary.return_rate)}); racket hits {self.summary.racket_hits}, "
+            f"let go {self.summary.let_go}"
         )
         for key, label in _DRILL_LABELS:
-            yield f"  {label}: {getattr(self, key)}"
-        yield f"  robot-table contacts: {self.robot_table_contacts}"
-        yield f"  refused candidate strokes: {self.rejected_candidates}"
-        yield from heat_map_lines(self.heat_map["counts"], "  ")
+            yield f"  {label}: {getattr(self.summary, key)}"
+        yield f"  robot-table contacts: {self.summary.robot_table_contacts}"
+        yield f"  refused candidate strokes: {self.summary.rejected_candidates}"
+        yield from heat_map_lines(self.summary.heat_map["counts"], "  ")
         if self.video is not None:
             yield f"  video: {self.video.path} ({self.video.frames} frames)"
         yield f"  wall time {self.wall_s} s"
@@ -319,7 +244,7 @@ def run_drill(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from sim.drill import drill_balls, run_drill, summarize
+    from sim.drill import drill_balls, drill_summary, run_drill
 
     check_video(args.video)
     chosen = weights_arg(args.weights)
@@ -344,10 +269,10 @@ def run_drill(args: argparse.Namespace) -> int:
         for video in filmed:
             video.close()
     end_tty_progress(not args.json)
-    report = DrillReport.of(
+    report = DrillReport(
         args.seed,
         chosen.name,
-        summarize(outcomes),
+        drill_summary(outcomes),
         round(time.perf_counter() - start, 1),
         VideoFile.of(filmed[0]) if filmed else None,
     )

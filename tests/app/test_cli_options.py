@@ -9,6 +9,7 @@ import pytest
 
 from robot_tt.app.options import SYNTHETIC_EXPERT, UsageError, weights_arg
 from robot_tt.app.play import DrillReport
+from sim.drill import drill_summary
 
 
 @pytest.mark.unit
@@ -33,15 +34,12 @@ def test_weights_arg_reads_shipped_names_files_and_the_defaults(tmp_path: Path) 
 
 
 @pytest.mark.unit
-def test_drill_report_keeps_every_figure_of_the_summary(drill_keys: tuple[str, ...]) -> None:
-    summary: dict[str, object] = {k: 0 for k in drill_keys}
-    summary.update(
-        landing_error_m={"median": None, "p90": None},
-        heat_map={"rows": [], "columns": [], "counts": [[0] * 3] * 3},
-        a_new_figure=1,
-    )
-    doc = DrillReport.of(7, "mms", summary, 1.5, None).to_dict()
-    assert doc == {"seed": 7, "weights": "mms", **summary, "wall_s": 1.5}
+def test_drill_report_prints_every_figure_of_the_summary(drill_keys: tuple[str, ...]) -> None:
+    summary = drill_summary([])  # no balls: every figure is still there, empty or None
+    assert tuple(summary.to_dict()) == drill_keys
+    doc = DrillReport(7, "mms", summary, 1.5, None).to_dict()
+    assert doc == {"seed": 7, "weights": "mms", **summary.to_dict(), "wall_s": 1.5}
+    assert summary.return_rate is None and summary.heat_map["counts"] == [[0] * 3] * 3
 
 
 @pytest.mark.cli

@@ -12,11 +12,10 @@ from robot_tt.core.geometry import Side
 from robot_tt.core.rules import Rules
 from robot_tt.robot.kinematics import RobotModel
 from sim.match import MatchRecord, play_match, returns_of, summarize_match
-from sim.player import VirtualPlayer, scripted_policy
 from sim.rally import RallyRecord, play_rally
 from sim.referee import PointResult
-from sim.robot import robot_world
 from sim.robot_player import RobotPlayer
+from sim.scenario import robot_vs_opponent
 from strategy.features import FEATURE_NAMES
 from strategy.weights import resolve_weights
 
@@ -44,18 +43,10 @@ def test_returns_are_counted_from_the_contacts() -> None:
 
 def short_match() -> tuple[MatchRecord, RobotPlayer]:
     """A best of 3 to 2 points (one clear) of the robot with mms against a nice opponent."""
-    world, arm = robot_world()
-    robot = RobotPlayer(RobotModel(), arm, resolve_weights("mms")[0])
-    opponent = VirtualPlayer(Side.OPPONENT, scripted_policy("nice"), name="opponent")
+    setup = robot_vs_opponent(resolve_weights("mms")[0], "nice")
     rules = Rules(points_to_win_game=2, min_lead_points=1, serves_per_turn=2)
-    record = play_match(
-        world,
-        {Side.ROBOT: robot, Side.OPPONENT: opponent},  # type: ignore[dict-item]
-        np.random.default_rng(1),
-        games=3,
-        rules=rules,
-    )
-    return record, robot
+    record = play_match(setup.world, setup.players, np.random.default_rng(1), games=3, rules=rules)
+    return record, setup.robot
 
 
 @pytest.fixture(scope="module")
@@ -88,17 +79,10 @@ def test_the_same_seed_plays_the_same_match(robot_match) -> None:  # type: ignor
 
 
 @pytest.mark.sim
-def test_one_rally_against_each_style_ends() -> None:
-    world, arm = robot_world()
-    robot = RobotPlayer(RobotModel(), arm, resolve_weights("random")[0])
+def test_one_rally_against_each_style_ends(robot: RobotModel) -> None:
     for style in ("cooperative", "competitive"):
-        opponent = VirtualPlayer(Side.OPPONENT, scripted_policy(style), name="opponent")
-        record = play_rally(
-            world,
-            {Side.ROBOT: robot, Side.OPPONENT: opponent},  # type: ignore[dict-item]
-            Side.ROBOT,
-            np.random.default_rng(0),
-        )
+        setup = robot_vs_opponent(resolve_weights("random")[0], style, model=robot)
+        record = play_rally(setup.world, setup.players, Side.ROBOT, np.random.default_rng(0))
         assert record.result.winner is not None or record.result.let  # a net serve: a let
 
 
