@@ -40,7 +40,7 @@ from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState, propaga
 from robot_tt.core.ballistics import direct_speed_band_mps
 from robot_tt.core.contact import ContactEvent, Surface
 from robot_tt.core.flight import APEX, NET, PLANE, fly
-from robot_tt.core.geometry import DEFAULT_RACKET, ITTF_TABLE, Side
+from robot_tt.core.geometry import DEFAULT_RACKET, ITTF_TABLE, RacketGeometry, Side
 from robot_tt.core.shooting import (
     RacketState,
     ShootingError,
@@ -249,8 +249,8 @@ class VirtualPlayer:
     params: PlayerParameters = HUMAN
     model: BallModel = DEFAULT_BALL_MODEL
     name: str = "player"
-    blade_thickness_m: float = DEFAULT_RACKET.blade_thickness_m
-    """Thickness of its racket's blade (the rally runner sets the world's)."""
+    racket: RacketGeometry = DEFAULT_RACKET
+    """Its racket (:meth:`get_ready` takes the world's, where its mocap racket is)."""
     shots: ShotSolving = ShotSolving()
     body: _Body = field(default_factory=lambda: _Body(0.0))
     strokes: list[StrokeRecord] = field(default_factory=list)
@@ -467,7 +467,7 @@ class VirtualPlayer:
         v_out, flight_s = solved
         deflection = self._world(error_own) / max(flight_s, 0.05)
         racket = self._racket(v_in, w_in, v_out + np.array([*deflection, 0.0]))
-        half = 0.5 * self.blade_thickness_m + self.model.ball.radius_m
+        half = 0.5 * self.racket.blade_thickness_m + self.model.ball.radius_m
         centre = hit_point - half * racket.normal_world
         lead = 0.04
         self._plan = _Plan(
@@ -549,7 +549,8 @@ class VirtualPlayer:
             world.set_racket(RACKET[self.side], self.parking_position(), np.eye(3))
 
     def get_ready(self, world: TableWorld) -> None:
-        """Put its racket away before a rally."""
+        """Take up the world's racket and put it away before a rally."""
+        self.racket = world.config.racket
         world.set_racket(RACKET[self.side], self.parking_position(), np.eye(3))
 
     def parking_position(self) -> FloatArray:

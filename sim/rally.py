@@ -57,7 +57,6 @@ def play_rally(
     for player in players.values():
         player.reset(0.0)
         player.strokes.clear()
-        player.blade_thickness_m = world.config.racket.blade_thickness_m
         player.get_ready(world)
     players[server].serve(world, players[server.other], rng)
     start = world.time_s

@@ -125,7 +125,6 @@ class RobotPlayer:
         self.agent = RobotAgent(
             robot, weights, self._body_tracker, config.camera.noise_sigma_m, config.agent
         )
-        self.blade_thickness_m = self.agent.striker.config.racket.blade_thickness_m
         self.strokes: list[StrokeRecord] = []
         self._camera: Camera | None = None
         self._ready = False
