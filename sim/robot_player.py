@@ -177,7 +177,10 @@ class RobotPlayer:
             target = chosen.stroke.target.target_xy_m
             self.strokes.append(
                 StrokeRecord(
-                    chosen.state, Return(target, 0.0), chosen.impact_time_s, chosen.hit_point_m
+                    chosen.state,
+                    Return(target, 0.0),
+                    chosen.stroke.impact_time_s,
+                    chosen.stroke.hit_point_m,
                 )
             )
 
@@ -206,8 +209,8 @@ class RobotPlayer:
                 StrokeRecord(
                     c.state,
                     Return(c.stroke.target.target_xy_m, c.stroke.target.speed_mps),
-                    c.impact_time_s,
-                    c.hit_point_m,
+                    c.stroke.impact_time_s,
+                    c.stroke.hit_point_m,
                 )
             )
         if command.torque is not None:

@@ -218,15 +218,11 @@ class Chosen:
 
     Attributes:
         state: The strategy's state it chose in.
-        stroke: The stroke that plays it.
-        impact_time_s: When the blade is to meet the ball, s.
-        hit_point_m: Where, m.
+        stroke: The stroke that plays it (when and where it meets the ball, its target).
     """
 
     state: States
     stroke: Stroke
-    impact_time_s: float
-    hit_point_m: FloatArray
 
 
 @dataclass(frozen=True)
@@ -472,7 +468,7 @@ class RobotAgent:
         track.served = True
         self._track = track
         self._strokes_this_rally += 1
-        return Chosen(state, stroke, now_s + t_strike, hit)
+        return Chosen(state, stroke)
 
     def step(self, sensed: Sensed, rng: np.random.Generator | None = None) -> Command:
         """One control tick: hear the contacts, track, decide or re-plan, command torques.
@@ -501,7 +497,7 @@ class RobotAgent:
         if track.stroke is not None and planned is None:  # a return chosen: report it
             s = track.stroke
             state = self._state(track.reference.at(now), s.hit_point_m, self._rally_state)
-            chosen = Chosen(state, s, s.impact_time_s, s.hit_point_m)
+            chosen = Chosen(state, s)
             self._strokes_this_rally += 1
         return Command(self._command(now, sensed.joints, track.reference), chosen)
 
