@@ -620,3 +620,34 @@ def fly(
         bounce_time_s=b_time,
         net_clearance_m=out[:, 2].copy(),
     )
+
+
+@njit(cache=True)
+def _free_kernel(p, v, w, h, n, kd, km, g):  # pragma: no cover - compiled
+    for _ in range(n):
+        p, v = _rk4(p, v, w, h, kd, km, g)
+    return p, v
+
+
+def free_flight(
+    position_world_m: NDArray[np.float64],
+    velocity_world_mps: NDArray[np.float64],
+    spin_world_radps: NDArray[np.float64],
+    duration_s: float,
+    model: BallModel = DEFAULT_BALL_MODEL,
+    max_step_s: float = 0.005,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Where one ball is (position, velocity) after ``duration_s`` of flight that touches
+    nothing: the model's RK4 in steps of at most ``max_step_s`` (the spin is constant in
+    flight). The caller guarantees no impact; nothing is checked here."""
+    n = max(1, int(np.ceil(duration_s / max_step_s - 1e-9)))
+    return _free_kernel(
+        np.asarray(position_world_m, dtype=float),
+        np.asarray(velocity_world_mps, dtype=float),
+        np.asarray(spin_world_radps, dtype=float),
+        float(duration_s) / n,
+        n,
+        float(model.drag_k_per_m),
+        float(model.magnus_k_per_rad),
+        float(model.gravity_mps2),
+    )
