@@ -12,11 +12,15 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sim import SimError
+
+if TYPE_CHECKING:
+    from sim.world import TableWorld
 
 FloatArray = NDArray[np.float64]
 
@@ -91,10 +95,10 @@ class Camera:
         self._pending: deque[BallObservation] = deque()
 
     def sample(self, time_s: float, ball_position_world_m: ArrayLike) -> None:
-        """Take the frames due by ``time_s`` (call once per simulation step, after it).
+        """Take the frames due by ``time_s`` (call at every look at the world).
 
-        The ball's position at a frame time within the last step is taken as
-        the given one (frames are at most one 0.5 ms step off).
+        A frame due since the last call takes the given position: the caller
+        looks at the world at every frame time (:func:`check_camera_sync`).
         """
         c = self.config
         p = np.asarray(ball_position_world_m, dtype=float)
@@ -113,3 +117,14 @@ class Camera:
         while self._pending and self._pending[0].arrival_time_s <= time_s + 1e-12:
             out.append(self._pending.popleft())
         return out
+
+
+def check_camera_sync(config: CameraConfig, world: TableWorld) -> None:
+    """Refuse a camera whose frames would fall between the world's sync points (its frame
+    period must be a whole number of ``world.config.sync_period_s``)."""
+    period, sync = 1.0 / config.rate_hz, world.config.sync_period_s
+    if abs(period / sync - round(period / sync)) > 1e-6 or round(period / sync) < 1:
+        raise SimError(
+            f"the camera's frame period ({period * 1000:g} ms) must be a whole number of "
+            f"the world's sync period ({sync * 1000:g} ms)"
+        )

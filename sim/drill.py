@@ -32,7 +32,7 @@ from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE
 from robot_tt.robot.agent import AgentConfig, RobotAgent, Sensed, StandingOpponent, TrackSummary
 from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState
-from sim.camera import Camera, CameraConfig
+from sim.camera import Camera, CameraConfig, check_camera_sync
 from sim.robot import RobotInterface, robot_world
 from sim.world import TableWorld
 from strategy.weights import RewardWeights
@@ -71,6 +71,7 @@ class BallOutcome:
         tracker_error_m: Prediction error of the crossing of the hitting plane,
             from the prediction made 100 and 300 ms before the true crossing, m.
         decision_ms: Wall time of every decision (first and re-plans), ms.
+        search_ms: Those that searched for a first stroke, ms.
         limit_violations: Control steps with a joint past its position limit,
             past its velocity limit, or a torque demand past its effort limit
             (clipped before it reaches the arm), by kind.
@@ -89,6 +90,7 @@ class BallOutcome:
         default_factory=lambda: {"100ms": float("nan"), "300ms": float("nan")}
     )
     decision_ms: list[float] = field(default_factory=list)
+    search_ms: list[float] = field(default_factory=list)
     limit_violations: dict[str, int] = field(
         default_factory=lambda: {"position": 0, "velocity": 0, "torque": 0}
     )
@@ -136,7 +138,7 @@ class DrillRobot:
             world: The world with this robot in it.
             ball: The ball's launch state (one ball).
             rng: The camera's generator.
-            on_step: Called after every physics step (to record a video).
+            on_step: Called after every look at the world (to record a video).
         """
         c, agent = self.config, self.agent
         out = BallOutcome()
@@ -144,12 +146,15 @@ class DrillRobot:
         self.arm.set_configuration(ready)
         start = world.time_s
         world.launch_ball(ball)
+        check_camera_sync(c.camera, world)
         camera = Camera(c.camera, rng, start_time_s=start)
         agent.reset(start, JointState.at_rest(ready), ball_coming=True)
         before = agent.stats
         crossed: dict[float, tuple[float, FloatArray]] = {}
         previous_ball = world.ball_position_m()
-        steps = 0
+        looks = 0
+        sync, sync_s = world.sync_steps, world.config.sync_period_s
+        contact_every = max(1, round(0.01 / sync_s))  # the arm's table clearance every 10 ms
         done_at: float | None = None
         events: list[ContactEvent] = []
         while world.time_s - start < c.max_time_s:
@@ -157,28 +162,26 @@ class DrillRobot:
             camera.sample(now, world.ball_position_m())
             o = self.arm.observe()
             joints = JointState.measured(o.q, o.qd)
-            command = agent.step(Sensed(now, joints, camera.deliver(now), events))
-            if command.torque is not None:
-                self.arm.command(command.torque)
-            events = world.step()
-            steps += 1
+            command = agent.step(
+                Sensed(now, joints, camera.deliver(now), events), None, now + sync_s
+            )
+            if command.setpoints is not None:
+                self.arm.follow(command.setpoints)
+            events = world.step(sync)
+            looks += 1
             if on_step is not None:
                 on_step()
             ball_now = world.ball_position_m()
             for x in c.agent.hitting_planes_x_m:  # the truth, for the tracker's error
                 if x not in crossed and previous_ball[0] > x >= ball_now[0]:
-                    s = (previous_ball[0] - x) / (previous_ball[0] - ball_now[0])
-                    crossed[x] = (
-                        world.time_s - (1.0 - s) * world.timestep_s,
-                        previous_ball + s * (ball_now - previous_ball),
-                    )
+                    crossed[x] = self._crossing(x, world, previous_ball, ball_now, events)
             previous_ball = ball_now
             for e in events:
                 if e.surface is Surface.ROBOT_RACKET:
                     out.racket_hit = True
                 elif e.surface is Surface.ROBOT_BODY:
                     out.body_hits += 1
-            if steps % 20 == 0:
+            if looks % contact_every == 0:
                 out.table_contacts += len(self.arm.table_contacts()) > 0
             if done_at is None and self._decided(world.events, ball_now):
                 done_at = world.time_s
@@ -196,10 +199,33 @@ class DrillRobot:
         }
         track = agent.track_summary()
         out.decision_ms = list(track.decision_ms)
+        out.search_ms = list(track.search_ms)
         if track.stroke is not None:
             out.target_xy_m = track.stroke.target.target_xy_m
         self._score(out, list(world.events), track, crossed)
         return out
+
+    @staticmethod
+    def _crossing(
+        x: float,
+        world: TableWorld,
+        before_m: FloatArray,
+        now_m: FloatArray,
+        events: list[ContactEvent],
+    ) -> tuple[float, FloatArray]:
+        """When and where the ball crossed the plane ``x`` in the last sync period: between
+        the two looks, or between the one and an impact in the period, linearly (the
+        ball's curvature over 5 ms moves it by under 0.1 mm)."""
+        t1 = world.time_s
+        t0 = t1 - world.config.sync_period_s
+        for e in events:  # the straight line holds only up to or from an impact
+            p = np.asarray(e.position_world_m, dtype=float)
+            if before_m[0] > x >= p[0]:
+                now_m, t1 = p, e.time_s
+                break
+            before_m, t0 = p, e.time_s
+        s = (before_m[0] - x) / (before_m[0] - now_m[0]) if before_m[0] != now_m[0] else 1.0
+        return t0 + s * (t1 - t0), before_m + s * (now_m - before_m)
 
     @staticmethod
     def _decided(events: tuple[ContactEvent, ...], ball_m: FloatArray) -> bool:
@@ -334,7 +360,7 @@ def drill_summary(outcomes: list[BallOutcome]) -> DrillSummary:
     legal = [o for o in outcomes if o.legal_incoming]
     returned = sum(o.returned for o in legal)
     decisions = [d for o in outcomes for d in o.decision_ms]
-    first = [o.decision_ms[0] for o in outcomes if o.decision_ms]
+    first = [o.search_ms[0] for o in outcomes if o.search_ms]
     landing = _percentiles([o.landing_error_m for o in outcomes if o.returned], (50, 90))
     violations = {
         k: sum(o.limit_violations[k] for o in outcomes) for k in ("position", "velocity", "torque")

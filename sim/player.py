@@ -258,6 +258,7 @@ class VirtualPlayer:
     """If a list, the body's (y, v) after every step is appended to it (for checks)."""
     _plan: _Plan | None = None
     _pending_since: float | None = None
+    _seen_s: float | None = None
     _last_own_bounce: ContactEvent | None = None
 
     # --- geometry, in the world frame -------------------------------------------------
@@ -304,6 +305,7 @@ class VirtualPlayer:
         self._plan = None
         self._pending_since = None
         self._last_own_bounce = None
+        self._seen_s = None
 
     def _advance_body(self, dt: float) -> None:
         p, b = self.params, self.body
@@ -516,8 +518,13 @@ class VirtualPlayer:
         opponent: Player,
         rng: np.random.Generator,
     ) -> None:
-        """React to the world after a step: new events, the body, the racket."""
+        """React to the world after a step (or a sync period of steps): new events, the
+        body (moved step by step over the time since the last look), the racket."""
         now = world.time_s
+        steps = (
+            1 if self._seen_s is None else max(1, round((now - self._seen_s) / world.timestep_s))
+        )
+        self._seen_s = now
         for e in events:
             if e.surface is COURT[self.side]:
                 self._last_own_bounce = e
@@ -533,7 +540,8 @@ class VirtualPlayer:
         ):
             self._pending_since = None
             self._plan_return(world, opponent, rng)
-        self._advance_body(world.timestep_s)
+        for _ in range(steps):
+            self._advance_body(world.timestep_s)
         plan = self._plan
         if plan is not None and not plan.placed and now >= plan.start_time_s - 1e-9:
             late = now - plan.start_time_s
@@ -551,6 +559,7 @@ class VirtualPlayer:
     def get_ready(self, world: TableWorld) -> None:
         """Take up the world's racket and put it away before a rally."""
         self.racket = world.config.racket
+        self._seen_s = world.time_s
         world.set_racket(RACKET[self.side], self.parking_position(), np.eye(3))
 
     def parking_position(self) -> FloatArray:

@@ -51,8 +51,8 @@ def play_rally(
     The ball is dead once it touches the floor, or nothing has touched it for
     ``settle_s`` seconds. A rally still going after ``max_time_s`` has no
     winner: its reason is :data:`UNFINISHED` (a match replays it).
-    ``on_step`` is called after every step, once the players have seen it
-    (to film the rally).
+    The players see the world every ``world.config.sync_period_s``; ``on_step``
+    is called after each of those looks (to film the rally).
     """
     for player in players.values():
         player.reset(0.0)
@@ -62,7 +62,7 @@ def play_rally(
     start = world.time_s
     last_event = start
     while world.time_s - start < max_time_s:
-        new = world.step()
+        new = world.step(world.sync_steps)
         for side, player in players.items():
             player.observe(world, new, players[side.other], rng)
         if on_step is not None:

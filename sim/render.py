@@ -154,13 +154,14 @@ class LiveViewer:
                 f"cannot open MuJoCo's viewer ({exc.__class__.__name__}: {exc})"
             ) from exc
         self.world = world
-        self._every = max(1, round((1.0 / 60.0) / world.timestep_s))
-        self._steps = 0
+        self._next_s = world.time_s
 
     def sync(self) -> None:
         """Show the world (about 60 times per simulated second)."""
-        self._steps += 1
-        if self._steps % self._every == 0 and self._handle.is_running():
+        if self.world.time_s + 1e-12 < self._next_s:
+            return
+        self._next_s = max(self._next_s + 1.0 / 60.0, self.world.time_s)
+        if self._handle.is_running():
             self._handle.sync()
 
     def close(self) -> None:

@@ -1,10 +1,14 @@
 """The robot in the MuJoCo table world, driven by joint torques.
 
 :func:`robot_world` composes ``urdf/robot.urdf`` into the table scene (prefix
-``robot/``), with one torque actuator per joint limited to the joint's effort
-limit. The robot's geoms take no part in MuJoCo's contact solver (like the
-table's, see :mod:`sim.world`): the ball's impacts with the blade (a
-``ROBOT_RACKET``) and the links (``ROBOT_BODY``) are resolved by the world's
+``robot/``), with one actuator per joint whose force is limited to the joint's
+effort limit: ``force = ctrl - K q - D qd``, the joint servo's PD law with its
+feed-forward and reference folded into ``ctrl = tau_ff + K q_d + D qd_d``
+(:mod:`robot_tt.robot.controller`), so that MuJoCo runs the 1 kHz servo in C
+(:meth:`RobotInterface.follow`); with ``K = D = 0`` it is a plain torque motor
+(:meth:`RobotInterface.command`). The robot's geoms take no part in MuJoCo's
+contact solver (like the table's, see :mod:`sim.world`): the ball's impacts
+with the blade (a ``ROBOT_RACKET``) and the links (``ROBOT_BODY``) are resolved by the world's
 own impact model, and :meth:`RobotInterface.table_contacts` measures whether
 any link touches the table, the net or the floor.
 
@@ -22,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robot_tt.core.contact import Surface
+from robot_tt.robot.controller import ServoSetpoints
 from robot_tt.robot.description import URDF_PATH
 from sim import SimError
 from sim.world import FLOOR_GEOM, NET_GEOM, TABLE_GEOM, TableWorld, WorldConfig, build_spec
@@ -58,7 +63,7 @@ class RobotInterface:
         self._qpos = np.array([int(j.qposadr[0]) for j in joints])
         self._qvel = np.array([int(j.dofadr[0]) for j in joints])
         self._act = np.array([m.actuator(PREFIX + j).id for j in JOINTS])
-        self.effort_limit = np.array([m.actuator_ctrlrange[a, 1] for a in self._act])
+        self.effort_limit = np.array([m.actuator_forcerange[a, 1] for a in self._act])
         robot_geoms = [
             g for g in range(m.ngeom) if m.body(m.geom_bodyid[g]).name.startswith(PREFIX)
         ]
@@ -74,11 +79,48 @@ class RobotInterface:
         return RobotObservation(float(d.time), d.qpos[self._qpos].copy(), d.qvel[self._qvel].copy())
 
     def command(self, torque: ArrayLike) -> None:
-        """Joint torques (forces for the gantry) for the next steps, clipped to the limits."""
+        """Joint torques (forces for the gantry) from now on, clipped to the limits
+        (no servo feedback)."""
         tau = np.asarray(torque, dtype=float)
         if tau.shape != (len(JOINTS),) or not np.isfinite(tau).all():
             raise SimError(f"a torque command has {len(JOINTS)} finite values")
-        self.world.data.ctrl[self._act] = np.clip(tau, -self.effort_limit, self.effort_limit)
+        self._set_gains(np.zeros(len(JOINTS)), np.zeros(len(JOINTS)))
+        row = self.world.data.ctrl.copy()
+        row[self._act] = np.clip(tau, -self.effort_limit, self.effort_limit)
+        self.world.schedule_ctrl(row[None, :], 1)
+
+    def follow(self, setpoints: ServoSetpoints) -> None:
+        """Let the joint servo follow ``setpoints`` from now on, tick by tick (see the
+        module); after the last tick it holds the last set-point."""
+        world = self.world
+        dt = world.timestep_s
+        if abs(setpoints.start_time_s - world.time_s) > 0.5 * dt:
+            raise SimError(
+                f"servo set-points start at {setpoints.start_time_s:.4f} s, "
+                f"the world is at {world.time_s:.4f} s"
+            )
+        steps = round(setpoints.period_s / dt)
+        if steps < 1 or abs(steps * dt - setpoints.period_s) > 1e-9:
+            raise SimError(
+                f"the servo period {setpoints.period_s} s is not a whole number of "
+                f"{dt} s physics steps"
+            )
+        k, d = setpoints.stiffness, setpoints.damping
+        self._set_gains(k, d)
+        rows = np.zeros((setpoints.ticks, world.model.nu))
+        rows[:, self._act] = setpoints.feedforward + k * setpoints.position + d * setpoints.velocity
+        if not np.isfinite(rows).all():
+            raise SimError("servo set-points must be finite")
+        world.schedule_ctrl(rows, steps)
+
+    def _set_gains(self, stiffness: FloatArray, damping: FloatArray) -> None:
+        bias = self.world.model.actuator_biasprm
+        if np.array_equal(bias[self._act, 1], -stiffness) and np.array_equal(
+            bias[self._act, 2], -damping
+        ):
+            return
+        bias[self._act, 1] = -stiffness
+        bias[self._act, 2] = -damping
 
     def set_configuration(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
         """Place the robot (between rallies or in tests)."""
@@ -133,12 +175,18 @@ def robot_world(
     frame = spec.worldbody.add_frame()
     spec.attach(arm, frame=frame, prefix=PREFIX)
     for name in JOINTS:
+        bias = np.zeros(10)  # force = ctrl - K q - D qd (K, D set by RobotInterface)
         spec.add_actuator(
             name=PREFIX + name,
             target=PREFIX + name,
             trntype=mujoco.mjtTrn.mjTRN_JOINT,
-            ctrllimited=True,
-            ctrlrange=[-effort[name], effort[name]],
+            gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+            gainprm=[1.0] + [0.0] * 9,
+            biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+            biasprm=bias,
+            ctrllimited=False,
+            forcelimited=True,
+            forcerange=[-effort[name], effort[name]],
         )
     world = TableWorld.from_spec(spec, config, colliders)
     return world, RobotInterface(world)

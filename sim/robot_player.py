@@ -4,9 +4,10 @@ referee scores it like any player.
 :class:`RobotPlayer` speaks the rally runner's player protocol
 (:class:`sim.player.Player`, which :class:`sim.player.VirtualPlayer` speaks too)
 and is a thin adapter around the robot's brain,
-:class:`robot_tt.robot.agent.RobotAgent`: after every world step it hands the
-agent the camera's detections, the encoders and the new contacts, applies the
-torques it answers with, and records the returns it chose for the referee.
+:class:`robot_tt.robot.agent.RobotAgent`: at every look at the world it hands
+the agent the camera's detections, the encoders and the new contacts, passes
+the servo set-points it answers with to the arm, and records the returns it
+chose for the referee.
 
 What the robot knows comes from what a real robot could observe:
 
@@ -18,6 +19,10 @@ What the robot knows comes from what a real robot could observe:
   strategy decides a return (and at a serve): the position of its racket hand,
   its elbow and its body's sideways velocity, each with a few centimetres of
   noise (:attr:`RobotPlayerConfig.opponent_sigma_m`).
+
+The agent is asked every ``sync_period_s`` of the world (5 ms) and answers
+with its joint servo's set-points up to the next look, which the arm's
+interface hands to MuJoCo's actuators.
 
 A serve: the robot's ball launcher tosses the ball up in front of the blade
 (:meth:`robot_tt.robot.agent.RobotAgent.serve_toss`) and the agent strikes it
@@ -38,7 +43,7 @@ from robot_tt.robot.agent import AgentConfig, AgentStats, OpponentEstimate, Robo
 from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState
 from sim import SimError
-from sim.camera import Camera, CameraConfig
+from sim.camera import Camera, CameraConfig, check_camera_sync
 from sim.player import Player, Return, StrokeRecord
 from sim.robot import RobotInterface
 from sim.world import TableWorld
@@ -162,6 +167,7 @@ class RobotPlayer:
 
     def get_ready(self, world: TableWorld) -> None:
         """Hold the ready posture from the world's present time."""
+        check_camera_sync(self.config.camera, world)
         self.agent.reset(world.time_s, self._joints())
         self._ready = True
 
@@ -202,7 +208,8 @@ class RobotPlayer:
         if self._camera is not None:
             self._camera.sample(now, world.ball_position_m())
             detections = self._camera.deliver(now)
-        command = self.agent.step(Sensed(now, self._joints(), detections, events), rng)
+        until = now + world.config.sync_period_s  # when the rally runner asks again
+        command = self.agent.step(Sensed(now, self._joints(), detections, events), rng, until)
         if command.chosen is not None:  # a return chosen: record it
             c = command.chosen
             self.strokes.append(
@@ -213,8 +220,8 @@ class RobotPlayer:
                     c.stroke.hit_point_m,
                 )
             )
-        if command.torque is not None:
-            self.arm.command(command.torque)
+        if command.setpoints is not None:
+            self.arm.follow(command.setpoints)
 
     def _joints(self) -> JointState:
         """The encoders now (the acceleration is not measured)."""

@@ -29,6 +29,25 @@ How the ball is simulated:
   from a commanded twist; rackets and links of a simulated robot (added later
   through :meth:`TableWorld.from_spec`) take their velocity from MuJoCo.
 
+How the world steps in chunks (``WorldConfig.chunked``, the default): the
+players see the world every few milliseconds (a *sync period*), so
+:meth:`TableWorld.step` is asked for many steps at once. When a conservative
+bound says the ball cannot touch anything in them (its distance to each
+surface, from ``mj_geomDistance``, exceeds what the ball and the surface can
+travel: the ball at its speed plus gravity and the largest aerodynamic
+acceleration, a mocap racket at its commanded twist, a robot link at its
+present speed plus ``LINK_ACCELERATION_BOUND_MPS2``), MuJoCo advances the arm
+in C (``mj_step`` with ``nstep``, the joint servo's set-points changing every
+control tick) and the ball is moved by the shared flight model
+(:func:`robot_tt.core.flight.free_flight`, exact to the model); otherwise the
+steps run one by one as above. ``chunked=False`` runs every step one by one
+(the reference the chunked world is tested against).
+
+Actuation: a caller (the robot's interface) gives the world a schedule of
+``ctrl`` rows, each held for a fixed number of physics steps
+(:meth:`TableWorld.schedule_ctrl`); the world applies each at its step, in
+both modes, and holds the last one after the schedule ends.
+
 Every impact becomes a :class:`robot_tt.core.contact.ContactEvent`, recorded in time
 order.
 """
@@ -50,6 +69,7 @@ from robot_tt.core.ball import (
     impact,
 )
 from robot_tt.core.contact import ContactEvent, Surface, classify_table_contact
+from robot_tt.core.flight import free_flight
 from robot_tt.core.geometry import DEFAULT_RACKET, ITTF_TABLE, RacketGeometry, TableGeometry
 from sim import SimError
 
@@ -62,6 +82,16 @@ FLOOR_GEOM = "floor"
 _FAR_MARGIN_M = 0.1
 """A ball this far outside a collider's bounding sphere cannot touch it in the coming
 step, nor have crossed a blade's face in the last one (it would move over 100 m/s)."""
+LINK_SPEED_BOUND_MPS = 25.0
+"""A bound on the speed of any point of a robot link, m/s, for the chunked world's first,
+coarse test: the gantry's two axes (3 and 4 m/s) and the arm's seven joints (at most
+2.61 rad/s each) at a lever under 1.2 m give under 25 m/s."""
+LINK_ACCELERATION_BOUND_MPS2 = 200.0
+"""A bound on how fast any point of a robot link can speed up, m/s^2, for the chunked
+world's test that no impact can happen in a chunk: ten times what the arm's joint
+acceleration limits (at most 20 rad/s^2 at a lever under 1.2 m) and the gantry's allow."""
+_CHUNK_MARGIN_M = 0.005
+"""Extra distance the chunked world keeps between the ball and any surface, m."""
 
 
 @dataclass(frozen=True)
@@ -79,6 +109,11 @@ class WorldConfig:
         mocap_rackets: Which kinematic rackets to add, by the surface they are.
         event_speed_mps: Impacts slower than this along the normal (a ball
             resting or rolling) are resolved but not reported again.
+        chunked: Advance many steps at once in C while no impact is possible (see
+            the module); False: every step one by one.
+        sync_period_s: How often the players (and the robot's computer) see the world,
+            s: the rally runner and the drill step this long between their looks
+            (a whole number of steps; 5 ms, the robot camera's frame period).
     """
 
     timestep_s: float = 0.0005
@@ -87,10 +122,18 @@ class WorldConfig:
     racket: RacketGeometry = DEFAULT_RACKET
     mocap_rackets: tuple[Surface, ...] = (Surface.OPPONENT_RACKET,)
     event_speed_mps: float = 0.05
+    chunked: bool = True
+    sync_period_s: float = 0.005
 
     def __post_init__(self) -> None:
         if not (0.0 < self.timestep_s <= 0.002):
             raise SimError(f"timestep_s must lie in (0, 0.002] s, got {self.timestep_s}")
+        steps = round(self.sync_period_s / self.timestep_s)
+        if steps < 1 or abs(steps * self.timestep_s - self.sync_period_s) > 1e-9:
+            raise SimError(
+                f"sync_period_s ({self.sync_period_s} s) must be a whole number of "
+                f"{self.timestep_s} s steps"
+            )
         for s in self.mocap_rackets:
             if not s.is_racket:
                 raise SimError(f"mocap_rackets takes racket surfaces, not {s.value}")
@@ -355,7 +398,21 @@ class TableWorld:
         self._radius = config.ball_model.ball.radius_m
         self._bad_qacc = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
         self._half_dt2 = 0.5 * m.opt.timestep**2
+        self._rbound = rbound
+        # Which colliders MuJoCo moves (a robot's links): their speed is read from MuJoCo.
+        self._moving = np.array(
+            [c.mocap < 0 and m.geom_bodyid[c.geom_id] != 0 for c in colliders], dtype=bool
+        )
+        # How fast each collider's points can move, m/s: still, a mocap racket's commanded
+        # twist (set with it), or for a robot link a bound refined from its twist when near.
+        self._speed_bound_mps = np.where(self._moving, LINK_SPEED_BOUND_MPS, 0.0)
+        self._ctrl_rows = np.zeros((0, m.nu))
+        self._ctrl_steps = 1
+        self._ctrl_start = 0
+        self._ctrl_row = -1
         self.steps_taken = 0
+        self.chunked_steps = 0
+        """Steps advanced in chunks (the rest ran one by one), for the benchmark."""
         mujoco.mj_forward(m, self.data)
 
     # --- state -------------------------------------------------------------------------------
@@ -377,6 +434,11 @@ class TableWorld:
     def timestep_s(self) -> float:
         """Physics step, s."""
         return float(self.model.opt.timestep)
+
+    @property
+    def sync_steps(self) -> int:
+        """Physics steps between two looks of the players (``config.sync_period_s``)."""
+        return round(self.config.sync_period_s / self.config.timestep_s)
 
     @property
     def events(self) -> tuple[ContactEvent, ...]:
@@ -450,6 +512,12 @@ class TableWorld:
         self.data.mocap_quat[racket.mocap_id] = quat
         racket.velocity_world_mps = np.array(velocity_world_mps, dtype=float)
         racket.angular_velocity_world_radps = np.array(angular_velocity_world_radps, dtype=float)
+        for i, c in enumerate(self._colliders):
+            if c.mocap >= 0 and self._racket_list[c.mocap] is racket:
+                self._speed_bound_mps[i] = float(
+                    np.linalg.norm(racket.velocity_world_mps)
+                    + np.linalg.norm(racket.angular_velocity_world_radps) * self._rbound[i]
+                )
         mujoco.mj_kinematics(self.model, self.data)
         self._blade_previous = [None] * len(self._blade_previous)  # a jump is not a sweep
 
@@ -461,12 +529,46 @@ class TableWorld:
         for _ in range(n):
             mujoco.mj_step(self.model, self.data)
 
+    def schedule_ctrl(self, rows: ArrayLike, steps_per_row: int) -> None:
+        """From the present step on, hold ``rows[k]`` in ``data.ctrl`` during the
+        ``steps_per_row`` physics steps starting at step ``k * steps_per_row``; after the
+        last row, hold it. Replaces any earlier schedule."""
+        a = np.asarray(rows, dtype=float)
+        if a.ndim != 2 or a.shape[1] != self.model.nu or len(a) == 0 or steps_per_row < 1:
+            raise SimError(f"a ctrl schedule has rows of {self.model.nu} values")
+        self._ctrl_rows, self._ctrl_steps = a, int(steps_per_row)
+        self._ctrl_start, self._ctrl_row = self.steps_taken, -1
+
+    def _apply_ctrl(self, step: int) -> int:
+        """Set the scheduled ctrl for absolute step ``step``; the number of steps it holds
+        from there (a large number when it holds to the end)."""
+        rows = self._ctrl_rows
+        if not len(rows):
+            return 1 << 30
+        k = (step - self._ctrl_start) // self._ctrl_steps
+        if k >= len(rows) - 1:
+            k, left = len(rows) - 1, 1 << 30
+        else:
+            left = self._ctrl_start + (k + 1) * self._ctrl_steps - step
+        if k != self._ctrl_row:
+            self.data.ctrl[:] = rows[k]
+            self._ctrl_row = k
+        return left
+
     def step(self, n: int = 1) -> list[ContactEvent]:
-        """Advance ``n`` physics steps; return the impacts that happened during them."""
+        """Advance ``n`` physics steps; return the impacts that happened during them.
+
+        In a chunked world, the ``n`` steps run at once in C when no impact is
+        possible in them (see the module), else one by one.
+        """
+        if self.config.chunked and n > 1 and self._free_for(n):
+            self._free_steps(n)
+            return []
         new: list[ContactEvent] = []
         m, d = self.model, self.data
         dt = m.opt.timestep
         for _ in range(n):
+            self._apply_ctrl(self.steps_taken)
             mujoco.mj_step1(m, d)
             d.xfrc_applied[self._ball_body, :3] = self._aerodynamic_force()
             mujoco.mj_step2(m, d)
@@ -482,14 +584,77 @@ class TableWorld:
             # (a controller, a renderer) sees the ball inside a surface.
             mujoco.mj_kinematics(m, d)
             self._resolve_contacts(new)
-            if self._bad_qacc.number:
-                raise SimError(
-                    f"MuJoCo became unstable at t = {d.time:.4f} s (bad accelerations); "
-                    "reduce the timestep or check the robot's gains"
-                )
-        self.steps_taken += n
+            self._check_stable()
+            self.steps_taken += 1
         self._events.extend(new)
         return new
+
+    def _check_stable(self) -> None:
+        if self._bad_qacc.number:
+            raise SimError(
+                f"MuJoCo became unstable at t = {self.data.time:.4f} s (bad accelerations); "
+                "reduce the timestep or check the robot's gains"
+            )
+
+    def _free_for(self, n: int) -> bool:
+        """Whether the ball surely touches nothing in the coming ``n`` steps (see the module)."""
+        m, d = self.model, self.data
+        dt = m.opt.timestep
+        horizon = n * dt
+        model = self.config.ball_model
+        v = d.qvel[self._qvel : self._qvel + 3]
+        speed = math.sqrt(float(v @ v))
+        w = d.qvel[self._qvel + 3 : self._qvel + 6]
+        top = speed + model.gravity_mps2 * horizon
+        accel = (
+            model.gravity_mps2
+            + (model.drag_k_per_m * top + model.magnus_k_per_rad * math.sqrt(float(w @ w))) * top
+        )
+        travel = (speed + accel * horizon) * horizon + _CHUNK_MARGIN_M
+        p = d.qpos[self._qpos : self._qpos + 3]
+        gap = np.linalg.norm(d.geom_xpos[self._collider_geoms] - p, axis=1) - self._rbound
+        reach = travel + horizon * self._speed_bound_mps
+        near = np.flatnonzero((self._rbound <= 0.0) | (gap - self._radius <= reach))
+        for i in near.tolist():
+            c = self._colliders[i]
+            r = float(reach[i])
+            if self._moving[i]:  # a robot link: its speed now, and what it can gain
+                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, c.geom_id, self._twist, 0)
+                t = self._twist
+                link = (
+                    math.sqrt(float(t[3:] @ t[3:]))
+                    + math.sqrt(float(t[:3] @ t[:3])) * self._rbound[i]
+                    + LINK_ACCELERATION_BOUND_MPS2 * (horizon + dt)
+                )
+                r = travel + min(link * (horizon + dt), r - travel)
+            dist = mujoco.mj_geomDistance(m, d, self._ball_geom, c.geom_id, r + 1.0, self._fromto)
+            if dist <= r:
+                return False
+        return True
+
+    def _free_steps(self, n: int) -> None:
+        """``n`` steps with no impact possible: the arm in C, the ball by the flight model."""
+        m, d = self.model, self.data
+        dt = m.opt.timestep
+        p0 = d.qpos[self._qpos : self._qpos + 3].copy()
+        v0 = d.qvel[self._qvel : self._qvel + 3].copy()
+        w0 = self._spin_world()
+        d.xfrc_applied[self._ball_body, :3] = 0.0
+        done = 0
+        while done < n:
+            k = min(n - done, self._apply_ctrl(self.steps_taken + done))
+            mujoco.mj_step(m, d, k)
+            done += k
+        p1, v1 = free_flight(p0, v0, w0, n * dt, self.config.ball_model)
+        self._set_ball(p1, v1, w0)
+        for racket in self._racket_list:
+            self._advance_mocap(racket, n * dt)
+        mujoco.mj_kinematics(m, d)
+        self._check_stable()
+        for c in self._blades:
+            self._blade_previous[c.blade] = self._ball_in_blade_frame(c, p1)
+        self.steps_taken += n
+        self.chunked_steps += n
 
     def _aerodynamic_force(self) -> FloatArray:
         """Drag and Magnus force on the ball for the coming step, N.

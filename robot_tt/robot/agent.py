@@ -16,10 +16,20 @@ since the last tick) and gets back the joint torques to apply
    checked by planning its stroke (:mod:`robot_tt.robot.striking`: the shot,
    IK and a Ruckig plan within the joint limits);
 3. the stroke is re-planned as the prediction sharpens, every
-   ``replan_every_s`` until ``freeze_before_s`` before the impact, keeping the
-   chosen return; after the impact the arm follows through;
-4. the computed-torque controller (:mod:`robot_tt.robot.controller`) follows
-   the plan at ``control_period_s``.
+   ``replan_every_s`` (when the predicted impact has moved by more than
+   ``replan_tolerance_m``) until ``freeze_before_s`` before the impact,
+   keeping the chosen return; after the impact the arm follows through;
+4. the joint servo (:mod:`robot_tt.robot.controller`) follows the plan: each
+   tick the agent answers with the servo's set-points up to the next tick
+   it will be asked, one per ``control_period_s``.
+
+Thinking costs time: whatever the agent plans at time t from what it knew at
+t (a stroke, a re-plan, a move across, a serve) takes effect at
+t + ``decision_latency_s``, planned from where the arm will be then; until
+then the arm follows what it followed before. The latency is a model, the
+same for every decision, so that no result depends on the machine's speed;
+the wall time each decision really took is recorded beside it
+(:attr:`AgentStats.decision_ms`), and ``robot-tt bench`` compares the two.
 
 What the strategy needs of the opponent (where its hand and elbow are, how
 fast it moves) comes from an :class:`OpponentView` given to the constructor:
@@ -46,7 +56,7 @@ from robot_tt import RobotTTError
 from robot_tt.core.ball import BallState
 from robot_tt.core.contact import ContactEvent, Surface
 from robot_tt.core.geometry import ITTF_TABLE
-from robot_tt.robot.controller import TorqueController
+from robot_tt.robot.controller import JointServo, ServoSetpoints
 from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState, Plan
 from robot_tt.robot.refusal import Refusal
@@ -91,14 +101,18 @@ class AgentConfig:
             point, and whose return can no longer be re-planned, picks a new
             return from scratch (m).
         replan_every_s: Re-plan this often while the ball comes, s.
+        replan_tolerance_m: A re-plan keeps the planned stroke while the predicted
+            hitting point has moved less than this from the stroke's, m (and its
+            time by less than this over the ball's speed).
+        decision_latency_s: What a decision costs in time: planned from what was known
+            at t, it takes effect at t plus this, s (20 ms: the period of the fastest
+            published robot players' strategy loops).
         search_backoff_max_s: After a first decision finds no stroke, the next
             try waits twice as long as the last wait (from ``replan_every_s``), up
             to this, s: a ball that cannot be played costs a few searches, not
             one every re-plan (the carriage keeps moving to it meanwhile).
         freeze_before_s: Stop re-planning this long before the impact, s.
-        control_period_s: The torque controller's period, s (1 kHz, as on the
-            real arm; the physics steps at 0.5 ms and the arm holds its torques
-            in between).
+        control_period_s: The joint servo's tick, s (1 kHz, as on the real arm).
         max_checks: Candidate returns tried per decision, best first.
         grid: The robot's candidate returns: two depths in each third of the
             court, and the bounce speeds it can give, slow ones included (from
@@ -122,6 +136,8 @@ class AgentConfig:
     commit_margin_s: float = 0.55
     moved_m: float = 0.04
     replan_every_s: float = 0.02
+    replan_tolerance_m: float = 0.003
+    decision_latency_s: float = 0.020
     search_backoff_max_s: float = 0.1
     freeze_before_s: float = 0.08
     control_period_s: float = 0.001
@@ -145,6 +161,8 @@ class AgentConfig:
             raise AgentError("the robot needs at least one hitting plane")
         if not (self.control_period_s > 0.0 and self.replan_every_s > 0.0):
             raise AgentError("the control and re-planning periods must be positive")
+        if not (self.decision_latency_s >= 0.0 and self.replan_tolerance_m >= 0.0):
+            raise AgentError("the decision latency and re-planning tolerance must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -230,12 +248,13 @@ class Command:
     """The agent's answer to one tick.
 
     Attributes:
-        torque: New joint torques (N m; N for the gantry), or None: the arm keeps
-            the last ones (the controller runs at ``control_period_s``).
-        chosen: The return chosen at this tick, if one was.
+        setpoints: The joint servo's set-points from this tick to the next one asked
+            for, or None when no servo tick falls due (the servo holds the last ones).
+        chosen: The return chosen at this tick, if one was (it takes effect after
+            the decision latency).
     """
 
-    torque: FloatArray | None
+    setpoints: ServoSetpoints | None
     chosen: Chosen | None = None
 
 
@@ -245,10 +264,13 @@ class AgentStats:
 
     Attributes:
         decisions: Decisions taken (first plans and re-plans).
-        decision_ms: Wall time of every decision, ms.
+        decision_ms: Wall time of every decision (the prediction, the move across and
+            the stroke's planning of one re-planning tick), ms: each must fit in the
+            modelled ``decision_latency_s`` for the model to be honest.
         refusals: Candidate strokes refused, by reason.
         limit_violations: Ticks with a joint past its position limit or its
-            velocity limit, and torque commands clipped to the effort limit.
+            velocity limit (read at every agent tick), and servo windows whose
+            torque exceeds the effort limit (clipped).
     """
 
     decisions: int
@@ -266,35 +288,51 @@ class TrackSummary:
         plane_x_m: The hitting plane of that stroke (the first plane if none), m.
         predictions: Every legal prediction of each plane's crossing, (time, point).
         decision_ms: Wall time of every decision about this ball, ms.
+        search_ms: Those of them that searched for a first stroke (the costliest), ms.
     """
 
     stroke: Stroke | None
     plane_x_m: float
     predictions: Mapping[float, tuple[tuple[float, FloatArray], ...]]
     decision_ms: tuple[float, ...]
+    search_ms: tuple[float, ...] = ()
 
 
 class _StrokePlayback:
-    """The arm's reference: a plan, then (after the impact) the stroke's follow-through."""
+    """The arm's reference: what it follows from each time on (a plan, or a stroke whose
+    follow-through takes over at its impact); a decision adds what follows from the
+    time it takes effect, replacing anything planned from then on."""
 
-    def __init__(self, plan: Plan) -> None:
-        self.plan = plan
-        self.stroke: Stroke | None = None
+    def __init__(self, plan: Plan | Stroke, from_s: float = -np.inf) -> None:
+        self._parts: list[tuple[float, Plan | Stroke]] = [(from_s, plan)]
 
-    def set_stroke(self, stroke: Stroke) -> None:
-        self.stroke, self.plan = stroke, stroke.plan
+    def switch(self, from_s: float, part: Plan | Stroke) -> None:
+        """Follow ``part`` from ``from_s`` on."""
+        parts = [p for p in self._parts if p[0] < from_s]
+        self._parts = [*parts[-1:], (from_s, part)] if parts else [(from_s, part)]
+
+    def _active(self, time_s: float) -> Plan | Stroke:
+        active = self._parts[0][1]
+        for from_s, part in self._parts:
+            if from_s > time_s:
+                break
+            active = part
+        return active
 
     def at(self, time_s: float) -> JointState:
-        s = self.stroke
-        if s is not None and time_s >= s.impact_time_s:
-            return s.follow_through.at(time_s)
-        return self.plan.at(time_s)
+        part = self._active(time_s)
+        if isinstance(part, Stroke):
+            if time_s >= part.impact_time_s:
+                return part.follow_through.at(time_s)
+            return part.plan.at(time_s)
+        return part.at(time_s)
 
     def released(self, time_s: float) -> _StrokePlayback:
         """What the arm is following at ``time_s``, without the stroke (for a new ball)."""
-        s = self.stroke
-        active = s.follow_through if s is not None and time_s >= s.impact_time_s else self.plan
-        return _StrokePlayback(active)
+        part = self._active(time_s)
+        if isinstance(part, Stroke):
+            part = part.follow_through if time_s >= part.impact_time_s else part.plan
+        return _StrokePlayback(part)
 
 
 @dataclass
@@ -308,6 +346,7 @@ class _Track:
     last_plan_s: float = -np.inf
     predictions: dict[float, list[tuple[float, FloatArray]]] = field(default_factory=dict)
     decision_ms: list[float] = field(default_factory=list)
+    search_ms: list[float] = field(default_factory=list)
     bounced: bool = False
     """The camera has seen the ball at the table's surface over the robot's court (a
     track started after the bounce cannot count it)."""
@@ -348,7 +387,9 @@ class RobotAgent:
                 f"({self.striker.config.drag_allowance}): the strategy screens candidates "
                 "with the drag-free shot the striker then plays"
             )
-        self.control = TorqueController(robot)
+        self.servo = JointServo(
+            robot, self.striker.ready_posture(0.0), period_s=config.control_period_s
+        )
         self._opponent = opponent
         self._opponent_seen: OpponentEstimate | None = None
         self._measurement_sigma_m = max(camera_noise_sigma_m, 1e-4)
@@ -357,7 +398,7 @@ class RobotAgent:
         self._bounce_height_m = (
             self.striker.model.ball.radius_m + 3.0 * camera_noise_sigma_m + 0.005
         )
-        self._last_command_s = -np.inf
+        self._next_tick_s = -np.inf
         self._track: _Track | None = None
         self._struck = True
         self._rally_state = RallyState.NOT_SERVED
@@ -375,7 +416,7 @@ class RobotAgent:
             decisions=len(self._decision_ms),
             decision_ms=tuple(self._decision_ms),
             refusals=refusals,
-            limit_violations={**self._violations, "torque": self.control.saturated},
+            limit_violations={**self._violations, "torque": self.servo.saturated},
         )
 
     def track_summary(self) -> TrackSummary:
@@ -388,6 +429,7 @@ class RobotAgent:
             plane_x_m=t.plane,
             predictions={x: tuple(p) for x, p in t.predictions.items()},
             decision_ms=tuple(t.decision_ms),
+            search_ms=tuple(t.search_ms),
         )
 
     def ready_posture(self, carriage_y_m: float = 0.0) -> FloatArray:
@@ -401,6 +443,7 @@ class RobotAgent:
         track, nothing planned; ``ball_coming``: a ball is on its way already (the drill)
         rather than the robot waiting for a serve or a strike."""
         self._track = self._fresh_track(JointState.at_rest(joints.position), now_s)
+        self._next_tick_s = -np.inf
         self._struck = not ball_coming
         self._rally_state = RallyState.NOT_SERVED
         self._strokes_this_rally = 0
@@ -429,7 +472,9 @@ class RobotAgent:
         weights with the rally state of a serve. None: no serve can be played (the
         ball drops and the point is lost).
         """
+        start = time.perf_counter()
         c = self.config
+        effect = now_s + c.decision_latency_s
         g = self.striker.model.gravity_mps2
         palm = np.asarray(toss.position_world_m, dtype=float)
         up = float(toss.velocity_world_mps[2])
@@ -451,8 +496,8 @@ class RobotAgent:
                 targets.append(StrokeTarget(xy.copy(), float(actions.speed_mps[i]), serve=True))
         targets.append(StrokeTarget(np.array([0.5, 0.0]), 0.0, serve=True))  # short, middle
         stroke = self.striker.plan_stroke(
-            track.reference.at(now_s),
-            now_s,
+            track.reference.at(effect),
+            effect,
             now_s + t_strike,
             hit,
             v_in,
@@ -461,17 +506,27 @@ class RobotAgent:
         )
         self._struck = False
         self._rally_state = RallyState.PLAYER_SERVE
+        spent_ms = 1000.0 * (time.perf_counter() - start)
+        track.decision_ms.append(spent_ms)
+        self._decision_ms.append(spent_ms)
         if isinstance(stroke, Refusal):
             return None
         track.stroke = stroke
-        track.reference.set_stroke(stroke)
+        track.reference.switch(effect, stroke)
         track.served = True
         self._track = track
         self._strokes_this_rally += 1
         return Chosen(state, stroke)
 
-    def step(self, sensed: Sensed, rng: np.random.Generator | None = None) -> Command:
-        """One control tick: hear the contacts, track, decide or re-plan, command torques.
+    def step(
+        self,
+        sensed: Sensed,
+        rng: np.random.Generator | None = None,
+        until_s: float | None = None,
+    ) -> Command:
+        """One tick: hear the contacts, track, decide or re-plan, and give the servo its
+        set-points from now until ``until_s``, when the agent will be asked next
+        (None: one servo tick).
 
         ``rng`` breaks ties between equally rewarded returns (None: the grid's order).
         """
@@ -499,7 +554,7 @@ class RobotAgent:
             state = self._state(track.reference.at(now), s.hit_point_m, self._rally_state)
             chosen = Chosen(state, s)
             self._strokes_this_rally += 1
-        return Command(self._command(now, sensed.joints, track.reference), chosen)
+        return Command(self._setpoints(now, sensed.joints, track.reference, until_s), chosen)
 
     # --- inside a tick -----------------------------------------------------------------
 
@@ -547,16 +602,31 @@ class RobotAgent:
         ):
             return
         track.last_plan_s = now
+        t0 = time.perf_counter()
+        searched = self._plan_ahead(now, track, rng)
+        spent_ms = 1000.0 * (time.perf_counter() - t0)
+        track.decision_ms.append(spent_ms)
+        self._decision_ms.append(spent_ms)
+        if searched:
+            track.search_ms.append(spent_ms)
+
+    def _plan_ahead(self, now: float, track: _Track, rng: np.random.Generator | None) -> bool:
+        """One re-planning tick from what is known at ``now``: predict, move across, plan or
+        re-plan the stroke; all of it takes effect after the decision latency. True if it
+        searched for a first stroke."""
+        c = self.config
+        effect = now + c.decision_latency_s
+        stroke = track.stroke
         reference = track.reference
         ranked = self._predict(track, now, None if stroke is None else track.plane)
         crossing = ranked[0][1] if ranked else None
         legal = bool(ranked) and ranked[0][2]
         if crossing is not None and stroke is None:  # meanwhile, get ready for the ball
             across = self.striker.plan_return(
-                reference.at(now), now, float(crossing.position_world_m[1]), hurry=True
+                reference.at(effect), effect, float(crossing.position_world_m[1]), hurry=True
             )
             if isinstance(across, Plan):
-                reference.plan = across
+                reference.switch(effect, across)
         ahead = np.inf if crossing is None else crossing.time_s - now
         sharp = crossing is not None and (
             stroke is not None
@@ -564,42 +634,40 @@ class RobotAgent:
             or float(np.sqrt(np.trace(crossing.position_covariance))) <= c.decide_sigma_m
         )
         if not (legal and sharp and ahead <= c.decide_margin_s):
-            return
+            return False
         if stroke is None and now < track.next_search_s - 1e-9:
-            return
-        t0 = time.perf_counter()
+            return False
         # A first decision falls back to the other planes the ball crosses legally.
         for x, option, ok in ranked if stroke is None else ranked[:1]:
             if not ok or option.time_s - now > c.decide_margin_s:
                 continue
-            new = self._decide(now, reference.at(now), option, stroke, rng)
+            new = self._decide(effect, reference.at(effect), option, stroke, rng)
             if new is not None:
                 track.stroke, track.plane = new, x
-                reference.set_stroke(new)
+                reference.switch(effect, new)
                 break
         if stroke is None and track.stroke is None:
             track.failed_searches += 1
             wait = c.replan_every_s * 2.0**track.failed_searches
             track.next_search_s = now + min(wait, max(c.search_backoff_max_s, c.replan_every_s))
-        spent_ms = 1000.0 * (time.perf_counter() - t0)
-        track.decision_ms.append(spent_ms)
-        self._decision_ms.append(spent_ms)
+        return stroke is None
 
-    def _command(
-        self, now: float, joints: JointState, reference: _StrokePlayback
-    ) -> FloatArray | None:
-        """Count any joint past its position or velocity limit (every tick), and, every
-        ``control_period_s``, the torques that follow ``reference`` (None in between:
-        the arm holds the last ones)."""
+    def _setpoints(
+        self, now: float, joints: JointState, reference: _StrokePlayback, until_s: float | None
+    ) -> ServoSetpoints | None:
+        """Count any joint past its position or velocity limit, and give the servo's
+        set-points of the ticks due from ``now`` to ``until_s`` (None: none is due yet)."""
         lim = self.robot.limits
         q, qd = joints.position, joints.velocity
         self._violations["position"] += bool(((q < lim.lower) | (q > lim.upper)).any())
         self._violations["velocity"] += bool((np.abs(qd) > lim.velocity).any())
-        last = self._last_command_s
-        if last <= now < last + self.config.control_period_s - 1e-9:
+        period = self.config.control_period_s
+        if now < self._next_tick_s - 1e-9:
             return None
-        self._last_command_s = now
-        return self.control.torque(q, qd, reference.at(now))
+        end = now + period if until_s is None else max(until_s, now + period)
+        out = self.servo.setpoints(reference, now, end, joints)
+        self._next_tick_s = now + out.ticks * period
+        return out
 
     def _predict(
         self, track: _Track, now: float, plane_x_m: float | None
@@ -638,11 +706,17 @@ class RobotAgent:
         stroke: Stroke | None,
         rng: np.random.Generator | None,
     ) -> Stroke | None:
-        """Plan (or re-plan) the stroke for the predicted crossing; None keeps the old one."""
+        """Plan (or re-plan) the stroke for the predicted crossing, from the arm's state
+        ``current`` at ``now`` (when the decision takes effect); None keeps the old one."""
         hit, v_in, t_hit = crossing.position_world_m, crossing.velocity_world_mps, crossing.time_s
         w_in = crossing.spin_world_radps
         striker = self.striker
-        if stroke is not None:  # keep the return chosen first, from where the arm is now
+        if stroke is not None:
+            tol = self.config.replan_tolerance_m
+            drift_m = abs(t_hit - stroke.impact_time_s) * float(np.linalg.norm(v_in))
+            if np.linalg.norm(hit - stroke.hit_point_m) < tol and drift_m < tol:
+                return None  # the prediction has barely moved: the stroke stands
+        if stroke is not None:  # keep the return chosen first, from where the arm will be
             again = striker.plan_stroke(
                 current, now, t_hit, hit, v_in, [stroke.target], stroke, ball_spin_radps=w_in
             )

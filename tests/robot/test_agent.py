@@ -88,7 +88,7 @@ def play(
         if struck_at_s is not None and abs(now - struck_at_s) < TICK_S / 2:
             events.append(contact(now, Surface.ROBOT_RACKET, positions[k]))
         command = agent.step(Sensed(float(now), ready, detections, events))
-        torques += command.torque is not None
+        torques += command.setpoints is not None
         if command.chosen is not None:
             chosen.append((float(now), command.chosen))
     return chosen, torques, positions
@@ -112,6 +112,8 @@ def test_one_return_per_ball_met_where_the_ball_really_is(
         decided_s, choice = chosen[0]
         stroke = choice.stroke
         assert 0.0 < stroke.impact_time_s - decided_s <= c.decide_margin_s + 1e-9
+        # Thinking costs time: the stroke starts after the decision latency.
+        assert stroke.plan.start_time_s == pytest.approx(decided_s + c.decision_latency_s)
         assert min(abs(stroke.hit_point_m[0] - x) for x in c.hitting_planes_x_m) < 1e-6
         # The tracker's prediction (and so the stroke) meets the real ball on the blade:
         # where the ball really crosses the plane lies within the blade's radius.
@@ -173,3 +175,25 @@ def test_a_grid_screened_with_another_shot_than_the_strikers_is_refused(
         RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.003, config)
     with pytest.raises(AgentError, match="camera noise"):
         RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), -1.0)
+
+
+def test_the_servo_gets_one_set_point_per_millisecond_up_to_the_next_look(
+    robot: RobotModel,
+) -> None:
+    agent = RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.0)
+    ready = JointState.at_rest(agent.ready_posture(0.0))
+    agent.reset(0.0, ready)
+    starts = []
+    for k in range(4):
+        now = 0.005 * k
+        sp = agent.step(Sensed(now, ready), until_s=now + 0.005).setpoints
+        assert sp is not None and sp.ticks == 5 and sp.period_s == agent.config.control_period_s
+        starts.append(sp.start_time_s)
+        # Holding the ready posture: the set-points are the posture, the feed-forward
+        # holds the arm against gravity (the servo's own law gives it at the posture).
+        assert np.allclose(sp.position, ready.position) and np.allclose(sp.velocity, 0.0)
+        tau = agent.servo.torque(ready.position, ready.velocity, sp, 0)
+        assert np.allclose(
+            tau, robot.inverse_dynamics(ready.position, ready.velocity, ready.velocity)
+        )
+    assert starts == pytest.approx([0.0, 0.005, 0.01, 0.015])

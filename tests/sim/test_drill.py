@@ -11,7 +11,6 @@ import pytest
 from robot_tt.core.geometry import ITTF_TABLE
 from robot_tt.robot.agent import AgentConfig
 from sim.drill import DrillConfig, drill_balls, run_drill, summarize
-from sim.world import TableWorld
 from strategy.synthetic import expert_weights
 from strategy.weights import resolve_weights
 
@@ -36,21 +35,14 @@ def test_the_drill_returns_real_balls_within_the_limits(drill_keys: tuple[str, .
     }
 
 
-def test_searches_that_find_nothing_back_off_and_torques_come_at_1_khz() -> None:
+def test_searches_that_find_nothing_back_off() -> None:
     balls = drill_balls(1, np.random.default_rng(5))
     never = DrillConfig(agent=AgentConfig(max_checks=0))  # every search finds nothing
-    torques: list[np.ndarray] = []
-
-    def record(world: TableWorld) -> None:
-        torques.append(world.data.ctrl.copy())
-
-    backed_off = run_drill(balls, expert_weights(), seed=5, config=never, on_step=record)[0]
+    backed_off = run_drill(balls, expert_weights(), seed=5, config=never)[0]
     every = DrillConfig(agent=replace(never.agent, search_backoff_max_s=0.0))  # every re-plan
     eager = run_drill(balls, expert_weights(), seed=5, config=every)[0]
     assert not backed_off.racket_hit and not eager.racket_hit
-    assert 3 <= len(backed_off.decision_ms) < len(eager.decision_ms) / 2
-    changed = np.flatnonzero(np.any(np.diff(np.array(torques), axis=0) != 0.0, axis=1))
-    assert len(changed) > 100 and np.all(np.diff(changed) % 2 == 0)  # every other 0.5 ms step
+    assert 3 <= len(backed_off.search_ms) < len(eager.search_ms) / 2
 
 
 def test_swapping_weights_moves_the_returns() -> None:

@@ -7,11 +7,12 @@ import pytest
 
 from robot_tt.core.ball import BallState
 from robot_tt.core.contact import Surface
-from robot_tt.robot.controller import TorqueController
+from robot_tt.robot.controller import JointServo
 from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointPlanner, JointState, Plan
 from sim import SimError
 from sim.robot import robot_world
+from sim.world import WorldConfig
 
 pytestmark = pytest.mark.sim
 
@@ -30,27 +31,48 @@ def test_the_composed_world_puts_the_racket_where_pinocchio_does(
         assert np.allclose(arm.observe().q, q)
 
 
-def test_computed_torque_follows_a_fast_plan_within_every_limit(robot: RobotModel) -> None:
-    world, arm = robot_world()
-    control, planner = TorqueController(robot), JointPlanner(robot.limits)
+@pytest.mark.parametrize("chunked", [True, False])
+def test_the_servo_in_mujoco_follows_a_fast_plan_within_every_limit(
+    robot: RobotModel, chunked: bool
+) -> None:
+    world, arm = robot_world(WorldConfig(chunked=chunked))
+    planner = JointPlanner(robot.limits)
     q0 = robot.neutral()
+    servo = JointServo(robot, q0)
     arm.set_configuration(q0)
     target = q0 + np.array([0.5, 0.05, 0.6, 0.4, 0.5, 0.5, 0.6, 0.4, 0.5])
     plan = planner.plan(JointState.at_rest(q0), target, start_time_s=world.time_s)
     assert isinstance(plan, Plan)
-    worst = 0.0
+    worst, sync = 0.0, world.config.sync_period_s
     while world.time_s < plan.end_time_s + 0.2:
         o = arm.observe()
-        desired = plan.at(o.time_s)
-        worst = max(worst, float(np.max(np.abs(desired.position - o.q))))
-        tau = control.torque(o.q, o.qd, desired)
-        assert np.all(np.abs(tau) <= robot.limits.effort)
+        worst = max(worst, float(np.max(np.abs(plan.at(o.time_s).position - o.q))))
         assert np.all(o.q >= robot.limits.lower) and np.all(o.q <= robot.limits.upper)
         assert np.all(np.abs(o.qd) <= robot.limits.velocity * 1.02)
-        arm.command(tau)
-        world.step()
-    assert worst < 0.01 and control.saturated == 0
+        setpoints = servo.setpoints(plan, o.time_s, o.time_s + sync, JointState.measured(o.q, o.qd))
+        arm.follow(setpoints)
+        world.step(world.sync_steps)
+        assert np.all(np.abs(world.data.actuator_force) <= robot.limits.effort + 1e-9)
+    assert worst < 0.01 and servo.saturated == 0
     assert arm.table_contacts() == [] and world.warnings() == {}
+
+
+def test_the_actuators_apply_the_servo_law(robot: RobotModel) -> None:
+    """MuJoCo's actuator force at a tick equals JointServo.torque for the same joints."""
+    world, arm = robot_world()
+    q0 = robot.neutral()
+    servo = JointServo(robot, q0)
+    arm.set_configuration(q0 + 0.01)
+    plan = JointPlanner(robot.limits).plan(JointState.at_rest(q0), q0 + 0.2, start_time_s=0.0)
+    assert isinstance(plan, Plan)
+    setpoints = servo.setpoints(plan, world.time_s, world.time_s + 0.005)
+    arm.follow(setpoints)
+    for tick in range(setpoints.ticks):
+        o = arm.observe()
+        want = servo.torque(o.q, o.qd, setpoints, tick)
+        world.step(1)  # the force of this step was computed from the state before it
+        assert np.allclose(world.data.actuator_force, want, rtol=1e-9, atol=1e-9)
+        world.step(1)
 
 
 def test_a_ball_dropped_on_the_blade_bounces_off_the_robots_racket(robot: RobotModel) -> None:

@@ -257,3 +257,56 @@ def test_two_impacts_in_one_step_are_resolved_in_time_order(world: TableWorld) -
     assert np.allclose(
         [t - start for t in times[:2]], [e.time_s for e in model.events[:2]], atol=1e-3
     )
+
+
+def fly_in_looks(world: TableWorld, state: BallState, duration_s: float) -> np.ndarray:
+    """Launch and step a sync period at a time; the ball's position at every look."""
+    world.launch_ball(state)
+    looks = round(duration_s / world.config.sync_period_s)
+    positions = np.empty((looks, 3))
+    for k in range(looks):
+        world.step(world.sync_steps)
+        positions[k] = world.ball_position_m()
+    return positions
+
+
+def test_a_chunked_flight_stays_within_half_a_millimetre_of_the_model(
+    rng: np.random.Generator,
+) -> None:
+    world = TableWorld()
+    looks = np.arange(1, 201) * world.config.sync_period_s
+    for _ in range(5):
+        s = BallState(
+            rng.uniform([-1.0, -0.5, 5.0], [1.0, 0.5, 6.0]),
+            rng.uniform([-8.0, -2.0, -1.0], [8.0, 2.0, 4.0]),
+            rng.normal(0.0, 80.0, 3),
+        )
+        steps = world.steps_taken, world.chunked_steps
+        p = fly_in_looks(world, s, 1.0)
+        assert not world.events
+        assert world.chunked_steps - steps[1] == world.steps_taken - steps[0]  # all in C
+        model_p, _ = sample_trajectory(s, looks, M, dt_s=5e-4)
+        assert np.max(np.linalg.norm(p - model_p, axis=1)) < 0.0005
+
+
+def test_the_chunked_world_gives_the_step_by_step_worlds_events_on_200_real_states() -> None:
+    """Within 1 ms and 2 mm, surface for surface: the bound that lets a chunk run in C
+    never skips an impact, and the step-by-step windows resolve it as before."""
+    data = load_real_ball_states().sample(200, np.random.default_rng(11))
+    chunked, exact = TableWorld(), TableWorld(WorldConfig(chunked=False))
+    for i in range(len(data)):
+        events = []
+        for world in (chunked, exact):
+            world.launch_ball(data.states[i])
+            t0 = world.time_s
+            while world.time_s - t0 < 1.2 and not any(
+                e.surface is Surface.FLOOR for e in world.events
+            ):
+                world.step(world.sync_steps)
+            events.append([(e.surface, e.time_s - t0, e.position_world_m) for e in world.events])
+        a, b = events
+        assert [e[0] for e in a] == [e[0] for e in b], i
+        for (_, ta, pa), (_, tb, pb) in zip(a, b, strict=True):
+            assert abs(ta - tb) < 0.001 and np.linalg.norm(pa - pb) < 0.002, i
+    in_c = chunked.chunked_steps / chunked.steps_taken
+    assert exact.chunked_steps == 0 and in_c > 0.8  # most of the flight ran in C
