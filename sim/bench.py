@@ -6,10 +6,19 @@ and noisy, and only the ratios to the same run's baselines carry over.
 - Real-time factor of play with the robot in the loop (simulated seconds per
   wall second over a few points against the scripted opponent), beside the
   bare MuJoCo step rate of the same scene (``mj_step`` alone, as a real-time
-  factor at the 0.5 ms step) and the world's step (``mj_step`` plus the
-  ball's contact events and aerodynamics) without a robot controller.
-- Decision latency (p50, p99 of tracking-to-plan wall time per decision in
-  that play), beside the re-planning period it has to fit in.
+  factor at the 0.5 ms step) and the world's own stepping without a robot
+  controller: one step at a time (every step's aerodynamics and contact
+  checks in Python) and in sync periods (chunks in C where no impact can
+  happen, the play's mode).
+- Decision wall time (p50, p99 and max of every planning tick in that play,
+  and p99 of the first searches for a stroke, the costliest), beside the
+  modelled decision latency it must not exceed (the robot's decisions take
+  effect that long after they start, whatever they really cost) and the
+  re-planning period.
+- A best-of-five match (``robot-tt match``'s defaults: the default weights
+  against the nice opponent, seed 0): wall time and simulated time.
+- Evaluation throughput: points per second on one process
+  (``robot-tt evaluate``'s paired points against the competitive opponent).
 - Tracker update cost per camera detection, beside the camera's frame period.
 - Each IRL method's time on 10,000 synthetic strokes, beside the time to
   compute the reward features of those strokes once (``rallies_of``).
@@ -28,26 +37,37 @@ from robot_tt.robot.tracking import BallTracker, TrackerConfig
 from sim.camera import Camera, CameraConfig
 
 
-def _bare_step_rate(steps: int) -> tuple[float, float, float]:
-    """(mj_step steps/s, world steps/s, step s) of the robot scene with a ball in flight."""
+def _bare_step_rate(steps: int) -> tuple[float, float, float, float]:
+    """(mj_step steps/s, world steps/s one at a time, world steps/s in sync periods, step s)
+    of the robot scene with balls in flight (relaunched every 0.4 s, before they land)."""
     from sim.robot import robot_world
 
     world, _ = robot_world()
     ball = BallState([1.4, 0.1, 0.3], [-5.0, 0.2, 1.0], [0.0, -50.0, 0.0])
+    flight = round(0.4 / world.timestep_s)
     world.launch_ball(ball)
     start = time.perf_counter()
     world.bare_steps(steps)
     raw = steps / (time.perf_counter() - start)
-    world.launch_ball(ball)
     start = time.perf_counter()
-    for _ in range(steps):
+    for k in range(steps):
+        if k % flight == 0:
+            world.launch_ball(ball)
         world.step()
     stepped = steps / (time.perf_counter() - start)
-    return raw, stepped, world.timestep_s
+    sync = world.sync_steps
+    start = time.perf_counter()
+    for k in range(0, steps, sync):
+        if k % flight < sync:
+            world.launch_ball(ball)
+        world.step(sync)
+    chunked = steps / (time.perf_counter() - start)
+    return raw, stepped, chunked, world.timestep_s
 
 
-def _play(points: int, seed: int) -> tuple[float, float, list[float]]:
-    """(simulated s, wall s, decision times in ms) of ``points`` points with the robot."""
+def _play(points: int, seed: int) -> tuple[float, float, list[float], list[float]]:
+    """(simulated s, wall s, decision times in ms, first searches' times in ms) of
+    ``points`` points with the robot."""
     from robot_tt.core.geometry import Side
     from sim.rally import play_rally
     from sim.scenario import robot_vs_opponent
@@ -56,11 +76,52 @@ def _play(points: int, seed: int) -> tuple[float, float, list[float]]:
     setup = robot_vs_opponent(resolve_weights(DEFAULT)[0], "nice")
     rng = np.random.default_rng(seed)
     simulated = 0.0
+    searches: list[float] = []
     start = time.perf_counter()
     for k in range(points):
         server = Side.ROBOT if k % 2 == 0 else Side.OPPONENT
         simulated += play_rally(setup.world, setup.players, server, rng).duration_s
-    return simulated, time.perf_counter() - start, list(setup.robot.stats.decision_ms)
+        searches += setup.robot.agent.track_summary().search_ms[:1]
+    wall = time.perf_counter() - start
+    return simulated, wall, list(setup.robot.stats.decision_ms), searches
+
+
+def _match(games: int, points_to_win: int, seed: int) -> MatchTime:
+    """A match of ``robot-tt match``'s defaults (or shorter), timed."""
+    from dataclasses import replace
+
+    from robot_tt.core.rules import ITTF_RULES
+    from sim.match import play_match
+    from sim.scenario import robot_vs_opponent
+    from strategy.weights import DEFAULT, resolve_weights
+
+    setup = robot_vs_opponent(resolve_weights(DEFAULT)[0], "nice")
+    rules = replace(ITTF_RULES, points_to_win_game=points_to_win)
+    start = time.perf_counter()
+    record = play_match(
+        setup.world, setup.players, np.random.default_rng(seed), games=games, rules=rules
+    )
+    wall = time.perf_counter() - start
+    return MatchTime(
+        best_of=games,
+        points_to_win=points_to_win,
+        points=len(record.rallies),
+        wall_s=round(wall, 2),
+        simulated_s=round(record.play_time_s, 2),
+    )
+
+
+def _evaluate_rate(points: int, seed: int) -> EvaluateThroughput:
+    """Points per second of ``robot-tt evaluate`` on one process."""
+    from sim.evaluate import evaluate
+    from strategy.weights import DEFAULT
+
+    start = time.perf_counter()
+    evaluate([DEFAULT], "competitive", points, seed, jobs=1)
+    wall = time.perf_counter() - start
+    return EvaluateThroughput(
+        points=points, wall_s=round(wall, 2), points_per_s_per_process=round(points / wall, 3)
+    )
 
 
 def _tracker_cost(detections: int, seed: int) -> tuple[float, float]:
@@ -116,7 +177,9 @@ class RealTimeFactor:
 
     robot_in_the_loop: float
     bare_mujoco_step: float
-    world_step_without_robot_control: float
+    world_one_step_at_a_time: float
+    world_in_sync_periods: float
+    share_of_bare_step: float
     points: int
     simulated_s: float
     wall_s: float
@@ -124,12 +187,37 @@ class RealTimeFactor:
 
 @dataclass(frozen=True)
 class DecisionLatency:
-    """Decision times of the robot's play, ms, beside its re-planning period."""
+    """Decision wall times of the robot's play, ms, beside the modelled latency they must
+    fit in and the re-planning period."""
 
     p50: float
     p99: float
+    max: float
+    first_search_p99: float
     count: int
+    modelled_latency_ms: float
+    p99_within_latency: bool
     replan_period_ms: float
+
+
+@dataclass(frozen=True)
+class MatchTime:
+    """A match's wall and simulated time, s."""
+
+    best_of: int
+    points_to_win: int
+    points: int
+    wall_s: float
+    simulated_s: float
+
+
+@dataclass(frozen=True)
+class EvaluateThroughput:
+    """``robot-tt evaluate``'s points per second on one process."""
+
+    points: int
+    wall_s: float
+    points_per_s_per_process: float
 
 
 @dataclass(frozen=True)
@@ -163,6 +251,8 @@ class BenchReport:
 
     real_time_factor: RealTimeFactor
     decision_ms: DecisionLatency
+    match: MatchTime | None
+    evaluate: EvaluateThroughput | None
     tracker_update_us: TrackerCost
     irl_s_on_10000_strokes: IrlTimes
 
@@ -171,34 +261,58 @@ class BenchReport:
         return {
             "real_time_factor": asdict(self.real_time_factor),
             "decision_ms": asdict(self.decision_ms),
+            "match": None if self.match is None else asdict(self.match),
+            "evaluate": None if self.evaluate is None else asdict(self.evaluate),
             "tracker_update_us": asdict(self.tracker_update_us),
             "irl_s_on_10000_strokes": self.irl_s_on_10000_strokes.to_dict(),
         }
 
 
-def run_bench(points: int = 6, seed: int = 0, steps: int = 20000) -> BenchReport:
-    """Every figure of the module's list."""
-    raw, stepped, dt = _bare_step_rate(steps)
-    simulated, wall, decisions = _play(points, seed)
+def run_bench(
+    points: int = 6,
+    seed: int = 0,
+    steps: int = 20000,
+    match_games: int = 5,
+    match_points_to_win: int = 11,
+    evaluate_points: int = 20,
+) -> BenchReport:
+    """Every figure of the module's list (``match_games`` or ``evaluate_points`` 0: skip
+    that figure)."""
+    raw, stepped, chunked, dt = _bare_step_rate(steps)
+    simulated, wall, decisions, searches = _play(points, seed)
+    match = _match(match_games, match_points_to_win, seed) if match_games else None
+    rate = _evaluate_rate(evaluate_points, seed) if evaluate_points else None
     per_update, period = _tracker_cost(2000, seed)
     irl = _irl_times(10000, seed)
-    replan = AgentConfig().replan_every_s
+    agent = AgentConfig()
     d = np.array(decisions) if decisions else np.full(1, np.nan)
+    first = np.array(searches) if searches else np.full(1, np.nan)
+    latency_ms = 1000.0 * agent.decision_latency_s
+    p99 = float(np.percentile(d, 99))
+    robot_rtf = simulated / wall
     return BenchReport(
         real_time_factor=RealTimeFactor(
-            robot_in_the_loop=round(simulated / wall, 3),
+            robot_in_the_loop=round(robot_rtf, 3),
             bare_mujoco_step=round(raw * dt, 1),
-            world_step_without_robot_control=round(stepped * dt, 1),
+            world_one_step_at_a_time=round(stepped * dt, 1),
+            world_in_sync_periods=round(chunked * dt, 1),
+            share_of_bare_step=round(robot_rtf / (raw * dt), 3),
             points=points,
             simulated_s=round(simulated, 2),
             wall_s=round(wall, 2),
         ),
         decision_ms=DecisionLatency(
             p50=round(float(np.percentile(d, 50)), 3),
-            p99=round(float(np.percentile(d, 99)), 3),
+            p99=round(p99, 3),
+            max=round(float(np.max(d)), 3),
+            first_search_p99=round(float(np.percentile(first, 99)), 3),
             count=len(decisions),
-            replan_period_ms=round(1000.0 * replan, 1),
+            modelled_latency_ms=round(latency_ms, 3),
+            p99_within_latency=bool(p99 <= latency_ms),
+            replan_period_ms=round(1000.0 * agent.replan_every_s, 1),
         ),
+        match=match,
+        evaluate=rate,
         tracker_update_us=TrackerCost(
             per_detection=round(1e6 * per_update, 1),
             camera_period_us=round(1e6 * period, 1),

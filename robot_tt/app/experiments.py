@@ -137,14 +137,31 @@ def bench_lines(report: BenchReport) -> Iterator[str]:
     yield "robot-tt bench (run by hand; compare each figure with its baseline)"
     yield (
         f"  real-time factor with the robot in the loop: {rtf.robot_in_the_loop} "
-        f"({rtf.points} points, {rtf.simulated_s} s simulated in {rtf.wall_s} s); "
-        f"bare MuJoCo step of the scene: {rtf.bare_mujoco_step}, world step without "
-        f"the robot's control: {rtf.world_step_without_robot_control}"
+        f"({rtf.points} points, {rtf.simulated_s} s simulated in {rtf.wall_s} s), "
+        f"{100 * rtf.share_of_bare_step:.0f} % of the bare MuJoCo step of the scene "
+        f"({rtf.bare_mujoco_step}); the world without the robot's control: "
+        f"{rtf.world_in_sync_periods} in sync periods, {rtf.world_one_step_at_a_time} "
+        "one step at a time"
     )
+    within = "within" if dec.p99_within_latency else "OVER"
     yield (
-        f"  decision latency: p50 {dec.p50} ms, p99 {dec.p99} ms over {dec.count} "
-        f"decisions (re-planning period {dec.replan_period_ms} ms)"
+        f"  decision wall time: p50 {dec.p50} ms, p99 {dec.p99} ms, max {dec.max} ms over "
+        f"{dec.count} decisions, first searches p99 {dec.first_search_p99} ms; p99 {within} "
+        f"the modelled latency of {dec.modelled_latency_ms} ms (re-planning period "
+        f"{dec.replan_period_ms} ms)"
     )
+    if report.match is not None:
+        m = report.match
+        yield (
+            f"  a best-of-{m.best_of} match to {m.points_to_win}: {m.wall_s} s for "
+            f"{m.points} points ({m.simulated_s} s simulated)"
+        )
+    if report.evaluate is not None:
+        e = report.evaluate
+        yield (
+            f"  evaluate: {e.points_per_s_per_process} points per second per process "
+            f"({e.points} points in {e.wall_s} s)"
+        )
     yield (
         f"  tracker update: {trk.per_detection} us per detection (camera frame period "
         f"{trk.camera_period_us} us)"
@@ -172,7 +189,14 @@ class _BenchText:
 def run_bench(args: argparse.Namespace) -> int:
     from sim.bench import run_bench
 
-    return emit(_BenchText(run_bench(points=args.points, seed=args.seed)), args.json)
+    report = run_bench(
+        points=args.points,
+        seed=args.seed,
+        match_games=args.match_games,
+        match_points_to_win=args.match_points_to_win,
+        evaluate_points=args.evaluate_points,
+    )
+    return emit(_BenchText(report), args.json)
 
 
 # --- benchmark irl ------------------------------------------------------------------------
@@ -253,12 +277,31 @@ def add_parsers(sub: Subcommands) -> None:
         "bench",
         help="speed figures with their baselines, run by hand",
         description="Real-time factor with the robot in the loop beside the bare MuJoCo step "
-        "rate of the same scene, decision latency beside the re-planning period, tracker "
-        "update cost beside the camera period, and each IRL method's time on 10,000 strokes "
+        "rate of the same scene, decision wall time beside the modelled decision latency, "
+        "a best-of-five match's wall time, evaluate's points per second, tracker update "
+        "cost beside the camera period, and each IRL method's time on 10,000 strokes "
         "beside computing their features once; all measured in the same run.",
     )
     bench_all.add_argument(
         "--points", type=int_at_least(1), default=6, help="points played (default 6)"
+    )
+    bench_all.add_argument(
+        "--match-games",
+        type=int_at_least(0),
+        default=5,
+        help="the timed match is the best of N games (default 5; 0: no match)",
+    )
+    bench_all.add_argument(
+        "--match-points-to-win",
+        type=int_at_least(1),
+        default=11,
+        help="points to win a game of the timed match (default 11)",
+    )
+    bench_all.add_argument(
+        "--evaluate-points",
+        type=int_at_least(0),
+        default=20,
+        help="points of the timed evaluation (default 20; 0: none)",
     )
     add_seed(bench_all)
     add_json(bench_all)

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState
 from robot_tt.core.geometry import ITTF_TABLE, TableGeometry
@@ -78,6 +78,10 @@ class Flight:
         net_clearance_m: (N,) height of the ball's lowest point above the net top
             where it crossed the net line (NaN if it did not cross, or crossed
             beside the posts).
+        jacobian: (N, 10, 9) with ``fly(..., jacobian=True)``, else None: the
+            derivatives of each ball's end state (position, velocity, spin; rows
+            0 to 8) and of its end time (row 9) with respect to its start state
+            (position, velocity, spin), through its bounces and its stop.
     """
 
     outcome: NDArray[np.int_]
@@ -91,6 +95,7 @@ class Flight:
     bounce_spin_out_world_radps: FloatArray
     bounce_time_s: FloatArray
     net_clearance_m: FloatArray
+    jacobian: FloatArray | None = None
 
 
 # --- the compiled kernel -------------------------------------------------------------------
@@ -111,19 +116,16 @@ def _accel(vx, vy, vz, wx, wy, wz, kd, km, g):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _rk4(p, v, w, h, kd, km, g):  # pragma: no cover - compiled
-    """One RK4 step of the flight ODE for one ball: new (position, velocity)."""
+    """One RK4 step of the flight ODE for one ball: new (position, velocity).
+
+    The stages are scalars (tuples), not arrays: the same arithmetic without the
+    allocations, which were most of a step's cost."""
     k1 = _accel(v[0], v[1], v[2], w[0], w[1], w[2], kd, km, g)
-    v2 = np.empty(3)
-    for i in range(3):
-        v2[i] = v[i] + 0.5 * h * k1[i]
+    v2 = (v[0] + 0.5 * h * k1[0], v[1] + 0.5 * h * k1[1], v[2] + 0.5 * h * k1[2])
     k2 = _accel(v2[0], v2[1], v2[2], w[0], w[1], w[2], kd, km, g)
-    v3 = np.empty(3)
-    for i in range(3):
-        v3[i] = v[i] + 0.5 * h * k2[i]
+    v3 = (v[0] + 0.5 * h * k2[0], v[1] + 0.5 * h * k2[1], v[2] + 0.5 * h * k2[2])
     k3 = _accel(v3[0], v3[1], v3[2], w[0], w[1], w[2], kd, km, g)
-    v4 = np.empty(3)
-    for i in range(3):
-        v4[i] = v[i] + h * k3[i]
+    v4 = (v[0] + h * k3[0], v[1] + h * k3[1], v[2] + h * k3[2])
     k4 = _accel(v4[0], v4[1], v4[2], w[0], w[1], w[2], kd, km, g)
     p1, v1 = np.empty(3), np.empty(3)
     for i in range(3):
@@ -203,9 +205,146 @@ def _table_bounce(v, w, restitution, friction, r, alpha):  # pragma: no cover - 
     return _impact(v, w, up, still, restitution, friction, r, alpha)
 
 
+# --- tangents: the derivative of the kernel's own arithmetic -------------------------------
+# Forward-mode derivatives of the steps above, for the Jacobian of a flight: a tangent
+# holds one column per direction of the start state, and each function differentiates
+# the function it is named after, line by line (the tests hold them to finite differences).
+
+
+@njit(cache=True)
+def _accel_tangent(v, w, dv, dw, kd, km, da):  # pragma: no cover - compiled
+    """Derivative of :func:`_accel` at (v, w) along tangents ``dv``, ``dw`` (3, m), into
+    ``da`` (3, m)."""
+    speed = np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+    m = dv.shape[1]
+    for j in range(m):
+        ds = 0.0  # d|v|: |v| v is smooth at rest, with derivative 0
+        if speed > 0.0:
+            ds = (v[0] * dv[0, j] + v[1] * dv[1, j] + v[2] * dv[2, j]) / speed
+        da[0, j] = km * (dw[1, j] * v[2] + w[1] * dv[2, j] - dw[2, j] * v[1] - w[2] * dv[1, j])
+        da[1, j] = km * (dw[2, j] * v[0] + w[2] * dv[0, j] - dw[0, j] * v[2] - w[0] * dv[2, j])
+        da[2, j] = km * (dw[0, j] * v[1] + w[0] * dv[1, j] - dw[1, j] * v[0] - w[1] * dv[0, j])
+        for i in range(3):
+            da[i, j] -= kd * (ds * v[i] + speed * dv[i, j])
+
+
+@njit(cache=True)
+def _rk4_tangent(p, v, w, h, dp, dv, dw, dh, kd, km, g):  # pragma: no cover - compiled
+    """Derivative of :func:`_rk4` along tangents ``dp``, ``dv``, ``dw`` (3, m) of the state
+    and ``dh`` (m,) of the step: the tangents (dp1, dv1) of the new position and velocity."""
+    m = dp.shape[1]
+    ks, dks = np.empty((4, 3)), np.empty((4, 3, m))
+    vs, dvs = np.empty((4, 3)), np.empty((4, 3, m))
+    vs[0], dvs[0] = v, dv
+    for stage in range(4):
+        u, k, dk = vs[stage], ks[stage], dks[stage]
+        k[0], k[1], k[2] = _accel(u[0], u[1], u[2], w[0], w[1], w[2], kd, km, g)
+        _accel_tangent(u, w, dvs[stage], dw, kd, km, dk)
+        if stage < 3:
+            c = 1.0 if stage == 2 else 0.5  # v2, v3 = v + h/2 k1, v + h/2 k2; v4 = v + h k3
+            for i in range(3):
+                vs[stage + 1, i] = v[i] + c * h * k[i]
+                for j in range(m):
+                    dvs[stage + 1, i, j] = dv[i, j] + c * (dh[j] * k[i] + h * dk[i, j])
+    dp1, dv1 = np.empty((3, m)), np.empty((3, m))
+    for i in range(3):
+        sum_v = vs[0, i] + 2.0 * vs[1, i] + 2.0 * vs[2, i] + vs[3, i]
+        sum_k = ks[0, i] + 2.0 * ks[1, i] + 2.0 * ks[2, i] + ks[3, i]
+        for j in range(m):
+            d_sum_v = dvs[0, i, j] + 2.0 * dvs[1, i, j] + 2.0 * dvs[2, i, j] + dvs[3, i, j]
+            d_sum_k = dks[0, i, j] + 2.0 * dks[1, i, j] + 2.0 * dks[2, i, j] + dks[3, i, j]
+            dp1[i, j] = dp[i, j] + (dh[j] / 6.0) * sum_v + (h / 6.0) * d_sum_v
+            dv1[i, j] = dv[i, j] + (dh[j] / 6.0) * sum_k + (h / 6.0) * d_sum_k
+    return dp1, dv1
+
+
+@njit(cache=True)
+def _crossing_tangent(s, y0, d0, y1, d1, ty0, td0, ty1, td1):  # pragma: no cover - compiled
+    """Derivative of :func:`_crossing`'s root ``s`` along the tangents (m,) of its
+    arguments (the implicit function theorem on :func:`_hermite`)."""
+    s2, s3 = s * s, s * s * s
+    slope = (
+        (6 * s2 - 6 * s) * y0
+        + (3 * s2 - 4 * s + 1) * d0
+        + (-6 * s2 + 6 * s) * y1
+        + (3 * s2 - 2 * s) * d1
+    )
+    shift = (2 * s3 - 3 * s2 + 1) * ty0 + (s3 - 2 * s2 + s) * td0
+    shift = shift + (-2 * s3 + 3 * s2) * ty1 + (s3 - s2) * td1
+    if slope == 0.0:
+        return np.zeros_like(shift)  # a grazing crossing: no first-order change
+    return -shift / slope
+
+
+@njit(cache=True)
+def _impact_tangent(
+    v, w, n_in, vs, dv, dw, restitution, friction, r, alpha
+):  # pragma: no cover - compiled
+    """Derivative of :func:`_impact` along tangents ``dv``, ``dw`` (3, m) of the incoming
+    velocity and spin (the surface's normal and velocity fixed): (dv_out, dw_out)."""
+    m = dv.shape[1]
+    norm_n = np.sqrt(n_in[0] * n_in[0] + n_in[1] * n_in[1] + n_in[2] * n_in[2])
+    n = np.empty(3)
+    u = np.empty(3)
+    for i in range(3):
+        n[i] = n_in[i] / norm_n
+        u[i] = v[i] - vs[i]
+    un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2]
+    dun = n[0] * dv[0] + n[1] * dv[1] + n[2] * dv[2]
+    jn, djn = 0.0, np.zeros(m)
+    if un < 0.0:
+        jn, djn = -(1.0 + restitution) * un, -(1.0 + restitution) * dun
+    c = (w[1] * n[2] - w[2] * n[1], w[2] * n[0] - w[0] * n[2], w[0] * n[1] - w[1] * n[0])
+    dc = np.empty((3, m))
+    dc[0] = dw[1] * n[2] - dw[2] * n[1]
+    dc[1] = dw[2] * n[0] - dw[0] * n[2]
+    dc[2] = dw[0] * n[1] - dw[1] * n[0]
+    slip, dslip = np.empty(3), np.empty((3, m))
+    for i in range(3):
+        slip[i] = (u[i] - un * n[i]) - r * c[i]
+        dslip[i] = (dv[i] - dun * n[i]) - r * dc[i]
+    slip_speed = np.sqrt(slip[0] * slip[0] + slip[1] * slip[1] + slip[2] * slip[2])
+    t_hat, dt_hat = np.zeros(3), np.zeros((3, m))
+    d_slip_speed = np.zeros(m)
+    if slip_speed > 1e-12:
+        d_slip_speed = (slip[0] * dslip[0] + slip[1] * dslip[1] + slip[2] * dslip[2]) / slip_speed
+        for i in range(3):
+            t_hat[i] = slip[i] / slip_speed
+            dt_hat[i] = (dslip[i] - t_hat[i] * d_slip_speed) / slip_speed
+    rolling = slip_speed / (1.0 + 1.0 / alpha)
+    if rolling < friction * jn:  # it ends rolling: the impulse takes out the slip
+        jt, djt = rolling, d_slip_speed / (1.0 + 1.0 / alpha)
+    else:  # it slides throughout: Coulomb's impulse
+        jt, djt = friction * jn, friction * djn
+    dnt = np.empty((3, m))
+    dnt[0] = n[1] * dt_hat[2] - n[2] * dt_hat[1]
+    dnt[1] = n[2] * dt_hat[0] - n[0] * dt_hat[2]
+    dnt[2] = n[0] * dt_hat[1] - n[1] * dt_hat[0]
+    nt = (
+        n[1] * t_hat[2] - n[2] * t_hat[1],
+        n[2] * t_hat[0] - n[0] * t_hat[2],
+        n[0] * t_hat[1] - n[1] * t_hat[0],
+    )
+    dv_out, dw_out = np.empty((3, m)), np.empty((3, m))
+    k, dk = jt / (alpha * r), djt / (alpha * r)
+    for i in range(3):
+        dv_out[i] = dv[i] + djn * n[i] - djt * t_hat[i] - jt * dt_hat[i]
+        dw_out[i] = dw[i] + dk * nt[i] + k * dnt[i]
+    return dv_out, dw_out
+
+
+@njit(cache=True)
+def _partial_tangent(p, v, w, h, s, ds, dh, dp, dv, dw, dt, kd, km, g):  # pragma: no cover
+    """Tangents of a partial step ``_rk4(p, v, w, s * h)`` to an event at fraction ``s``
+    (tangent ``ds``) of a step ``h`` (tangent ``dh``), and of the clock ``dt`` after it."""
+    d_step = ds * h + s * dh
+    dp1, dv1 = _rk4_tangent(p, v, w, s * h, dp, dv, dw, d_step, kd, km, g)
+    return dp1, dv1, dt + d_step
+
+
 @njit(cache=True)
 def _fly_kernel(
-    p_all, v_all, w_all, physics, stop, out, bounce, b_count, b_time
+    p_all, v_all, w_all, physics, stop, out, bounce, b_count, b_time, jac
 ):  # pragma: no cover
     """Fly each ball of (N, 3) ``p_all``, ``v_all``, ``w_all`` in place (see :func:`fly`).
 
@@ -215,7 +354,9 @@ def _fly_kernel(
     a stop plane, its x, direction (-1 towards -x), stop at the apex, max
     time, step. Outputs: ``out`` (N, 3) outcome, end time, net clearance;
     ``bounce`` (5, N, B, 3) position, velocity in and out, spin in and out;
-    ``b_count`` (N,); ``b_time`` (N, B).
+    ``b_count`` (N,); ``b_time`` (N, B); ``jac`` (N, 10, 9): the derivatives of
+    the end state (position, velocity, spin) and of the end time with respect
+    to the start state, or (0, 10, 9) to skip them (they do not change the flight).
     """
     kd, km, g, r, net_top, net_half_span, half_length, half_width = physics[:8]
     restitution, friction, alpha = physics[8:]
@@ -223,13 +364,26 @@ def _fly_kernel(
     count = b_count
     b_pos, b_vin, b_vout, b_win, b_wout = bounce[0], bounce[1], bounce[2], bounce[3], bounce[4]
     inf = np.inf
+    track = jac.shape[0] > 0
+    m = 9 if track else 0
+    up, still = np.array([0.0, 0.0, 1.0]), np.zeros(3)
     for i in range(p_all.shape[0]):
         p, v, w = p_all[i].copy(), v_all[i].copy(), w_all[i].copy()
         t = 0.0
         result = TIME
+        # Tangents of p, v, w (3, m) and of the clock t (m,) along the start state's axes.
+        tp, tv, tw, tt = np.zeros((3, m)), np.zeros((3, m)), np.zeros((3, m)), np.zeros(m)
+        if track:
+            for k in range(3):
+                tp[k, k], tv[k, 3 + k], tw[k, 6 + k] = 1.0, 1.0, 1.0
         while True:
             h = min(dt, max_time - t)
             p1, v1 = _rk4(p, v, w, h, kd, km, g)
+            th, tp1, tv1 = np.zeros(m), tp, tv
+            if track:
+                if max_time - t < dt:
+                    th = -tt  # the last step ends at max_time
+                tp1, tv1 = _rk4_tangent(p, v, w, h, tp, tv, tw, th, kd, km, g)
             s_table = inf
             if p[2] - r > 0.0 and p1[2] - r <= 0.0:
                 s_table = _crossing(p[2] - r, v[2] * h, p1[2] - r, v1[2] * h)
@@ -257,6 +411,21 @@ def _fly_kernel(
                 beside = abs(y) > net_half_span + r
                 out[i, 2] = np.nan if beside else z - net_top
                 if not beside and z < net_top:
+                    if track:
+                        ts = _crossing_tangent(
+                            s_net,
+                            sgn * p[0],
+                            sgn * v[0] * h,
+                            sgn * p1[0],
+                            sgn * v1[0] * h,
+                            sgn * tp[0],
+                            sgn * (tv[0] * h + v[0] * th),
+                            sgn * tp1[0],
+                            sgn * (tv1[0] * h + v1[0] * th),
+                        )
+                        tp, tv, tt = _partial_tangent(
+                            p, v, w, h, s_net, ts, th, tp, tv, tw, tt, kd, km, g
+                        )
                     p, v = _rk4(p, v, w, s_net * h, kd, km, g)
                     t = t + s_net * h
                     result = NET
@@ -265,11 +434,60 @@ def _fly_kernel(
             table_first = np.isfinite(s_table) and s_table <= s_plane
             plane_first = np.isfinite(s_plane) and s_plane < s_table
             if plane_first:
+                if track:
+                    if kind == PLANE:
+                        ts = _crossing_tangent(
+                            s_plane,
+                            direction * (stop_x - p[0]),
+                            -direction * v[0] * h,
+                            direction * (stop_x - p1[0]),
+                            -direction * v1[0] * h,
+                            -direction * tp[0],
+                            -direction * (tv[0] * h + v[0] * th),
+                            -direction * tp1[0],
+                            -direction * (tv1[0] * h + v1[0] * th),
+                        )
+                    else:
+                        a0 = _accel(v[0], v[1], v[2], w[0], w[1], w[2], kd, km, g)[2]
+                        a1 = _accel(v1[0], v1[1], v1[2], w[0], w[1], w[2], kd, km, g)[2]
+                        ta0, ta1 = np.empty((3, m)), np.empty((3, m))
+                        _accel_tangent(v, w, tv, tw, kd, km, ta0)
+                        _accel_tangent(v1, w, tv1, tw, kd, km, ta1)
+                        ts = _crossing_tangent(
+                            s_plane,
+                            v[2],
+                            a0 * h,
+                            v1[2],
+                            a1 * h,
+                            tv[2],
+                            ta0[2] * h + a0 * th,
+                            tv1[2],
+                            ta1[2] * h + a1 * th,
+                        )
+                    tp, tv, tt = _partial_tangent(
+                        p, v, w, h, s_plane, ts, th, tp, tv, tw, tt, kd, km, g
+                    )
                 p, v = _rk4(p, v, w, s_plane * h, kd, km, g)
                 t = t + s_plane * h
                 result = kind
                 break
             if table_first:
+                if track:
+                    ts = _crossing_tangent(
+                        s_table,
+                        p[2] - r,
+                        v[2] * h,
+                        p1[2] - r,
+                        v1[2] * h,
+                        tp[2],
+                        tv[2] * h + v[2] * th,
+                        tp1[2],
+                        tv1[2] * h + v1[2] * th,
+                    )
+                    tp, tv, tt = _partial_tangent(
+                        p, v, w, h, s_table, ts, th, tp, tv, tw, tt, kd, km, g
+                    )
+                    tp[2] = 0.0  # the contact's height is the table's, whatever the start
                 pe, ve = _rk4(p, v, w, s_table * h, kd, km, g)
                 pe[2] = r  # exactly on the surface
                 t = t + s_table * h
@@ -277,6 +495,10 @@ def _fly_kernel(
                     p, v = pe, ve
                     result = OFF_TABLE
                     break
+                if track:
+                    tv, tw = _impact_tangent(
+                        ve, w, up, still, tv, tw, restitution, friction, r, alpha
+                    )
                 v_out, w_out = _table_bounce(ve, w, restitution, friction, r, alpha)
                 c = count[i]
                 b_pos[i, c], b_vin[i, c], b_win[i, c] = pe, ve, w
@@ -288,12 +510,15 @@ def _fly_kernel(
                     break
             else:
                 p, v = p1, v1
+                tp, tv, tt = tp1, tv1, tt + th
                 t = t + h
             if t >= max_time - 1e-12:
                 result = TIME
                 break
         p_all[i], v_all[i], w_all[i] = p, v, w
         out[i, 0], out[i, 1] = result, t
+        if track:
+            jac[i, :3], jac[i, 3:6], jac[i, 6:9], jac[i, 9] = tp, tv, tw, tt
 
 
 DIRECT, SERVE = 0, 1
@@ -365,7 +590,9 @@ def _launch_kernel(
         bounce = np.full((5, 7, max_bounces, 3), np.nan)
         count = np.zeros(7, dtype=np.int64)
         b_time = np.full((7, max_bounces), np.nan)
-        _fly_kernel(p_all, v_all, w_all, physics, stop, out, bounce, count, b_time)
+        _fly_kernel(
+            p_all, v_all, w_all, physics, stop, out, bounce, count, b_time, np.empty((0, 10, 9))
+        )
         for k in range(7):
             _measured(mode, side, net_clearance, out, bounce[0], bounce[1], k, values[k])
         f0 = values[0]
@@ -522,7 +749,7 @@ def launch(
         side,
         float(net_clearance_m),
         int(max_iterations),
-        _physics(model, table),
+        kernel_physics(model, table),
         _stop(bounces, None, True, False, 3.0, dt_s),
     )
     if not ok:
@@ -530,8 +757,9 @@ def launch(
     return Launch(v, b_pos, b_vin, b_time, int(count))
 
 
-def _physics(model: BallModel, table: TableGeometry) -> tuple[float, ...]:
-    """The kernel's ``physics`` tuple (see :func:`_fly_kernel`)."""
+def kernel_physics(model: BallModel, table: TableGeometry = ITTF_TABLE) -> tuple[float, ...]:
+    """The compiled kernels' ``physics`` tuple (see :func:`_fly_kernel`): what a caller of
+    :func:`transition_kernel` from its own compiled code passes."""
     return (
         float(model.drag_k_per_m),
         float(model.magnus_k_per_rad),
@@ -578,6 +806,7 @@ def fly(
     max_time_s: float = 3.0,
     dt_s: float = 0.01,
     table: TableGeometry = ITTF_TABLE,
+    jacobian: bool = False,
 ) -> Flight:
     """Fly balls through up to ``max_bounces`` table bounces, or to the plane ``x = stop_x_m``.
 
@@ -592,6 +821,9 @@ def fly(
         max_time_s: Longest flight, s.
         dt_s: Integration step, s.
         table: The table.
+        jacobian: Also differentiate each flight (:attr:`Flight.jacobian`), by
+            the variational equations of the same steps: the flight itself is
+            the same to the bit either way.
 
     Returns:
         A :class:`Flight` (see :data:`OUTCOMES` for how each ball's flight ended).
@@ -604,9 +836,10 @@ def fly(
     bounce = np.full((5, n, max_bounces, 3), np.nan)
     count = np.zeros(n, dtype=np.int64)
     b_time = np.full((n, max_bounces), np.nan)
-    physics = _physics(model, table)
+    physics = kernel_physics(model, table)
     stop = _stop(max_bounces, stop_x_m, stop_towards_negative_x, stop_at_apex, max_time_s, dt_s)
-    _fly_kernel(p, v, w, physics, stop, out, bounce, count, b_time)
+    jac = np.full((n if jacobian else 0, 10, 9), np.nan)
+    _fly_kernel(p, v, w, physics, stop, out, bounce, count, b_time, jac)
     return Flight(
         outcome=out[:, 0].astype(int),
         end=BallState(p, v, w),
@@ -619,7 +852,70 @@ def fly(
         bounce_spin_out_world_radps=bounce[4],
         bounce_time_s=b_time,
         net_clearance_m=out[:, 2].copy(),
+        jacobian=jac if jacobian else None,
     )
+
+
+# --- a filter's state transition ------------------------------------------------------------
+
+
+@njit(cache=True)
+def transition_kernel(x, duration, physics, max_bounces, dt, jac):  # pragma: no cover
+    """:func:`transition` in place, for other compiled code: ``x`` (9,) is flown for
+    ``duration`` s, ``jac`` (9, 9) receives the Jacobian, and the bounces are returned.
+    ``physics`` is :func:`kernel_physics`'s tuple, ``dt`` the integration step."""
+    p_all, v_all, w_all = np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 3))
+    p_all[0], v_all[0], w_all[0] = x[:3], x[3:6], x[6:]
+    out = np.full((1, 3), np.nan)
+    bounce = np.full((5, 1, max_bounces, 3), np.nan)
+    count = np.zeros(1, dtype=np.int64)
+    b_time = np.full((1, max_bounces), np.nan)
+    sens = np.empty((1, 10, 9))
+    stop = (float(max_bounces), 0.0, 0.0, -1.0, 0.0, duration, dt)
+    _fly_kernel(p_all, v_all, w_all, physics, stop, out, bounce, count, b_time, sens)
+    p, v, w, d = p_all[0], v_all[0], w_all[0], sens[0]
+    if out[0, 0] != TIME:
+        # It stopped early: it flies on for the time left, through nothing, in one step
+        # (whose length, and so the end, shifts with the stop's time: row 9).
+        left = duration - out[0, 1]
+        kd, km, g = physics[0], physics[1], physics[2]
+        dp, dv = _rk4_tangent(p, v, w, left, d[:3], d[3:6], d[6:9], -d[9], kd, km, g)
+        p, v = _rk4(p, v, w, left, kd, km, g)
+        d[:3], d[3:6] = dp, dv
+    x[:3], x[3:6], x[6:] = p, v, w
+    jac[:, :] = d[:9]
+    return count[0]
+
+
+def transition(
+    state: ArrayLike,
+    duration_s: float,
+    model: BallModel = DEFAULT_BALL_MODEL,
+    *,
+    max_bounces: int = 2,
+    dt_s: float = 0.01,
+    table: TableGeometry = ITTF_TABLE,
+) -> tuple[FloatArray, FloatArray, int]:
+    """A filter's state transition: one ball after exactly ``duration_s``, with its Jacobian.
+
+    The state is (position, velocity, spin), (9,). The ball flies as :func:`fly`
+    flies it, through up to ``max_bounces`` table bounces; if that flight stops
+    early (at the net line, coming down beside the table, at the last bounce) it
+    flies on for the time left as if nothing were there, in one RK4 step. The
+    Jacobian is the derivative of exactly these steps, not a finite difference:
+    the variational equations of each RK4 step (drag and Magnus differentiated
+    with respect to velocity and spin), the shift of each event's time with the
+    start state, and the derivative of the table's impact.
+
+    Returns:
+        The end state (9,), the Jacobian d(end)/d(start) (9, 9), and the table
+        bounces made.
+    """
+    x = np.array(state, dtype=float).reshape(9)
+    jac = np.empty((9, 9))
+    physics = kernel_physics(model, table)
+    bounces = transition_kernel(x, float(duration_s), physics, int(max_bounces), float(dt_s), jac)
+    return x, jac, int(bounces)
 
 
 @njit(cache=True)

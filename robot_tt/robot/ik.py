@@ -11,11 +11,15 @@ turns the current normal ``n`` onto the wanted one, ``J_p`` and ``J_w`` the
 linear and angular rows of the racket Jacobian, and the bounds keep every
 joint inside its limits (with a margin) at every iterate. Damping only, no
 posture term (one was tried: a posture term in the objective ruined
-convergence). Warm-started from the previous iterate's solution.
+convergence). The objective is strictly convex, so where its unconstrained
+minimiser (one 9 x 9 solve) keeps within the bounds it is the QP's solution
+and OSQP is not asked; otherwise OSQP solves the QP, warm-started from its
+last solution.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,16 +75,28 @@ class IKResult:
 
 def rotation_onto(n: FloatArray, target: FloatArray) -> FloatArray:
     """The rotation vector (axis times angle, rad) that turns unit vector ``n`` onto ``target``."""
-    axis = np.cross(n, target)
-    s, c = float(np.linalg.norm(axis)), float(n @ target)
+    axis = _cross(n, target)
+    s, c = _norm(axis), float(n @ target)
     if s < 1e-12:
         if c > 0.0:
             return np.zeros(3)
         helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        axis, s = np.cross(n, helper), 1.0
-        axis /= np.linalg.norm(axis)
+        axis, s = _cross(n, helper), 1.0
+        axis /= _norm(axis)
         return np.pi * axis
     return axis / s * np.arctan2(s, c)
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``np.cross`` of two 3-vectors, in its arithmetic, without its overhead."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _norm(v: FloatArray) -> float:
+    """``np.linalg.norm`` of a vector (the square root of its dot product), without its overhead."""
+    return math.sqrt(float(v @ v))
 
 
 class RacketIK:
@@ -136,37 +152,43 @@ class RacketIK:
         hi = robot.limits.upper - c.limit_margin
         q = np.clip(np.asarray(q_start, dtype=float), lo, hi)
         n_joints = robot.nq
+        eye = np.eye(n_joints)
         it = 0
         for it in range(1, c.max_iterations + 1):
-            p, rot = robot.racket_pose(q)
+            p, rot, jac = robot.racket_pose_and_jacobian(q)
             n = rot[:, 2]
             e_p = target_p - p
             e_n = rotation_onto(n, target_n)
-            if (
-                float(np.linalg.norm(e_p)) < c.position_tolerance_m
-                and float(np.linalg.norm(e_n)) < c.normal_tolerance_rad
-            ):
+            if _norm(e_p) < c.position_tolerance_m and _norm(e_n) < c.normal_tolerance_rad:
                 it -= 1
                 break
-            jac = robot.racket_jacobian(q)
             j_p = jac[:3]
             j_n = (np.eye(3) - np.outer(n, n)) @ jac[3:]
             hessian = 2.0 * (
-                c.position_weight * j_p.T @ j_p
-                + c.normal_weight * j_n.T @ j_n
-                + c.damping * np.eye(n_joints)
+                c.position_weight * j_p.T @ j_p + c.normal_weight * j_n.T @ j_n + c.damping * eye
             )
             gradient = -2.0 * (c.position_weight * j_p.T @ e_p + c.normal_weight * j_n.T @ e_n)
             lower = np.maximum(lo - q, -c.max_step)
             upper = np.minimum(hi - q, c.max_step)
+            step = None
             if hold:
                 lower[list(hold)] = upper[list(hold)] = 0.0
-            self._solver.update(Px=hessian.reshape(-1)[self._order], q=gradient, l=lower, u=upper)
-            result = self._solver.solve(raise_error=False)
-            status = str(result.info.status)
-            if result.x is None or not np.all(np.isfinite(result.x)) or "solved" not in status:
-                return Refusal(Reason.UNREACHABLE, f"OSQP did not solve an IK step ({status})")
-            q = np.clip(q + np.asarray(result.x, dtype=float), lo, hi)
+            else:
+                # The QP's objective is strictly convex: where its unconstrained minimiser
+                # keeps within the bounds, that is the QP's solution, without OSQP.
+                free = np.linalg.solve(hessian, -gradient)
+                if np.all(free >= lower) and np.all(free <= upper):
+                    step = free
+            if step is None:
+                self._solver.update(
+                    Px=hessian.reshape(-1)[self._order], q=gradient, l=lower, u=upper
+                )
+                result = self._solver.solve(raise_error=False)
+                status = str(result.info.status)
+                if result.x is None or not np.all(np.isfinite(result.x)) or "solved" not in status:
+                    return Refusal(Reason.UNREACHABLE, f"OSQP did not solve an IK step ({status})")
+                step = np.asarray(result.x, dtype=float)
+            q = np.clip(q + step, lo, hi)
         p, rot = robot.racket_pose(q)
         pos_err = float(np.linalg.norm(target_p - p))
         n_err = float(np.arccos(np.clip(rot[:, 2] @ target_n, -1.0, 1.0)))

@@ -98,6 +98,18 @@ class RobotModel:
         T = self._data.oMf[self._frame]
         return T.translation.copy(), T.rotation.copy()
 
+    def racket_poses(self, q: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """:meth:`racket_pose` at every row of ``q`` (N, 9): the blade centres (N, 3)
+        and rotations (N, 3, 3)."""
+        rows = self._rows(q)
+        centres, rotations = np.empty((len(rows), 3)), np.empty((len(rows), 3, 3))
+        model, data, frame = self._model, self._data, self._frame
+        for i, qi in enumerate(rows):
+            pin.forwardKinematics(model, data, qi)
+            T = pin.updateFramePlacement(model, data, frame)
+            centres[i], rotations[i] = T.translation, T.rotation
+        return centres, rotations
+
     def racket_jacobian(self, q: ArrayLike) -> FloatArray:
         """(6, 9) Jacobian of the blade centre: linear velocity (m/s) then angular (rad/s),
         both in world axes."""
@@ -108,11 +120,45 @@ class RobotModel:
             self._model, self._data, self._frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         ).copy()
 
+    def racket_pose_and_jacobian(self, q: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`racket_pose` and :meth:`racket_jacobian` at ``q`` from one pass of the
+        kinematics: (blade centre (3,), rotation (3, 3), Jacobian (6, 9))."""
+        qq = self._q(q)
+        pin.computeJointJacobians(self._model, self._data, qq)
+        T = pin.updateFramePlacement(self._model, self._data, self._frame)
+        jac = pin.getFrameJacobian(
+            self._model, self._data, self._frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        return T.translation.copy(), T.rotation.copy(), jac.copy()
+
     def inverse_dynamics(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> FloatArray:
         """Joint forces and torques (N, N m) for acceleration ``a`` at (q, v) (RNEA)."""
         return np.array(
             pin.rnea(self._model, self._data, self._q(q), self._q(v), self._q(a)), dtype=float
         )
+
+    def inverse_dynamics_many(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> FloatArray:
+        """:meth:`inverse_dynamics` at every row of ``q``, ``v`` and ``a`` (each (N, 9)):
+        the forces and torques (N, 9)."""
+        qs, vs, accs = self._rows(q), self._rows(v), self._rows(a)
+        if not qs.shape == vs.shape == accs.shape:
+            raise KinematicsError(
+                f"positions, velocities and accelerations of as many states, got "
+                f"{qs.shape}, {vs.shape} and {accs.shape}"
+            )
+        tau = np.empty(qs.shape)
+        model, data = self._model, self._data
+        for i in range(len(qs)):
+            tau[i] = pin.rnea(model, data, qs[i], vs[i], accs[i])
+        return tau
+
+    def _rows(self, q: ArrayLike) -> FloatArray:
+        a = np.ascontiguousarray(q, dtype=float)
+        if a.ndim != 2 or a.shape[1] != self._nq or not np.isfinite(a).all():
+            raise KinematicsError(
+                f"configurations are rows of {self.nq} finite values, got {a.shape}"
+            )
+        return a
 
     def neutral(self) -> FloatArray:
         """The middle of every joint's range."""

@@ -64,6 +64,7 @@ class Plan:
         self._trajectory = trajectory
         self.start_time_s = start_time_s
         self.duration_s = float(trajectory.duration)
+        self._cache: _Pieces | tuple[()] | None = None
 
     @property
     def end_time_s(self) -> float:
@@ -76,16 +77,45 @@ class Plan:
         p, v, a = self._trajectory.at_time(t)
         return JointState(np.array(p), np.array(v), np.array(a))
 
+    def sample(self, times_s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The planned positions, velocities and accelerations (each (N, joints)) at
+        absolute times (N,), held at the end after it: :meth:`at` at every time, in
+        one vectorised evaluation of the profiles' closed form (each joint's jerk
+        is constant between its knots)."""
+        t = np.clip(np.asarray(times_s, dtype=float) - self.start_time_s, 0.0, self.duration_s)
+        pieces = self._pieces()
+        if pieces is None:  # not one section of plain profiles: ask Ruckig at each time
+            states = [self._trajectory.at_time(float(x)) for x in t]
+            q, v, a = (np.array([s[k] for s in states]).reshape(len(t), -1) for k in range(3))
+            return q, v, a
+        return _integrate(t, self.duration_s, pieces)
+
+    def _pieces(self) -> _Pieces | None:
+        if self._cache is None:
+            self._cache = _pieces_of(self._trajectory)
+        return self._cache or None
+
     def knot_times(self) -> FloatArray:
         """Absolute times where some joint's jerk changes (its acceleration peaks
         and turns there: a torque check must look at these), sorted, unique."""
-        times = [0.0, self.duration_s]
-        for section in self._trajectory.profiles:
-            for profile in section:
-                t0 = float(profile.brake.duration)
-                times.append(t0)
-                times.extend(t0 + np.cumsum(profile.t))
-        knots = np.unique(np.clip(np.array(times), 0.0, self.duration_s))
+        pieces = self._pieces()
+        if pieces is None:
+            times = [0.0, self.duration_s]
+            for section in self._trajectory.profiles:
+                for profile in section:
+                    t0 = float(profile.brake.duration)
+                    times.append(t0)
+                    times.extend(t0 + np.cumsum(profile.t))
+            all_times = np.array(times)
+        else:
+            all_times = np.concatenate(
+                [
+                    [0.0, self.duration_s],
+                    pieces.brake_s,
+                    (pieces.brake_s[:, None] + pieces.t_sum).ravel(),
+                ]
+            )
+        knots = np.unique(np.clip(all_times, 0.0, self.duration_s))
         return self.start_time_s + knots
 
     def position_extrema(self, sample_step_s: float | None = None) -> tuple[FloatArray, FloatArray]:
@@ -98,9 +128,84 @@ class Plan:
         low, high = np.array([e.min for e in ext]), np.array([e.max for e in ext])
         if sample_step_s is not None:
             times = np.append(np.arange(0.0, self.duration_s, sample_step_s), self.duration_s)
-            q = np.array([self._trajectory.at_time(float(t))[0] for t in times])
+            q = self.sample(self.start_time_s + times)[0]
             low, high = np.minimum(low, q.min(axis=0)), np.maximum(high, q.max(axis=0))
         return low, high
+
+
+@dataclass(frozen=True, eq=False)
+class _Pieces:
+    """One section of Ruckig profiles as arrays (D joints): per joint its optional
+    two-step brake before the profile, the profile's seven constant-jerk steps, and
+    the state each step starts from (the eighth: the end, held with zero jerk)."""
+
+    brake_s: FloatArray  # (D,) the brake's duration
+    brake_t: FloatArray  # (D, 2) its steps' durations
+    brake_pvaj: FloatArray  # (4, D, 2) its steps' start states and jerks
+    t_sum: FloatArray  # (D, 7) the profile's step ends
+    pvaj: FloatArray  # (4, D, 8) its steps' start states and jerks (the 8th: the end)
+
+
+def _pieces_of(trajectory: Trajectory) -> _Pieces | tuple[()]:
+    """The arrays of ``trajectory``, or () if it is not one section without a final
+    acceleration profile (then only Ruckig's own ``at_time`` evaluates it)."""
+    if len(trajectory.profiles) != 1:
+        return ()
+    section = trajectory.profiles[0]
+    if any(float(p.accel.duration) != 0.0 for p in section):
+        return ()
+    brakes = [p.brake for p in section]
+    t = np.array([p.t for p in section], dtype=float)
+    t_sum = np.empty_like(t)
+    t_sum[:, 0] = t[:, 0]
+    for i in range(1, 7):  # Ruckig's sums, in its order
+        t_sum[:, i] = t_sum[:, i - 1] + t[:, i]
+    jerk = np.zeros((len(section), 8))
+    jerk[:, :7] = [p.j for p in section]
+    return _Pieces(
+        brake_s=np.array([b.duration for b in brakes], dtype=float),
+        brake_t=np.array([b.t for b in brakes], dtype=float),
+        brake_pvaj=np.array([[getattr(b, k) for b in brakes] for k in "pvaj"], dtype=float),
+        t_sum=t_sum,
+        pvaj=np.array(
+            [[p.p for p in section], [p.v for p in section], [p.a for p in section], jerk],
+            dtype=float,
+        ),
+    )
+
+
+def _integrate(
+    t: FloatArray, duration_s: float, pieces: _Pieces
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Ruckig's ``Trajectory.at_time`` at the plan times ``t`` (N,), all at once, with
+    its arithmetic in its order: the step each joint is in at each time, and the
+    constant-jerk integration from that step's start."""
+    x = t[:, None] * np.ones(pieces.t_sum.shape[0])  # (N, D): the time into each joint
+    braking = x < pieces.brake_s
+    second = x >= pieces.brake_t[:, 0]
+    bx = np.where(second, x - pieces.brake_t[:, 0], x)
+    x = np.where(pieces.brake_s > 0.0, x - pieces.brake_s, x)
+    step = (x[:, :, None] >= pieces.t_sum[None, :, :]).sum(axis=2)  # upper bound, (N, D)
+    done = step == 7
+    before = np.concatenate([np.zeros((pieces.t_sum.shape[0], 1)), pieces.t_sum], axis=1)
+    joints = np.arange(pieces.t_sum.shape[0])
+    x = x - before[joints, step]  # the last step: the time past the profile's end
+    p0, v0, a0, j = (pieces.pvaj[k][joints, step] for k in range(4))
+    j = np.where(done, 0.0, j)
+    bstep = second.astype(int)
+    bp, bv, ba, bj = (pieces.brake_pvaj[k][joints, bstep] for k in range(4))
+    x = np.where(braking, bx, x)
+    p0, v0, a0, j = (np.where(braking, b, m) for b, m in ((bp, p0), (bv, v0), (ba, a0), (bj, j)))
+    end = t >= duration_s  # past the end: from the end state, its time past the profile
+    if end.any():
+        tail = t[end, None] - (pieces.brake_s + pieces.t_sum[:, 6])
+        x[end] = tail
+        p0[end], v0[end], a0[end] = (pieces.pvaj[k][:, 7] for k in range(3))
+        j[end] = 0.0
+    q = p0 + x * (v0 + x * (a0 / 2 + x * j / 6))
+    v = v0 + x * (a0 + x * j / 2)
+    a = a0 + x * j
+    return q, v, a
 
 
 class JointPlanner:

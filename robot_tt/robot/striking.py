@@ -281,34 +281,30 @@ class Striker:
         return refusal
 
     def _torque_ok(self, plan: Plan) -> bool:
+        """Whether ``plan`` needs at most ``torque_fraction`` of every effort limit,
+        by inverse dynamics every ``torque_check_step_s`` and at every profile knot."""
         lim, step = self.robot.limits, self.config.torque_check_step_s
         allowed = self.config.torque_fraction * lim.effort
         grid = np.arange(plan.start_time_s, plan.end_time_s, step)
-        for t in np.union1d(grid, plan.knot_times()):
-            s = plan.at(float(t))
-            tau = self.robot.inverse_dynamics(s.position, s.velocity, s.acceleration)
-            if np.any(np.abs(tau) > allowed):
-                return False
-        return True
+        q, qd, qdd = plan.sample(np.union1d(grid, plan.knot_times()))
+        return not bool(np.any(np.abs(self.robot.inverse_dynamics_many(q, qd, qdd)) > allowed))
 
     def _clear_of_table(self, plan: Plan) -> bool:
         """Whether the racket stays clear of the table top along ``plan`` (sampled
-        like the torque check, at the profile knots and every step)."""
+        like the torque check, every step and at the end)."""
         c, table = self.config, ITTF_TABLE
         grid = np.arange(plan.start_time_s, plan.end_time_s, c.torque_check_step_s)
         m = c.table_clearance_m
-        for t in np.union1d(grid, [plan.end_time_s]):
-            centre, rot = self.robot.racket_pose(plan.at(float(t)).position)
-            points = centre + self._racket_points @ rot.T
-            inside = (
-                (np.abs(points[:, 0]) <= table.half_length_m + m)
-                & (np.abs(points[:, 1]) <= table.half_width_m + m)
-                & (points[:, 2] <= m)
-                & (points[:, 2] >= -table.thickness_m - m)
-            )
-            if np.any(inside):
-                return False
-        return True
+        q = plan.sample(np.union1d(grid, [plan.end_time_s]))[0]
+        centres, rotations = self.robot.racket_poses(q)
+        points = centres[:, None, :] + self._racket_points @ rotations.transpose(0, 2, 1)
+        inside = (
+            (np.abs(points[..., 0]) <= table.half_length_m + m)
+            & (np.abs(points[..., 1]) <= table.half_width_m + m)
+            & (points[..., 2] <= m)
+            & (points[..., 2] >= -table.thickness_m - m)
+        )
+        return not bool(np.any(inside))
 
     def impact_velocity(
         self,

@@ -1,4 +1,4 @@
-"""Ball tracking from camera detections: an extended Kalman filter on filterpy.
+"""Ball tracking from camera detections: an extended Kalman filter.
 
 The state is the ball centre, velocity and spin in the world frame, (x, y, z,
 vx, vy, vz, wx, wy, wz) in m, m/s and rad/s. A camera does not see spin, but
@@ -9,30 +9,39 @@ through the table bounce, so the spin shows in the curvature of the flight
 bounce turns the velocity (the table's friction acts on the spin). A new
 track starts from the mean spin of real rally strokes, with their spread
 (:attr:`TrackerConfig.prior_spin_radps`); the spin about the line of flight
-gives no Magnus force and stays near that prior. The transition's Jacobian
-is taken by central differences over one batch flight; small white
-acceleration and spin noise cover what the model leaves out, and extra noise
-at a bounce covers the table's contact. Each detection is gated by its
-Mahalanobis distance before the update (a gross outlier is rejected, not
-averaged in); a non-finite one is rejected outright; gaps are bridged by
+gives no Magnus force and stays near that prior. The transition and its
+Jacobian come from :func:`robot_tt.core.flight.transition_kernel`: the
+derivative of the flight's own RK4 steps (the variational equations of drag
+and Magnus in velocity and spin), of its bounce times and of the table's
+impact, not a finite difference; small white acceleration and spin noise cover
+what the model leaves out, and extra noise at a bounce covers the table's
+contact. Each detection is gated by its Mahalanobis distance before the
+update (a gross outlier is rejected, not averaged in; the update itself is
+the Joseph form); a non-finite one is rejected outright; gaps are bridged by
 prediction, and a track that keeps rejecting detections or has not seen one
 for too long starts over. :meth:`BallTracker.predict_crossing` flies the
 estimate and its uncertainty (by sigma points) to a hitting plane.
 
-This module is the only one that imports filterpy.
+A detection's whole filter step (flight, Jacobian, covariance, gate and
+update) is one compiled call (numba, like the flight it calls): a few
+microseconds, at the camera's 200 Hz. The prediction to a hitting plane is an
+unscented transform on filterpy's sigma points; this module is the only one
+that imports filterpy.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
+from filterpy.kalman import JulierSigmaPoints
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
-from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState, rk4_step
-from robot_tt.core.flight import PLANE, TIME, fly
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState
+from robot_tt.core.flight import PLANE, fly, kernel_physics, transition_kernel
 from robot_tt.core.geometry import ITTF_TABLE
 
 _N = 9  # state: position, velocity, spin
@@ -125,6 +134,112 @@ class Crossing:
     bounce_x_m: tuple[float, ...] = ()
 
 
+# --- the compiled filter step --------------------------------------------------------------
+
+_MAX_BOUNCES = 2  # table bounces a transition flies through (two: within 100 ms, plenty)
+_STEP_S = 0.01  # the flight's integration step (fly's)
+
+
+@njit(cache=True)
+def _sandwich(a, p, q):  # pragma: no cover - compiled
+    """``a @ p @ a.T + q`` into ``p`` (9, 9), symmetric by construction; loops, which beat
+    BLAS calls at this size."""
+    ap = np.empty((_N, _N))
+    for i in range(_N):
+        for j in range(_N):
+            acc = 0.0
+            for k in range(_N):
+                acc += a[i, k] * p[k, j]
+            ap[i, j] = acc
+    for i in range(_N):
+        for j in range(i, _N):
+            acc = q[i, j]
+            for k in range(_N):
+                acc += ap[i, k] * a[j, k]
+            p[i, j] = p[j, i] = acc
+
+
+@njit(cache=True)
+def _predict_kernel(x, p, dt, physics, surface, noise):  # pragma: no cover - compiled
+    """Fly the mean ``x`` (9,) and covariance ``p`` (9, 9) in place for ``dt`` > 0 s;
+    returns whether the mean bounced on the table.
+
+    ``surface``: the ball's radius, the table's half length and half width;
+    ``noise``: the variances of the acceleration, of the spin's random walk and
+    of the velocity and spin at a bounce (:class:`TrackerConfig`).
+    """
+    # An update can pull the estimate of a ball that is bouncing down to the table's
+    # surface or into it; the flight would then miss the bounce (it looks for the
+    # surface being crossed), so such a state starts just above the surface.
+    r, half_length, half_width = surface
+    into = x[2] < r + 1e-6 and x[5] < 0.0 and abs(x[0]) <= half_length
+    into = into and abs(x[1]) <= half_width
+    if into:
+        x[2] = r + 1e-6
+    jac = np.empty((9, 9))
+    bounced = transition_kernel(x, dt, physics, _MAX_BOUNCES, _STEP_S, jac) > 0
+    if into:
+        jac[:, 2] = 0.0  # the start's height was replaced: the flight no longer depends on it
+    accel_var, spin_var, bounce_velocity_var, bounce_spin_var = noise
+    q = np.zeros((9, 9))
+    for i in range(3):  # white acceleration (position and velocity), spin random walk
+        q[i, i] = dt**3 / 3.0 * accel_var
+        q[i, 3 + i] = q[3 + i, i] = dt**2 / 2.0 * accel_var
+        q[3 + i, 3 + i] = dt * accel_var + (bounce_velocity_var if bounced else 0.0)
+        q[6 + i, 6 + i] = spin_var * dt + (bounce_spin_var if bounced else 0.0)
+    _sandwich(jac, p, q)
+    return bounced
+
+
+@njit(cache=True)
+def _update_kernel(x, p, z, variance, gate):  # pragma: no cover - compiled
+    """Gate the detection ``z`` (3,) of the position (noise ``variance`` per axis) and,
+    if it passes, fuse it into ``x``, ``p`` in place (Joseph form). Returns the squared
+    Mahalanobis distance of its innovation and whether it was fused."""
+    s = p[:3, :3] + variance * np.eye(3)  # the innovation's covariance, H P H^T + R
+    s_inv = np.linalg.inv(s)
+    y = z - x[:3]
+    d2 = 0.0
+    for a in range(3):
+        for b in range(3):
+            d2 += y[a] * s_inv[a, b] * y[b]
+    if d2 > gate:
+        return d2, False
+    gain = np.zeros((_N, 3))  # K = P H^T S^-1
+    for i in range(_N):
+        for a in range(3):
+            for b in range(3):
+                gain[i, a] += p[i, b] * s_inv[b, a]
+    keep = np.eye(_N)  # I - K H, with H = [I 0]
+    for i in range(_N):
+        for a in range(3):
+            x[i] += gain[i, a] * y[a]
+            keep[i, a] -= gain[i, a]
+    noise = variance * (gain @ gain.T)  # K R K^T
+    _sandwich(keep, p, noise)
+    return d2, True
+
+
+@njit(cache=True)
+def _step_kernel(x, p, z, dt, physics, surface, noise, variance, gate):  # pragma: no cover
+    """One detection: predict to it (:func:`_predict_kernel`), then gate and fuse it
+    (:func:`_update_kernel`). Returns whether the mean bounced, the predicted x, and
+    the innovation's squared distance and whether it was fused."""
+    bounced = _predict_kernel(x, p, dt, physics, surface, noise)
+    x_predicted = x[0]
+    d2, fused = _update_kernel(x, p, z, variance, gate)
+    return bounced, x_predicted, d2, fused
+
+
+_KAPPA = 1.0  # the sigma points' spread: n + kappa = 10
+
+
+def _sigma_root(a: FloatArray) -> FloatArray:
+    """The upper Cholesky factor U of ``a`` (U^T U = a), with a floor for a covariance
+    that has become singular (a filterpy square root: its rows span the sigma points)."""
+    return np.linalg.cholesky(a + (_N + _KAPPA) * 1e-12 * np.eye(_N)).T
+
+
 class BallTracker:
     """Tracks one ball from detections given in capture-time order.
 
@@ -134,9 +249,24 @@ class BallTracker:
 
     def __init__(self, config: TrackerConfig = TrackerConfig()) -> None:
         self.config = config
-        self._kf = KalmanFilter(dim_x=_N, dim_z=3)
-        self._kf.H = np.hstack([np.eye(3), np.zeros((3, _N - 3))])
-        self._kf.R = np.eye(3) * config.measurement_sigma_m**2
+        model = config.model
+        self._physics = kernel_physics(model, ITTF_TABLE)
+        self._surface = (
+            float(model.ball.radius_m),
+            float(ITTF_TABLE.half_length_m),
+            float(ITTF_TABLE.half_width_m),
+        )
+        self._noise = (
+            float(config.accel_sigma_mps2) ** 2,
+            float(config.spin_sigma_radps) ** 2,
+            float(config.bounce_velocity_sigma_mps) ** 2,
+            float(config.bounce_spin_sigma_radps) ** 2,
+        )
+        self._variance = float(config.measurement_sigma_m) ** 2
+        # Julier's symmetric sigma points (kappa 1) carry the estimate to a hitting plane.
+        self._sigma = JulierSigmaPoints(_N, kappa=_KAPPA, sqrt_method=_sigma_root)
+        self._x = np.zeros(_N)  # mean and covariance of the state at self._time
+        self._p = np.zeros((_N, _N))
         self._time: float | None = None
         self._seed: list[tuple[float, FloatArray]] = []
         self._rejections = 0
@@ -163,7 +293,7 @@ class BallTracker:
     @property
     def spin_world_radps(self) -> FloatArray:
         """The estimated spin at the last detection, rad/s (zero without a track)."""
-        return np.zeros(3) if self._time is None else self._kf.x[6:, 0].copy()
+        return np.zeros(3) if self._time is None else self._x[6:].copy()
 
     def reset(self) -> None:
         """Forget the ball (for example after it was struck)."""
@@ -184,8 +314,8 @@ class BallTracker:
         """
         if self._time is None:
             raise TrackingError("no ball is being tracked yet")
-        x = self._kf.x[:, 0].copy()
-        p = self._kf.P.copy()
+        x = self._x.copy()
+        p = self._p.copy()
         t = self._time
         if time_s is not None and time_s > t:
             x, p, _ = self._propagate(x, p, time_s - t)
@@ -201,7 +331,7 @@ class BallTracker:
         or one outside the gate is rejected (and counted).
         """
         z = np.asarray(position_world_m, dtype=float).reshape(-1)
-        if z.shape != (3,) or not np.all(np.isfinite(z)) or not np.isfinite(capture_time_s):
+        if z.shape != (3,) or not np.isfinite(z).all() or not math.isfinite(capture_time_s):
             self.rejected_nonfinite += 1
             return False
         c = self.config
@@ -214,22 +344,32 @@ class BallTracker:
         if dt > c.max_gap_s:
             self._restart()
             return self._seed_track(capture_time_s, z)
-        x, p, bounced = self._propagate(self._kf.x[:, 0], self._kf.P, dt)
+        if dt > 0.0:
+            bounced, x_predicted, _, fused = _step_kernel(
+                self._x,
+                self._p,
+                z,
+                dt,
+                self._physics,
+                self._surface,
+                self._noise,
+                self._variance,
+                c.gate_chi2,
+            )
+        else:  # the same capture time again: nothing to fly
+            bounced, x_predicted = False, 0.0
+            fused = _update_kernel(self._x, self._p, z, self._variance, c.gate_chi2)[1]
+        self._time = capture_time_s
         if bounced:
             self.bounces += 1
-            self.bounce_x_m.append(float(x[0]))
-        innovation = z - x[:3]
-        s = p[:3, :3] + self._kf.R
-        d2 = float(innovation @ np.linalg.solve(s, innovation))
-        self._kf.x, self._kf.P, self._time = x[:, None], p, capture_time_s
-        if d2 > c.gate_chi2:
+            self.bounce_x_m.append(x_predicted)
+        if not fused:
             self.rejected_outliers += 1
             self._rejections += 1
             if self._rejections >= c.max_rejections:
                 self._restart()
             return False
         self._rejections = 0
-        self._kf.update(z)
         self.accepted += 1
         return True
 
@@ -246,25 +386,30 @@ class BallTracker:
             return True
         times = np.array([ts for ts, _ in self._seed]) - t
         points = np.array([zs for _, zs in self._seed])
-        g = np.array([0.0, 0.0, -c.model.gravity_mps2])
-        # Least squares p(tau) = p0 + v tau + g tau^2 / 2 about the newest detection.
-        a = np.column_stack([np.ones_like(times), times])
-        rhs = points - 0.5 * np.outer(times**2, g)
-        coef, *_ = np.linalg.lstsq(a, rhs, rcond=None)
-        residual = rhs - a @ coef
-        if float(np.max(np.abs(residual))) > 6.0 * c.measurement_sigma_m + 0.01:
+        # Least squares p(tau) = p0 + v tau + g tau^2 / 2 about the newest detection: with
+        # the fall taken out, a straight line in tau (its normal equations, solved).
+        rhs = points.copy()
+        rhs[:, 2] += 0.5 * c.model.gravity_mps2 * times**2
+        mean_time = float(times.mean())
+        offsets = times - mean_time
+        spread = float(offsets @ offsets)
+        span = float(times.max() - times.min())
+        velocity = offsets @ rhs / spread if spread > 0.0 else np.zeros(3)
+        position = rhs.mean(axis=0) - mean_time * velocity
+        residual = rhs - position - np.outer(times, velocity)
+        if float(np.abs(residual).max()) > 6.0 * c.measurement_sigma_m + 0.01:
             self._seed.pop(0)  # an outlier among them: try again with the next detection
             return False
-        span = float(times.max() - times.min())
         var_p = c.measurement_sigma_m**2
         # The fit leaves out drag and the Magnus force (up to about 5 m/s^2 over the span).
         var_v = 2.0 * var_p / max(span, 1e-3) ** 2 + (5.0 * span) ** 2
-        spin, spin_cov = self._spin_prior(coef[1])
-        self._kf.x = np.concatenate([coef[0], coef[1], spin])[:, None]
+        spin, spin_cov = self._spin_prior(velocity)
+        self._x = np.concatenate([position, velocity, spin])
         p0 = np.zeros((_N, _N))
-        p0[:6, :6] = np.diag([var_p] * 3 + [var_v] * 3)
+        p0[:3, :3] = np.eye(3) * var_p
+        p0[3:6, 3:6] = np.eye(3) * var_v
         p0[6:, 6:] = spin_cov
-        self._kf.P = p0
+        self._p = p0
         self._time = t
         self._seed.clear()
         self.accepted += c.init_detections
@@ -274,55 +419,25 @@ class BallTracker:
         """Mean and covariance of a new track's spin, from the prior in the path
         frame of a ball with this velocity (rad/s)."""
         c = self.config
-        along = np.array([velocity_world_mps[0], velocity_world_mps[1], 0.0])
-        length = float(np.linalg.norm(along))
-        along = along / length if length > 1e-9 else np.array([1.0, 0.0, 0.0])
-        up = np.array([0.0, 0.0, 1.0])
-        frame = np.column_stack([along, np.cross(up, along), up])  # path frame to world
+        vx, vy = float(velocity_world_mps[0]), float(velocity_world_mps[1])
+        length = math.hypot(vx, vy)
+        ax, ay = (vx / length, vy / length) if length > 1e-9 else (1.0, 0.0)
+        # Path frame to world: columns along the flight, across it (up x along), up.
+        frame = np.array([[ax, -ay, 0.0], [ay, ax, 0.0], [0.0, 0.0, 1.0]])
         mean = frame @ np.asarray(c.prior_spin_radps, dtype=float)
-        cov = frame @ np.diag(np.asarray(c.prior_spin_sigma_radps, dtype=float) ** 2) @ frame.T
+        cov = (frame * np.asarray(c.prior_spin_sigma_radps, dtype=float) ** 2) @ frame.T
         return mean, cov
-
-    def _flight(self, states: FloatArray, dt: float) -> tuple[FloatArray, NDArray[np.bool_]]:
-        """Fly (N, 9) states for ``dt``; also whether each bounced on the table."""
-        model = self.config.model
-        states = states.copy()
-        # An update can pull the estimate of a ball that is bouncing down to the table's
-        # surface or into it; the flight would then miss the bounce (it looks for the
-        # surface being crossed), so such a state starts just above the surface.
-        r = model.ball.radius_m
-        into = (states[:, 2] < r + 1e-6) & (states[:, 5] < 0.0) & ITTF_TABLE.on_surface(states)
-        states[into, 2] = r + 1e-6
-        ball = BallState(states[:, :3], states[:, 3:6], states[:, 6:])
-        f = fly(ball, model, max_bounces=2, max_time_s=dt, dt_s=min(0.01, max(dt, 1e-4)))
-        end = np.hstack([f.end.position_world_m, f.end.velocity_world_mps, f.end.spin_world_radps])
-        off = f.outcome != TIME  # beside the table or at the net: fly on without obstacles
-        if np.any(off):
-            left = dt - f.end_time_s[off]
-            p, v = rk4_step(end[off, :3], end[off, 3:6], end[off, 6:], left[:, None], model)
-            end[off, :6] = np.hstack([p, v])
-        return end, f.bounces > 0
 
     def _propagate(
         self, x: FloatArray, p: FloatArray, dt: float
     ) -> tuple[FloatArray, FloatArray, bool]:
-        """Mean and covariance after ``dt`` (Jacobian by central differences), and
+        """Mean and covariance after ``dt`` (Jacobian of the flight, see the module), and
         whether the mean bounced on the table."""
+        x, p = np.array(x, dtype=float), np.array(p, dtype=float)
         if dt <= 0.0:
-            return x.copy(), p.copy(), False
-        c = self.config
-        eps = np.array([1e-4] * 3 + [1e-3] * 3 + [0.1] * 3)
-        probes = np.vstack([x, x + np.diag(eps), x - np.diag(eps)])
-        out, bounced = self._flight(probes, dt)
-        jac = (out[1 : _N + 1] - out[_N + 1 :]).T / (2.0 * eps)
-        q = np.zeros((_N, _N))
-        block = np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]]) * c.accel_sigma_mps2**2
-        q[:6, :6] = np.kron(block, np.eye(3))
-        q[6:, 6:] = np.eye(3) * c.spin_sigma_radps**2 * dt
-        if bounced[0]:
-            q[3:6, 3:6] += np.eye(3) * c.bounce_velocity_sigma_mps**2
-            q[6:, 6:] += np.eye(3) * c.bounce_spin_sigma_radps**2
-        return out[0], jac @ p @ jac.T + q, bool(bounced[0])
+            return x, p, False
+        bounced = _predict_kernel(x, p, float(dt), self._physics, self._surface, self._noise)
+        return x, p, bool(bounced)
 
     # --- prediction --------------------------------------------------------------------
 
@@ -340,13 +455,8 @@ class BallTracker:
         """
         if self._time is None:
             return None
-        x = self._kf.x[:, 0]
-        n = _N
-        kappa = 1.0
-        root = np.linalg.cholesky((n + kappa) * (self._kf.P + 1e-12 * np.eye(n)))
-        points = np.vstack([x, x + root.T, x - root.T])
-        weights = np.full(2 * n + 1, 0.5 / (n + kappa))
-        weights[0] = kappa / (n + kappa)
+        points = self._sigma.sigma_points(self._x, self._p)
+        weights = self._sigma.Wm
         ball = BallState(points[:, :3], points[:, 3:6], points[:, 6:])
         f = fly(
             ball,

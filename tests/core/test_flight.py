@@ -9,7 +9,7 @@ import pytest
 
 from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallState, Plane, fly_to_plane, propagate
 from robot_tt.core.contact import Surface
-from robot_tt.core.flight import APEX, BOUNCED, NET, OFF_TABLE, PLANE, TIME, fly
+from robot_tt.core.flight import APEX, BOUNCED, NET, OFF_TABLE, PLANE, TIME, fly, transition
 
 pytestmark = pytest.mark.unit
 
@@ -114,3 +114,45 @@ def test_apex_is_where_the_ball_stops_rising() -> None:
     # Topspin pulls the ball down: its apex comes earlier and lower.
     spun = fly(BallState([-1.0, 0.0, 0.3], [3.0, 0.0, 2.0], [0.0, 150.0, 0.0]), stop_at_apex=True)
     assert spun.end_time_s[0] < f.end_time_s[0]
+
+
+def _fly_state(x: np.ndarray, duration_s: float) -> np.ndarray:
+    return transition(x, duration_s)[0]
+
+
+@pytest.mark.parametrize("duration_s", [0.05, 0.3])
+def test_transition_jacobian_matches_central_differences(
+    rng: np.random.Generator, duration_s: float
+) -> None:
+    """The filter's transition: its end is the flight's, and its Jacobian (the variational
+    equations, bounce included) is the derivative a finite difference of it measures."""
+    bounced = 0
+    for _ in range(6):
+        x = np.r_[
+            rng.uniform(0.3, 1.0),
+            rng.uniform(-0.4, 0.4),
+            rng.uniform(0.05, 0.25),
+            rng.uniform(-6.0, -3.0),
+            rng.uniform(-0.5, 0.5),
+            rng.uniform(-2.0, 0.5),
+            rng.uniform(-60.0, 60.0, 3),
+        ]
+        end, jac, bounces = transition(x, duration_s)
+        bounced += bounces > 0
+        ball = BallState(x[:3], x[3:6], x[6:])
+        f = fly(ball, DEFAULT_BALL_MODEL, max_bounces=2, max_time_s=duration_s, dt_s=0.01)
+        if f.outcome[0] == TIME:
+            assert np.allclose(end[:3], f.end.position_world_m[0], atol=1e-12)
+            assert np.allclose(end[3:6], f.end.velocity_world_mps[0], atol=1e-12)
+        eps = np.array([1e-6] * 3 + [1e-5] * 3 + [1e-3] * 3)
+        numeric = np.empty((9, 9))
+        for j in range(9):
+            d = np.zeros(9)
+            d[j] = eps[j]
+            numeric[:, j] = (_fly_state(x + d, duration_s) - _fly_state(x - d, duration_s)) / (
+                2 * eps[j]
+            )
+        scale = np.abs(numeric).max(axis=1, keepdims=True) + 1e-9
+        assert np.all(np.abs(jac - numeric) / scale < 1e-4), np.abs(jac - numeric).max()
+    if duration_s > 0.2:
+        assert bounced >= 3  # the bounce's derivative was exercised

@@ -89,3 +89,24 @@ def test_bad_configurations_and_descriptions_are_refused(robot: RobotModel, tmp_
         robot.racket_pose(np.full(9, np.nan))
     with pytest.raises(KinematicsError, match="cannot load"):
         RobotModel(tmp_path / "missing.urdf")
+
+
+def test_batched_kinematics_and_dynamics_equal_one_at_a_time(
+    robot: RobotModel, rng: np.random.Generator
+) -> None:
+    q = np.array([random_q(robot, rng) for _ in range(12)])
+    v = robot.limits.velocity * rng.uniform(-0.5, 0.5, q.shape)
+    a = robot.limits.acceleration * rng.uniform(-0.5, 0.5, q.shape)
+    centres, rotations = robot.racket_poses(q)
+    tau = robot.inverse_dynamics_many(q, v, a)
+    for i in range(len(q)):
+        p, rot = robot.racket_pose(q[i])
+        p2, rot2, jac = robot.racket_pose_and_jacobian(q[i])
+        assert np.allclose(centres[i], p) and np.allclose(rotations[i], rot)
+        assert np.allclose(p2, p) and np.allclose(rot2, rot)
+        assert np.allclose(jac, robot.racket_jacobian(q[i]))
+        assert np.allclose(tau[i], robot.inverse_dynamics(q[i], v[i], a[i]))
+    with pytest.raises(KinematicsError):
+        robot.inverse_dynamics_many(q, v[:3], a)
+    with pytest.raises(KinematicsError):
+        robot.racket_poses(np.full((2, robot.nq), np.nan))

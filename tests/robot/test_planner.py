@@ -90,3 +90,37 @@ def test_invalid_input_is_an_error(robot: RobotModel) -> None:
         planner.plan(
             JointState.at_rest(robot.neutral()), robot.neutral(), robot.limits.velocity * 2
         )
+
+
+def test_sampling_a_plan_at_once_equals_ruckig_at_every_time(
+    robot: RobotModel, rng: np.random.Generator
+) -> None:
+    """Plan.sample (the profiles' closed form, vectorised) against Ruckig's own at_time,
+    before the start, inside (brakes included: moving starts) and after the end."""
+    planner = JointPlanner(robot.limits)
+    lim = robot.limits
+    checked = 0
+    for _ in range(30):
+        start = JointState(
+            lim.lower + (lim.upper - lim.lower) * rng.uniform(0.2, 0.8, robot.nq),
+            lim.velocity * rng.uniform(-0.5, 0.5, robot.nq),
+            lim.acceleration * rng.uniform(-0.3, 0.3, robot.nq),
+        )
+        target = lim.lower + (lim.upper - lim.lower) * rng.uniform(0.1, 0.9, robot.nq)
+        plan = planner.plan(start, target, lim.velocity * rng.uniform(-0.5, 0.5, robot.nq))
+        if isinstance(plan, Refusal):
+            continue
+        times = np.concatenate(
+            [
+                rng.uniform(plan.start_time_s - 0.1, plan.end_time_s + 0.2, 200),
+                plan.knot_times(),
+            ]
+        )
+        q, v, a = plan.sample(times)
+        for i, t in enumerate(times):
+            s = plan.at(float(t))
+            assert np.allclose(q[i], s.position, atol=1e-9)
+            assert np.allclose(v[i], s.velocity, atol=1e-9)
+            assert np.allclose(a[i], s.acceleration, atol=1e-9)
+        checked += 1
+    assert checked >= 15
