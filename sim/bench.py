@@ -65,9 +65,9 @@ def _bare_step_rate(steps: int) -> tuple[float, float, float, float]:
     return raw, stepped, chunked, world.timestep_s
 
 
-def _play(points: int, seed: int) -> tuple[float, float, list[float], list[float]]:
-    """(simulated s, wall s, decision times in ms, first searches' times in ms) of
-    ``points`` points with the robot."""
+def _play(points: int, seed: int) -> tuple[float, float, list[tuple[float, float]], list[float]]:
+    """(simulated s, wall s, (wall, modelled) time of each decision in ms, first searches'
+    wall times in ms) of ``points`` points with the robot."""
     from robot_tt.core.geometry import Side
     from sim.rally import play_rally
     from sim.scenario import robot_vs_opponent
@@ -83,7 +83,8 @@ def _play(points: int, seed: int) -> tuple[float, float, list[float], list[float
         simulated += play_rally(setup.world, setup.players, server, rng).duration_s
         searches += setup.robot.agent.track_summary().search_ms[:1]
     wall = time.perf_counter() - start
-    return simulated, wall, list(setup.robot.stats.decision_ms), searches
+    stats = setup.robot.stats
+    return simulated, wall, list(zip(stats.decision_ms, stats.latency_ms, strict=True)), searches
 
 
 def _match(games: int, points_to_win: int, seed: int) -> MatchTime:
@@ -188,7 +189,20 @@ class RealTimeFactor:
 @dataclass(frozen=True)
 class DecisionLatency:
     """Decision wall times of the robot's play, ms, beside the modelled latency they must
-    fit in and the re-planning period."""
+    fit in and the re-planning period.
+
+    Attributes:
+        p50, p99, max: Of the wall times of every decision.
+        first_search_p99: p99 of the wall times of the first searches for a stroke.
+        count: Decisions.
+        modelled_latency_ms: The latency of a decision that checks one return in full
+            (``AgentConfig.decision_latency_s``); ``p99_within_latency``: p99 <= it.
+        check_cost_ms: What each further full check adds (``AgentConfig.check_cost_s``).
+        modelled_p99: p99 of the decisions' modelled latencies.
+        over_model_share: Share of the decisions whose wall time exceeded their own
+            modelled latency (the model is honest on this machine where it is 0).
+        replan_period_ms: The re-planning period.
+    """
 
     p50: float
     p99: float
@@ -197,6 +211,9 @@ class DecisionLatency:
     count: int
     modelled_latency_ms: float
     p99_within_latency: bool
+    check_cost_ms: float
+    modelled_p99: float
+    over_model_share: float
     replan_period_ms: float
 
 
@@ -285,7 +302,8 @@ def run_bench(
     per_update, period = _tracker_cost(2000, seed)
     irl = _irl_times(10000, seed)
     agent = AgentConfig()
-    d = np.array(decisions) if decisions else np.full(1, np.nan)
+    pairs = np.array(decisions) if decisions else np.full((1, 2), np.nan)
+    d, modelled = pairs[:, 0], pairs[:, 1]
     first = np.array(searches) if searches else np.full(1, np.nan)
     latency_ms = 1000.0 * agent.decision_latency_s
     p99 = float(np.percentile(d, 99))
@@ -309,6 +327,9 @@ def run_bench(
             count=len(decisions),
             modelled_latency_ms=round(latency_ms, 3),
             p99_within_latency=bool(p99 <= latency_ms),
+            check_cost_ms=round(1000.0 * agent.check_cost_s, 3),
+            modelled_p99=round(float(np.percentile(modelled, 99)), 3),
+            over_model_share=round(float(np.mean(d > modelled)), 4),
             replan_period_ms=round(1000.0 * agent.replan_every_s, 1),
         ),
         match=match,

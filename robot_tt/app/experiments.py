@@ -147,8 +147,13 @@ def bench_lines(report: BenchReport) -> Iterator[str]:
     yield (
         f"  decision wall time: p50 {dec.p50} ms, p99 {dec.p99} ms, max {dec.max} ms over "
         f"{dec.count} decisions, first searches p99 {dec.first_search_p99} ms; p99 {within} "
-        f"the modelled latency of {dec.modelled_latency_ms} ms (re-planning period "
+        f"the base latency of {dec.modelled_latency_ms} ms (re-planning period "
         f"{dec.replan_period_ms} ms)"
+    )
+    yield (
+        f"  modelled latency: {dec.modelled_latency_ms} ms plus {dec.check_cost_ms} ms per "
+        f"further full check, p99 {dec.modelled_p99} ms; wall time over its decision's "
+        f"modelled latency in {100 * dec.over_model_share:.2f} % of the decisions"
     )
     if report.match is not None:
         m = report.match

@@ -26,10 +26,14 @@ since the last tick) and gets back the joint torques to apply
 Thinking costs time: whatever the agent plans at time t from what it knew at
 t (a stroke, a re-plan, a move across, a serve) takes effect at
 t + ``decision_latency_s``, planned from where the arm will be then; until
-then the arm follows what it followed before. The latency is a model, the
-same for every decision, so that no result depends on the machine's speed;
-the wall time each decision really took is recorded beside it
-(:attr:`AgentStats.decision_ms`), and ``robot-tt bench`` compares the two.
+then the arm follows what it followed before. A search that checks several
+candidate returns in full takes longer: each check after the first adds
+``check_cost_s``, so the k-th candidate is planned from where the arm will be
+when that check is done, and no new decision starts before the last one took
+effect. The latency is a model of the work, counted, never timed, so that no
+result depends on the machine's speed; the wall time each decision really took
+is recorded beside its modelled latency (:attr:`AgentStats.decision_ms`,
+:attr:`AgentStats.latency_ms`), and ``robot-tt bench`` compares the two.
 
 What the strategy needs of the opponent (where its hand and elbow are, how
 fast it moves) comes from an :class:`OpponentView` given to the constructor:
@@ -59,7 +63,7 @@ from robot_tt.core.geometry import ITTF_TABLE
 from robot_tt.robot.controller import JointServo, ServoSetpoints
 from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState, Plan
-from robot_tt.robot.refusal import Refusal
+from robot_tt.robot.refusal import Reason, Refusal
 from robot_tt.robot.striking import Striker, StrikerConfig, Stroke, StrokeTarget
 from robot_tt.robot.tracking import BallTracker, Crossing, TrackerConfig
 from strategy.mdp import Actions, RallyState, States
@@ -107,6 +111,10 @@ class AgentConfig:
         decision_latency_s: What a decision costs in time: planned from what was known
             at t, it takes effect at t plus this, s (20 ms: the period of the fastest
             published robot players' strategy loops).
+        check_cost_s: What each candidate return checked in full after the first
+            adds to a decision's latency, s (a check the quick screen turns away
+            adds nothing). ``robot-tt bench`` measures whether the two costs cover
+            the wall time of the decisions on the machine at hand.
         search_backoff_max_s: After a first decision finds no stroke, the next
             try waits twice as long as the last wait (from ``replan_every_s``), up
             to this, s: a ball that cannot be played costs a few searches, not
@@ -114,6 +122,12 @@ class AgentConfig:
         freeze_before_s: Stop re-planning this long before the impact, s.
         control_period_s: The joint servo's tick, s (1 kHz, as on the real arm).
         max_checks: Candidate returns tried per decision, best first.
+        max_out_of_time: A search gives up once this many of its candidates were
+            refused because the arm cannot get to the ball in time from where it
+            is (``late``, or past a position limit on the way): the other returns
+            of the same ball ask the same move of it, and seldom fare better (in
+            8 points against the nice opponent, no search found a stroke after
+            its first such refusal).
         grid: The robot's candidate returns: two depths in each third of the
             court, and the bounce speeds it can give, slow ones included (from
             behind its end line a ball that drops into the short third bounces
@@ -138,10 +152,12 @@ class AgentConfig:
     replan_every_s: float = 0.02
     replan_tolerance_m: float = 0.003
     decision_latency_s: float = 0.020
+    check_cost_s: float = 0.005
     search_backoff_max_s: float = 0.1
     freeze_before_s: float = 0.08
     control_period_s: float = 0.001
     max_checks: int = 40
+    max_out_of_time: int = 5
     grid: CandidateGrid = field(
         default_factory=lambda: CandidateGrid(
             depth_fractions=(0.2, 0.3, 0.42, 0.58, 0.75, 0.9),
@@ -161,8 +177,14 @@ class AgentConfig:
             raise AgentError("the robot needs at least one hitting plane")
         if not (self.control_period_s > 0.0 and self.replan_every_s > 0.0):
             raise AgentError("the control and re-planning periods must be positive")
-        if not (self.decision_latency_s >= 0.0 and self.replan_tolerance_m >= 0.0):
-            raise AgentError("the decision latency and re-planning tolerance must be >= 0")
+        if not (
+            self.decision_latency_s >= 0.0
+            and self.check_cost_s >= 0.0
+            and self.replan_tolerance_m >= 0.0
+        ):
+            raise AgentError(
+                "the decision latency, check cost and re-planning tolerance must be >= 0"
+            )
 
 
 @dataclass(frozen=True)
@@ -265,8 +287,10 @@ class AgentStats:
     Attributes:
         decisions: Decisions taken (first plans and re-plans).
         decision_ms: Wall time of every decision (the prediction, the move across and
-            the stroke's planning of one re-planning tick), ms: each must fit in the
-            modelled ``decision_latency_s`` for the model to be honest.
+            the stroke's planning of one re-planning tick), ms: each must fit in its
+            modelled latency for the model to be honest.
+        latency_ms: The modelled latency of each of them, ms (``decision_latency_s``
+            plus ``check_cost_s`` per full check after the first).
         refusals: Candidate strokes refused, by reason.
         limit_violations: Ticks with a joint past its position limit or its
             velocity limit (read at every agent tick), and servo windows whose
@@ -275,6 +299,7 @@ class AgentStats:
 
     decisions: int
     decision_ms: tuple[float, ...]
+    latency_ms: tuple[float, ...]
     refusals: Mapping[str, int]
     limit_violations: Mapping[str, int]
 
@@ -289,6 +314,7 @@ class TrackSummary:
         predictions: Every legal prediction of each plane's crossing, (time, point).
         decision_ms: Wall time of every decision about this ball, ms.
         search_ms: Those of them that searched for a first stroke (the costliest), ms.
+        search_latency_ms: The modelled latency of each search, ms.
     """
 
     stroke: Stroke | None
@@ -296,6 +322,7 @@ class TrackSummary:
     predictions: Mapping[float, tuple[tuple[float, FloatArray], ...]]
     decision_ms: tuple[float, ...]
     search_ms: tuple[float, ...] = ()
+    search_latency_ms: tuple[float, ...] = ()
 
 
 class _StrokePlayback:
@@ -307,9 +334,13 @@ class _StrokePlayback:
         self._parts: list[tuple[float, Plan | Stroke]] = [(from_s, plan)]
 
     def switch(self, from_s: float, part: Plan | Stroke) -> None:
-        """Follow ``part`` from ``from_s`` on."""
-        parts = [p for p in self._parts if p[0] < from_s]
-        self._parts = [*parts[-1:], (from_s, part)] if parts else [(from_s, part)]
+        """Follow ``part`` from ``from_s`` on (what was to follow before stays)."""
+        self._parts = [*(p for p in self._parts if p[0] < from_s), (from_s, part)]
+
+    def forget_before(self, time_s: float) -> None:
+        """Drop what was followed only before ``time_s`` (the past)."""
+        while len(self._parts) > 1 and self._parts[1][0] <= time_s:
+            self._parts.pop(0)
 
     def _active(self, time_s: float) -> Plan | Stroke:
         active = self._parts[0][1]
@@ -347,6 +378,9 @@ class _Track:
     predictions: dict[float, list[tuple[float, FloatArray]]] = field(default_factory=dict)
     decision_ms: list[float] = field(default_factory=list)
     search_ms: list[float] = field(default_factory=list)
+    search_latency_ms: list[float] = field(default_factory=list)
+    busy_until_s: float = -np.inf
+    """When the last decision takes effect: the next cannot start before."""
     bounced: bool = False
     """The camera has seen the ball at the table's surface over the robot's court (a
     track started after the bounce cannot count it)."""
@@ -354,6 +388,39 @@ class _Track:
     next_search_s: float = -np.inf
     served: bool = False
     """The robot served this ball: it is not re-planned."""
+
+
+_OUT_OF_TIME = (Reason.LATE, Reason.POSITION_LIMITS)
+
+
+class _OutOfTimeError(Exception):
+    """A search stops: the arm cannot get to this ball in time (``max_out_of_time``)."""
+
+
+class _Checks:
+    """The modelled time of one decision's work: it takes effect at ``start_s`` (its
+    latency after it began) if it checks at most one candidate in full, and
+    ``cost_s`` later for each further full check (one the quick screen turns away
+    costs nothing)."""
+
+    def __init__(self, start_s: float, cost_s: float) -> None:
+        self.start_s = start_s
+        self._cost_s = cost_s
+        self._full = 0
+
+    def next_s(self) -> float:
+        """When the next check, if done in full, is done: what it plans from, s."""
+        return self.start_s + self._cost_s * self._full
+
+    def count(self, outcome: Stroke | Refusal) -> None:
+        """Count a check by its outcome."""
+        if not (isinstance(outcome, Refusal) and outcome.reason is Reason.SCREENED):
+            self._full += 1
+
+    @property
+    def done_s(self) -> float:
+        """When the decision's work is done and takes effect, s."""
+        return self.start_s + self._cost_s * max(self._full - 1, 0)
 
 
 class RobotAgent:
@@ -404,7 +471,26 @@ class RobotAgent:
         self._rally_state = RallyState.NOT_SERVED
         self._strokes_this_rally = 0
         self._decision_ms: list[float] = []
+        self._latency_ms: list[float] = []
         self._violations = {"position": 0, "velocity": 0}
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Run the tracker and a serve's planning once before play, as a robot boots
+        before a match: the first call of each compiled kernel loads it (numba's
+        cache, or compiles it), which would otherwise cost a decision hundreds of
+        ms. Nothing of it is kept."""
+        tracker = BallTracker(TrackerConfig(measurement_sigma_m=self._measurement_sigma_m))
+        for k in range(6):
+            t = 0.005 * k
+            tracker.update(t, [1.0 - 5.0 * t, 0.0, 0.3 - 4.9 * t * t])
+        tracker.predict_crossing(self.config.hitting_planes_x_m[0])
+        toss = self.serve_toss(0.0)
+        ready = JointState.at_rest(self.striker.ready_posture(0.0))
+        hit = toss.position_world_m + np.array([0.0, 0.0, 0.2])
+        target = StrokeTarget(np.array([0.5, 0.0]), 0.0, serve=True)
+        self.striker.plan_stroke(ready, 0.0, 0.5, hit, [0.0, 0.0, -2.0], [target])
+        self.striker.rejections = dict.fromkeys(Reason, 0)
 
     # --- the record of what it did -----------------------------------------------------
 
@@ -415,6 +501,7 @@ class RobotAgent:
         return AgentStats(
             decisions=len(self._decision_ms),
             decision_ms=tuple(self._decision_ms),
+            latency_ms=tuple(self._latency_ms),
             refusals=refusals,
             limit_violations={**self._violations, "torque": self.servo.saturated},
         )
@@ -430,6 +517,7 @@ class RobotAgent:
             predictions={x: tuple(p) for x, p in t.predictions.items()},
             decision_ms=tuple(t.decision_ms),
             search_ms=tuple(t.search_ms),
+            search_latency_ms=tuple(t.search_latency_ms),
         )
 
     def ready_posture(self, carriage_y_m: float = 0.0) -> FloatArray:
@@ -490,29 +578,32 @@ class RobotAgent:
         tie = np.zeros(len(actions)) if rng is None else rng.random(len(actions))
         order = np.lexsort((tie, -expected))
         targets: list[StrokeTarget] = []
+        seen: set[tuple[float, float]] = set()  # a serve's speed is its own: one per target
         for i in order:
             xy = actions.target_xy_m[i]
-            if all(not np.allclose(xy, t.target_xy_m) for t in targets):
+            key = (round(float(xy[0]), 6), round(float(xy[1]), 6))
+            if key not in seen:
+                seen.add(key)
                 targets.append(StrokeTarget(xy.copy(), float(actions.speed_mps[i]), serve=True))
         targets.append(StrokeTarget(np.array([0.5, 0.0]), 0.0, serve=True))  # short, middle
-        stroke = self.striker.plan_stroke(
-            track.reference.at(effect),
-            effect,
-            now_s + t_strike,
-            hit,
-            v_in,
-            targets,
-            max_candidates=c.serve_candidates,
-        )
+        checks = _Checks(effect, c.check_cost_s)
+        stroke: Stroke | Refusal = Refusal(Reason.NO_CANDIDATES)
+        for target in targets[: c.serve_candidates]:
+            at = checks.next_s()
+            stroke = self.striker.plan_stroke(
+                track.reference.at(at), at, now_s + t_strike, hit, v_in, [target]
+            )
+            checks.count(stroke)
+            if isinstance(stroke, Stroke):
+                break
         self._struck = False
         self._rally_state = RallyState.PLAYER_SERVE
-        spent_ms = 1000.0 * (time.perf_counter() - start)
-        track.decision_ms.append(spent_ms)
-        self._decision_ms.append(spent_ms)
+        self._record(track, start, checks.done_s - now_s, searched=False)
+        track.busy_until_s = checks.done_s
         if isinstance(stroke, Refusal):
             return None
         track.stroke = stroke
-        track.reference.switch(effect, stroke)
+        track.reference.switch(stroke.plan.start_time_s, stroke)
         track.served = True
         self._track = track
         self._strokes_this_rally += 1
@@ -545,6 +636,7 @@ class RobotAgent:
                 fresh.reference = track.reference.released(now)
                 self._track = track = fresh
                 self._struck = False
+        track.reference.forget_before(now)
         planned = track.stroke
         if not track.served:
             self._react(now, track, sensed.detections, rng)
@@ -598,24 +690,37 @@ class RobotAgent:
             self._struck
             or not tracker.tracking
             or now - track.last_plan_s < c.replan_every_s - 1e-9
+            or now < track.busy_until_s - 1e-9
             or (stroke is not None and stroke.impact_time_s - now <= c.freeze_before_s)
         ):
             return
         track.last_plan_s = now
         t0 = time.perf_counter()
-        searched = self._plan_ahead(now, track, rng)
-        spent_ms = 1000.0 * (time.perf_counter() - t0)
+        checks = _Checks(now + c.decision_latency_s, c.check_cost_s)
+        searched = self._plan_ahead(now, track, checks, rng)
+        track.busy_until_s = checks.done_s
+        self._record(track, t0, checks.done_s - now, searched)
+
+    def _record(self, track: _Track, started: float, latency_s: float, searched: bool) -> None:
+        """Note a decision's wall time (since ``started``, perf_counter s) beside its
+        modelled latency."""
+        spent_ms = 1000.0 * (time.perf_counter() - started)
+        latency_ms = 1000.0 * latency_s
         track.decision_ms.append(spent_ms)
         self._decision_ms.append(spent_ms)
+        self._latency_ms.append(latency_ms)
         if searched:
             track.search_ms.append(spent_ms)
+            track.search_latency_ms.append(latency_ms)
 
-    def _plan_ahead(self, now: float, track: _Track, rng: np.random.Generator | None) -> bool:
+    def _plan_ahead(
+        self, now: float, track: _Track, checks: _Checks, rng: np.random.Generator | None
+    ) -> bool:
         """One re-planning tick from what is known at ``now``: predict, move across, plan or
-        re-plan the stroke; all of it takes effect after the decision latency. True if it
-        searched for a first stroke."""
+        re-plan the stroke; all of it takes effect after the decision's latency
+        (``checks``). True if it searched for a first stroke."""
         c = self.config
-        effect = now + c.decision_latency_s
+        effect = checks.start_s
         stroke = track.stroke
         reference = track.reference
         ranked = self._predict(track, now, None if stroke is None else track.plane)
@@ -641,10 +746,10 @@ class RobotAgent:
         for x, option, ok in ranked if stroke is None else ranked[:1]:
             if not ok or option.time_s - now > c.decide_margin_s:
                 continue
-            new = self._decide(effect, reference.at(effect), option, stroke, rng)
+            new = self._decide(checks, reference, option, stroke, rng)
             if new is not None:
                 track.stroke, track.plane = new, x
-                reference.switch(effect, new)
+                reference.switch(new.plan.start_time_s, new)
                 break
         if stroke is None and track.stroke is None:
             track.failed_searches += 1
@@ -700,14 +805,15 @@ class RobotAgent:
 
     def _decide(
         self,
-        now: float,
-        current: JointState,
+        checks: _Checks,
+        reference: _StrokePlayback,
         crossing: Crossing,
         stroke: Stroke | None,
         rng: np.random.Generator | None,
     ) -> Stroke | None:
-        """Plan (or re-plan) the stroke for the predicted crossing, from the arm's state
-        ``current`` at ``now`` (when the decision takes effect); None keeps the old one."""
+        """Plan (or re-plan) the stroke for the predicted crossing; each candidate from
+        where the arm will be on ``reference`` when its check is done (``checks``);
+        None keeps the old one."""
         hit, v_in, t_hit = crossing.position_world_m, crossing.velocity_world_mps, crossing.time_s
         w_in = crossing.spin_world_radps
         striker = self.striker
@@ -717,44 +823,58 @@ class RobotAgent:
             if np.linalg.norm(hit - stroke.hit_point_m) < tol and drift_m < tol:
                 return None  # the prediction has barely moved: the stroke stands
         if stroke is not None:  # keep the return chosen first, from where the arm will be
+            now = checks.next_s()
+            current = reference.at(now)
             again = striker.plan_stroke(
                 current, now, t_hit, hit, v_in, [stroke.target], stroke, ball_spin_radps=w_in
             )
             if isinstance(again, Refusal):  # too late to move the gantry: let the wrist turn
                 again = striker.correct_stroke(stroke, current, now, hit, v_in, w_in)
+            checks.count(again)
             if isinstance(again, Stroke):
                 return again
             if np.linalg.norm(hit - stroke.hit_point_m) < self.config.moved_m:
                 return None
             # The ball is far from where the stroke meets it: another return may still fit.
         planned: Stroke | None = None
+        out_of_time = 0
 
         def feasible(candidate: Actions) -> bool:
-            nonlocal planned
+            nonlocal planned, out_of_time
             launch = candidate.launch_velocity_mps  # the drag-free shot it was screened with
             target = StrokeTarget(
                 candidate.target_xy_m[0].copy(),
                 float(candidate.speed_mps[0]),
                 launch_velocity_mps=None if launch is None else launch[0],
             )
-            s = striker.plan_stroke(current, now, t_hit, hit, v_in, [target], ball_spin_radps=w_in)
+            at = checks.next_s()
+            s = striker.plan_stroke(
+                reference.at(at), at, t_hit, hit, v_in, [target], ball_spin_radps=w_in
+            )
+            checks.count(s)
             if isinstance(s, Refusal):
+                out_of_time += s.reason in _OUT_OF_TIME
+                if out_of_time >= self.config.max_out_of_time:
+                    raise _OutOfTimeError
                 return False
             planned = s
             return True
 
         self._opponent_seen = self._opponent.observe()
-        state = self._state(current, hit, self._rally_state)
-        chosen = select_action(
-            state,
-            self.weights,
-            hit,
-            feasible=feasible,
-            grid=self.config.grid,
-            noise=self.config.noise,
-            max_checks=self.config.max_checks,
-            rng=rng,
-        )
+        state = self._state(reference.at(checks.start_s), hit, self._rally_state)
+        try:
+            chosen = select_action(
+                state,
+                self.weights,
+                hit,
+                feasible=feasible,
+                grid=self.config.grid,
+                noise=self.config.noise,
+                max_checks=self.config.max_checks,
+                rng=rng,
+            )
+        except _OutOfTimeError:
+            return None
         return planned if chosen is not None else None
 
     def _state(self, current: JointState, hit_point_m: FloatArray, rally: RallyState) -> States:

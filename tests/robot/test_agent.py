@@ -9,7 +9,7 @@ opponent's serve from a rally return.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -71,6 +71,7 @@ def play(
     ball: BallState,
     first_events: tuple[ContactEvent, ...] = (),
     struck_at_s: float | None = None,
+    references: list[NDArray[np.float64]] | None = None,
 ) -> tuple[list[tuple[float, Chosen]], int, NDArray[np.float64]]:
     """Feed one ball (perfect detections, camera rate and latency) to ``agent``: what it
     chose (tick time, choice), how many ticks carried torques, and the ball's positions."""
@@ -89,6 +90,8 @@ def play(
             events.append(contact(now, Surface.ROBOT_RACKET, positions[k]))
         command = agent.step(Sensed(float(now), ready, detections, events))
         torques += command.setpoints is not None
+        if references is not None and command.setpoints is not None:
+            references.extend(command.setpoints.position)
         if command.chosen is not None:
             chosen.append((float(now), command.chosen))
     return chosen, torques, positions
@@ -112,8 +115,12 @@ def test_one_return_per_ball_met_where_the_ball_really_is(
         decided_s, choice = chosen[0]
         stroke = choice.stroke
         assert 0.0 < stroke.impact_time_s - decided_s <= c.decide_margin_s + 1e-9
-        # Thinking costs time: the stroke starts after the decision latency.
-        assert stroke.plan.start_time_s == pytest.approx(decided_s + c.decision_latency_s)
+        # Thinking costs time: the stroke starts after the decision latency, and each
+        # further return the search checked in full costs a check more.
+        latency_s = agent.track_summary().search_latency_ms[-1] / 1000.0
+        assert stroke.plan.start_time_s == pytest.approx(decided_s + latency_s)
+        further = (latency_s - c.decision_latency_s) / c.check_cost_s
+        assert further >= -1e-9 and abs(further - round(further)) < 1e-6
         assert min(abs(stroke.hit_point_m[0] - x) for x in c.hitting_planes_x_m) < 1e-6
         # The tracker's prediction (and so the stroke) meets the real ball on the blade:
         # where the ball really crosses the plane lies within the blade's radius.
@@ -197,3 +204,32 @@ def test_the_servo_gets_one_set_point_per_millisecond_up_to_the_next_look(
             tau, robot.inverse_dynamics(ready.position, ready.velocity, ready.velocity)
         )
     assert starts == pytest.approx([0.0, 0.005, 0.01, 0.015])
+
+
+def test_a_search_that_checks_more_takes_longer_to_take_effect(
+    robot: RobotModel, balls: BallState
+) -> None:
+    """The same ball with a dear check: every first search's modelled latency is the base
+    latency plus whole checks, the stroke starts when its own check is done, the costlier
+    model never starts a stroke earlier, and the servo's reference stays continuous
+    through every switch (no joint faster than its velocity limit between ticks)."""
+    starts = []
+    for cost in (0.0, 0.03):
+        config = replace(AgentConfig(), check_cost_s=cost)
+        agent = RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.0, config)
+        agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
+        references: list[NDArray[np.float64]] = []
+        chosen, _, _ = play(agent, balls[0], references=references)
+        assert len(chosen) == 1
+        speed = np.abs(np.diff(np.array(references), axis=0)) / config.control_period_s
+        assert np.all(speed <= 1.02 * robot.limits.velocity)
+        decided_s, choice = chosen[0]
+        summary = agent.track_summary()
+        for latency in summary.search_latency_ms:
+            further = (latency / 1000.0 - config.decision_latency_s) / max(cost, 1e-12)
+            assert latency / 1000.0 >= config.decision_latency_s - 1e-12
+            assert cost == 0.0 or abs(further - round(further)) < 1e-6
+        start = choice.stroke.plan.start_time_s
+        assert start == pytest.approx(decided_s + summary.search_latency_ms[-1] / 1000.0)
+        starts.append(start - decided_s)
+    assert starts[1] >= starts[0] - 1e-9

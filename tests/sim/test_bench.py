@@ -24,6 +24,8 @@ def test_bench_json_gives_every_figure_with_its_baseline(run_cli) -> None:  # ty
     assert {"p50", "p99", "max", "first_search_p99", "replan_period_ms"} <= set(dec)
     assert dec["modelled_latency_ms"] == 20.0
     assert dec["p99_within_latency"] == (dec["p99"] <= dec["modelled_latency_ms"])
+    assert dec["check_cost_ms"] == 5.0 and 0.0 <= dec["over_model_share"] <= 1.0
+    assert dec["modelled_p99"] >= dec["modelled_latency_ms"]
     assert doc["match"]["best_of"] == 1 and doc["match"]["points"] >= 1
     assert doc["evaluate"]["points"] == 1 and doc["evaluate"]["points_per_s_per_process"] > 0
     assert doc["tracker_update_us"]["per_detection"] > 0
