@@ -29,6 +29,7 @@ Parameters and their sources (fixed before any result was measured):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Protocol
@@ -315,10 +316,13 @@ class VirtualPlayer:
             if self.trace is not None:
                 self.trace.append((b.y_m, b.v_mps))
             return
-        # Fastest approach that can still stop at the goal, within the speed limit.
-        wanted = np.sign(error) * min(p.max_speed_mps, np.sqrt(2.0 * p.max_accel_mps2 * abs(error)))
-        dv = float(np.clip(wanted - b.v_mps, -p.max_accel_mps2 * dt, p.max_accel_mps2 * dt))
-        b.v_mps = float(np.clip(b.v_mps + dv, -p.max_speed_mps, p.max_speed_mps))
+        # Fastest approach that can still stop at the goal, within the speed limit (scalar
+        # arithmetic: this runs every physics step).
+        sign = 1.0 if error > 0.0 else (-1.0 if error < 0.0 else 0.0)
+        wanted = sign * min(p.max_speed_mps, math.sqrt(2.0 * p.max_accel_mps2 * abs(error)))
+        step = p.max_accel_mps2 * dt
+        dv = min(max(wanted - b.v_mps, -step), step)
+        b.v_mps = min(max(b.v_mps + dv, -p.max_speed_mps), p.max_speed_mps)
         b.y_m += b.v_mps * dt
         if self.trace is not None:
             self.trace.append((b.y_m, b.v_mps))
@@ -540,8 +544,9 @@ class VirtualPlayer:
         ):
             self._pending_since = None
             self._plan_return(world, opponent, rng)
+        dt = world.timestep_s
         for _ in range(steps):
-            self._advance_body(world.timestep_s)
+            self._advance_body(dt)
         plan = self._plan
         if plan is not None and not plan.placed and now >= plan.start_time_s - 1e-9:
             late = now - plan.start_time_s

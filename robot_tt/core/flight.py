@@ -680,6 +680,55 @@ def racket_inversion(
     return (n, velocity) if ok else None
 
 
+@njit(cache=True)
+def _brush_kernel(xs, frame, balls, contact):  # pragma: no cover - compiled
+    """The residuals of :func:`brush_residuals` at every row of ``xs`` (K, 5)."""
+    restitution, friction, r, alpha = contact
+    n0, e1, e2 = frame[0], frame[1], frame[2]
+    v_in, w_in, v_want, w_want = balls[0], balls[1], balls[2], balls[3]
+    out_v, out_s = np.empty((xs.shape[0], 3)), np.empty((xs.shape[0], 3))
+    for k in range(xs.shape[0]):
+        n = n0 + xs[k, 0] * e1 + xs[k, 1] * e2
+        n = n / np.sqrt(np.dot(n, n))
+        v_out, w_out = _impact(v_in, w_in, n, xs[k, 2:], restitution, friction, r, alpha)
+        miss = w_out - w_want
+        along = np.dot(miss, n)
+        for i in range(3):
+            out_v[k, i] = v_out[i] - v_want[i]
+            out_s[k, i] = r * (miss[i] - along * n[i])
+    return out_v, out_s
+
+
+def brush_residuals(
+    xs: FloatArray,
+    frame: FloatArray,
+    balls: FloatArray,
+    model: BallModel = DEFAULT_BALL_MODEL,
+) -> tuple[FloatArray, FloatArray]:
+    """What a brushing racket misses by, for many candidate rackets at once (compiled).
+
+    Each row of ``xs`` (K, 5) is a racket: its normal ``n0 + x0 e1 + x1 e2``
+    (normalised; ``frame`` is (n0, e1, e2), (3, 3)) and its velocity (x2, x3, x4),
+    m/s. ``balls`` holds the ball's velocity and spin in, and the wanted velocity
+    and spin out, (4, 3). Returns the misses of the outgoing velocity (K, 3), m/s,
+    and of the spin across the normal, scaled by the ball's radius (K, 3), m/s:
+    the residuals of :func:`robot_tt.core.shooting.racket_with_spin`, through the
+    racket impact of :func:`robot_tt.core.ball.impact`.
+    """
+    contact = (
+        float(model.racket.restitution),
+        float(model.racket.friction),
+        float(model.ball.radius_m),
+        float(model.ball.inertia_factor),
+    )
+    return _brush_kernel(
+        np.ascontiguousarray(xs, dtype=float),
+        np.ascontiguousarray(frame, dtype=float),
+        np.ascontiguousarray(balls, dtype=float),
+        contact,
+    )
+
+
 @dataclass(frozen=True)
 class Launch:
     """A solved launch of :func:`launch`: the velocity and its flight's bounces.

@@ -29,7 +29,14 @@ from robot_tt.core.ballistics import (
     launch_velocity,
     reach,
 )
-from robot_tt.core.flight import DIRECT, SERVE, Launch, launch, racket_inversion
+from robot_tt.core.flight import (
+    DIRECT,
+    SERVE,
+    Launch,
+    brush_residuals,
+    launch,
+    racket_inversion,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -262,7 +269,6 @@ def racket_with_spin(
     v_want = np.asarray(velocity_out_world_mps, dtype=float)
     w_in = np.asarray(spin_in_world_radps, dtype=float)
     w_want = np.asarray(spin_out_world_radps, dtype=float)
-    r = model.ball.radius_m
     start = racket_for(v_in, v_want, w_in, model)
     n0 = start.normal_world
     helper = np.array([0.0, 0.0, 1.0]) if abs(n0[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
@@ -270,25 +276,23 @@ def racket_with_spin(
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(n0, e1)
 
+    frame = np.array([n0, e1, e2])
+    balls = np.array([v_in, w_in, v_want, w_want])
+    steps = np.diag([1e-6, 1e-6, 1e-5, 1e-5, 1e-5])
+
     def unpack(x: FloatArray) -> tuple[FloatArray, FloatArray]:
         n = n0 + x[0] * e1 + x[1] * e2
         return n / np.linalg.norm(n), x[2:]
 
     def residual(x: FloatArray) -> tuple[FloatArray, FloatArray]:
-        n, vel = unpack(x)
-        v_out, w_out = impact(v_in, w_in, n, model.racket, model.ball, vel)
-        miss = w_out - w_want
-        return v_out - v_want, r * (miss - (miss @ n) * n)
+        fv, fs = brush_residuals(x[None, :], frame, balls, model)
+        return fv[0], fs[0]
 
     def jacobians(x: FloatArray) -> tuple[FloatArray, FloatArray]:
-        jv, js = np.empty((3, 5)), np.empty((3, 5))
-        for j in range(5):
-            h = 1e-6 if j < 2 else 1e-5
-            dx = np.zeros(5)
-            dx[j] = h
-            (pv, ps), (mv, ms) = residual(x + dx), residual(x - dx)
-            jv[:, j], js[:, j] = (pv - mv) / (2 * h), (ps - ms) / (2 * h)
-        return jv, js
+        # Central differences, all ten probes in one compiled call.
+        fv, fs = brush_residuals(np.vstack([x + steps, x - steps]), frame, balls, model)
+        h = 2.0 * np.diag(steps)
+        return (fv[:5] - fv[5:]).T / h, (fs[:5] - fs[5:]).T / h
 
     # Alternate: restore the outgoing velocity by Gauss-Newton, then take a step
     # for the spin along the moves that keep the velocity (the Jacobian's null space).

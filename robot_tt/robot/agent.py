@@ -26,10 +26,11 @@ since the last tick) and gets back the joint torques to apply
 Thinking costs time: whatever the agent plans at time t from what it knew at
 t (a stroke, a re-plan, a move across, a serve) takes effect at
 t + ``decision_latency_s``, planned from where the arm will be then; until
-then the arm follows what it followed before. A search that checks several
-candidate returns in full takes longer: each check after the first adds
+then the arm follows what it followed before. A decision that searches for a
+new return (or serve) takes longer: scoring the candidates adds
+``search_cost_s``, and each candidate checked in full after the first adds
 ``check_cost_s``, so the k-th candidate is planned from where the arm will be
-when that check is done, and no new decision starts before the last one took
+when its check is done; no new decision starts before the last one took
 effect. The latency is a model of the work, counted, never timed, so that no
 result depends on the machine's speed; the wall time each decision really took
 is recorded beside its modelled latency (:attr:`AgentStats.decision_ms`,
@@ -115,6 +116,9 @@ class AgentConfig:
             adds to a decision's latency, s (a check the quick screen turns away
             adds nothing). ``robot-tt bench`` measures whether the two costs cover
             the wall time of the decisions on the machine at hand.
+        search_cost_s: What scoring every candidate return adds to a decision that
+            searches for a new one, s (the candidates' drag-free shots, features and
+            expected rewards, before the first check).
         search_backoff_max_s: After a first decision finds no stroke, the next
             try waits twice as long as the last wait (from ``replan_every_s``), up
             to this, s: a ball that cannot be played costs a few searches, not
@@ -153,6 +157,7 @@ class AgentConfig:
     replan_tolerance_m: float = 0.003
     decision_latency_s: float = 0.020
     check_cost_s: float = 0.005
+    search_cost_s: float = 0.010
     search_backoff_max_s: float = 0.1
     freeze_before_s: float = 0.08
     control_period_s: float = 0.001
@@ -180,10 +185,12 @@ class AgentConfig:
         if not (
             self.decision_latency_s >= 0.0
             and self.check_cost_s >= 0.0
+            and self.search_cost_s >= 0.0
             and self.replan_tolerance_m >= 0.0
         ):
             raise AgentError(
-                "the decision latency, check cost and re-planning tolerance must be >= 0"
+                "the decision latency, check and search costs and re-planning tolerance "
+                "must be >= 0"
             )
 
 
@@ -407,10 +414,15 @@ class _Checks:
         self.start_s = start_s
         self._cost_s = cost_s
         self._full = 0
+        self._extra_s = 0.0
+
+    def add(self, cost_s: float) -> None:
+        """Charge other work (a search's scoring of its candidates), s."""
+        self._extra_s += cost_s
 
     def next_s(self) -> float:
         """When the next check, if done in full, is done: what it plans from, s."""
-        return self.start_s + self._cost_s * self._full
+        return self.start_s + self._extra_s + self._cost_s * self._full
 
     def count(self, outcome: Stroke | Refusal) -> None:
         """Count a check by its outcome."""
@@ -420,7 +432,7 @@ class _Checks:
     @property
     def done_s(self) -> float:
         """When the decision's work is done and takes effect, s."""
-        return self.start_s + self._cost_s * max(self._full - 1, 0)
+        return self.start_s + self._extra_s + self._cost_s * max(self._full - 1, 0)
 
 
 class RobotAgent:
@@ -587,6 +599,7 @@ class RobotAgent:
                 targets.append(StrokeTarget(xy.copy(), float(actions.speed_mps[i]), serve=True))
         targets.append(StrokeTarget(np.array([0.5, 0.0]), 0.0, serve=True))  # short, middle
         checks = _Checks(effect, c.check_cost_s)
+        checks.add(c.search_cost_s)
         stroke: Stroke | Refusal = Refusal(Reason.NO_CANDIDATES)
         for target in targets[: c.serve_candidates]:
             at = checks.next_s()
@@ -828,9 +841,11 @@ class RobotAgent:
             again = striker.plan_stroke(
                 current, now, t_hit, hit, v_in, [stroke.target], stroke, ball_spin_radps=w_in
             )
-            if isinstance(again, Refusal):  # too late to move the gantry: let the wrist turn
-                again = striker.correct_stroke(stroke, current, now, hit, v_in, w_in)
             checks.count(again)
+            if isinstance(again, Refusal):  # too late to move the gantry: let the wrist turn
+                now = checks.next_s()  # a check of its own
+                again = striker.correct_stroke(stroke, reference.at(now), now, hit, v_in, w_in)
+                checks.count(again)
             if isinstance(again, Stroke):
                 return again
             if np.linalg.norm(hit - stroke.hit_point_m) < self.config.moved_m:
@@ -862,6 +877,7 @@ class RobotAgent:
 
         self._opponent_seen = self._opponent.observe()
         state = self._state(reference.at(checks.start_s), hit, self._rally_state)
+        checks.add(self.config.search_cost_s)
         try:
             chosen = select_action(
                 state,

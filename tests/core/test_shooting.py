@@ -166,6 +166,32 @@ def test_the_compiled_impact_is_the_reference_impact_to_the_bit(rng: np.random.G
         assert np.array_equal(want[0], got[0]) and np.array_equal(want[1], got[1])
 
 
+def test_the_brushing_rackets_compiled_residuals_are_the_reference_impacts(
+    rng: np.random.Generator,
+) -> None:
+    from robot_tt.core.flight import brush_residuals
+
+    r = M.ball.radius_m
+    for _ in range(20):
+        n0 = rng.normal(size=3)
+        n0 /= np.linalg.norm(n0)
+        e1 = np.cross(n0, [0.0, 0.0, 1.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(n0, e1)
+        balls = np.array(
+            [rng.normal(0, 5, 3), rng.normal(0, 80, 3), rng.normal(0, 5, 3), rng.normal(0, 80, 3)]
+        )
+        xs = np.hstack([rng.normal(0, 0.1, (4, 2)), rng.normal(0, 3, (4, 3))])
+        fv, fs = brush_residuals(xs, np.array([n0, e1, e2]), balls)
+        for k, x in enumerate(xs):
+            n = n0 + x[0] * e1 + x[1] * e2
+            n /= np.linalg.norm(n)
+            v_out, w_out = impact(balls[0], balls[1], n, M.racket, M.ball, x[2:])
+            miss = w_out - balls[3]
+            assert np.allclose(fv[k], v_out - balls[2], atol=1e-12)
+            assert np.allclose(fs[k], r * (miss - (miss @ n) * n), atol=1e-12)
+
+
 def test_a_short_return_slower_than_any_drag_free_shot_is_found() -> None:
     # From behind the end line, a ball that clears the net and drops into the short
     # third bounces slower than the slowest drag-free shot: drag takes its pace.

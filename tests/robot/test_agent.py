@@ -119,7 +119,7 @@ def test_one_return_per_ball_met_where_the_ball_really_is(
         # further return the search checked in full costs a check more.
         latency_s = agent.track_summary().search_latency_ms[-1] / 1000.0
         assert stroke.plan.start_time_s == pytest.approx(decided_s + latency_s)
-        further = (latency_s - c.decision_latency_s) / c.check_cost_s
+        further = (latency_s - c.decision_latency_s - c.search_cost_s) / c.check_cost_s
         assert further >= -1e-9 and abs(further - round(further)) < 1e-6
         assert min(abs(stroke.hit_point_m[0] - x) for x in c.hitting_planes_x_m) < 1e-6
         # The tracker's prediction (and so the stroke) meets the real ball on the blade:
@@ -214,7 +214,7 @@ def test_a_search_that_checks_more_takes_longer_to_take_effect(
     model never starts a stroke earlier, and the servo's reference stays continuous
     through every switch (no joint faster than its velocity limit between ticks)."""
     starts = []
-    for cost in (0.0, 0.03):
+    for cost in (0.0, 0.012):
         config = replace(AgentConfig(), check_cost_s=cost)
         agent = RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.0, config)
         agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
@@ -226,8 +226,9 @@ def test_a_search_that_checks_more_takes_longer_to_take_effect(
         decided_s, choice = chosen[0]
         summary = agent.track_summary()
         for latency in summary.search_latency_ms:
-            further = (latency / 1000.0 - config.decision_latency_s) / max(cost, 1e-12)
-            assert latency / 1000.0 >= config.decision_latency_s - 1e-12
+            base = config.decision_latency_s + config.search_cost_s
+            further = (latency / 1000.0 - base) / max(cost, 1e-12)
+            assert latency / 1000.0 >= base - 1e-12
             assert cost == 0.0 or abs(further - round(further)) < 1e-6
         start = choice.stroke.plan.start_time_s
         assert start == pytest.approx(decided_s + summary.search_latency_ms[-1] / 1000.0)
