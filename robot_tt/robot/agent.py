@@ -28,12 +28,13 @@ t (a stroke, a re-plan, a move across, a serve) takes effect at
 t + ``decision_latency_s``, planned from where the arm will be then; until
 then the arm follows what it followed before. A decision that searches for a
 new return (or serve) takes longer: scoring the candidates adds
-``search_cost_s``, and each candidate checked in full after the first adds
-``check_cost_s``, so the k-th candidate is planned from where the arm will be
-when its check is done; no new decision starts before the last one took
-effect. The latency is a model of the work, counted, never timed, so that no
-result depends on the machine's speed; the wall time each decision really took
-is recorded beside its modelled latency (:attr:`AgentStats.decision_ms`,
+``search_cost_s``, and each candidate checked after the first adds
+``check_cost_s`` (``shot_check_cost_s`` if no shot reaches its target), so the
+k-th candidate is planned from where the arm will be when its check is done;
+no new decision starts before the last one took effect. The latency is a model
+of the work, counted, never timed, so that no result depends on the machine's
+speed; the wall time each decision really took is recorded beside its modelled
+latency (:attr:`AgentStats.decision_ms`,
 :attr:`AgentStats.latency_ms`), and ``robot-tt bench`` compares the two.
 
 What the strategy needs of the opponent (where its hand and elbow are, how
@@ -112,10 +113,12 @@ class AgentConfig:
         decision_latency_s: What a decision costs in time: planned from what was known
             at t, it takes effect at t plus this, s (20 ms: the period of the fastest
             published robot players' strategy loops).
-        check_cost_s: What each candidate return checked in full after the first
-            adds to a decision's latency, s (a check the quick screen turns away
-            adds nothing). ``robot-tt bench`` measures whether the two costs cover
-            the wall time of the decisions on the machine at hand.
+        check_cost_s: What each candidate return checked after the first adds to a
+            decision's latency, s (a check the quick screen turns away adds
+            nothing). ``robot-tt bench`` measures whether these costs cover the
+            wall time of the decisions on the machine at hand.
+        shot_check_cost_s: What such a check adds instead when it ends at its first
+            stage, the shot (no flight reaches the target), s.
         search_cost_s: What scoring every candidate return adds to a decision that
             searches for a new one, s (the candidates' drag-free shots, features and
             expected rewards, before the first check).
@@ -157,6 +160,7 @@ class AgentConfig:
     replan_tolerance_m: float = 0.003
     decision_latency_s: float = 0.020
     check_cost_s: float = 0.005
+    shot_check_cost_s: float = 0.002
     search_cost_s: float = 0.010
     search_backoff_max_s: float = 0.1
     freeze_before_s: float = 0.08
@@ -185,6 +189,7 @@ class AgentConfig:
         if not (
             self.decision_latency_s >= 0.0
             and self.check_cost_s >= 0.0
+            and self.shot_check_cost_s >= 0.0
             and self.search_cost_s >= 0.0
             and self.replan_tolerance_m >= 0.0
         ):
@@ -297,7 +302,7 @@ class AgentStats:
             the stroke's planning of one re-planning tick), ms: each must fit in its
             modelled latency for the model to be honest.
         latency_ms: The modelled latency of each of them, ms (``decision_latency_s``
-            plus ``check_cost_s`` per full check after the first).
+            plus its search's and checks' costs).
         refusals: Candidate strokes refused, by reason.
         limit_violations: Ticks with a joint past its position limit or its
             velocity limit (read at every agent tick), and servo windows whose
@@ -406,14 +411,17 @@ class _OutOfTimeError(Exception):
 
 class _Checks:
     """The modelled time of one decision's work: it takes effect at ``start_s`` (its
-    latency after it began) if it checks at most one candidate in full, and
-    ``cost_s`` later for each further full check (one the quick screen turns away
-    costs nothing)."""
+    latency after it began) if it checks at most one candidate, and later by the
+    cost of each further check: ``cost_s``, or ``shot_cost_s`` for one refused
+    because no shot reaches its target (one the quick screen turns away costs
+    nothing)."""
 
-    def __init__(self, start_s: float, cost_s: float) -> None:
+    def __init__(self, start_s: float, cost_s: float, shot_cost_s: float) -> None:
         self.start_s = start_s
         self._cost_s = cost_s
+        self._shot_cost_s = shot_cost_s
         self._full = 0
+        self._spent_s = 0.0
         self._extra_s = 0.0
 
     def add(self, cost_s: float) -> None:
@@ -422,17 +430,21 @@ class _Checks:
 
     def next_s(self) -> float:
         """When the next check, if done in full, is done: what it plans from, s."""
-        return self.start_s + self._extra_s + self._cost_s * self._full
+        return self.done_s + (self._cost_s if self._full else 0.0)
 
     def count(self, outcome: Stroke | Refusal) -> None:
         """Count a check by its outcome."""
-        if not (isinstance(outcome, Refusal) and outcome.reason is Reason.SCREENED):
-            self._full += 1
+        if isinstance(outcome, Refusal) and outcome.reason is Reason.SCREENED:
+            return
+        if self._full:
+            quick = isinstance(outcome, Refusal) and outcome.reason is Reason.NO_SHOT
+            self._spent_s += self._shot_cost_s if quick else self._cost_s
+        self._full += 1
 
     @property
     def done_s(self) -> float:
         """When the decision's work is done and takes effect, s."""
-        return self.start_s + self._extra_s + self._cost_s * max(self._full - 1, 0)
+        return self.start_s + self._extra_s + self._spent_s
 
 
 class RobotAgent:
@@ -598,7 +610,7 @@ class RobotAgent:
                 seen.add(key)
                 targets.append(StrokeTarget(xy.copy(), float(actions.speed_mps[i]), serve=True))
         targets.append(StrokeTarget(np.array([0.5, 0.0]), 0.0, serve=True))  # short, middle
-        checks = _Checks(effect, c.check_cost_s)
+        checks = _Checks(effect, c.check_cost_s, c.shot_check_cost_s)
         checks.add(c.search_cost_s)
         stroke: Stroke | Refusal = Refusal(Reason.NO_CANDIDATES)
         for target in targets[: c.serve_candidates]:
@@ -709,7 +721,7 @@ class RobotAgent:
             return
         track.last_plan_s = now
         t0 = time.perf_counter()
-        checks = _Checks(now + c.decision_latency_s, c.check_cost_s)
+        checks = _Checks(now + c.decision_latency_s, c.check_cost_s, c.shot_check_cost_s)
         searched = self._plan_ahead(now, track, checks, rng)
         track.busy_until_s = checks.done_s
         self._record(track, t0, checks.done_s - now, searched)

@@ -115,12 +115,11 @@ def test_one_return_per_ball_met_where_the_ball_really_is(
         decided_s, choice = chosen[0]
         stroke = choice.stroke
         assert 0.0 < stroke.impact_time_s - decided_s <= c.decide_margin_s + 1e-9
-        # Thinking costs time: the stroke starts after the decision latency, and each
-        # further return the search checked in full costs a check more.
+        # Thinking costs time: the stroke starts after the decision's latency, the base
+        # latency and the search's scoring at least, and more for each further check.
         latency_s = agent.track_summary().search_latency_ms[-1] / 1000.0
         assert stroke.plan.start_time_s == pytest.approx(decided_s + latency_s)
-        further = (latency_s - c.decision_latency_s - c.search_cost_s) / c.check_cost_s
-        assert further >= -1e-9 and abs(further - round(further)) < 1e-6
+        assert latency_s >= c.decision_latency_s + c.search_cost_s - 1e-12
         assert min(abs(stroke.hit_point_m[0] - x) for x in c.hitting_planes_x_m) < 1e-6
         # The tracker's prediction (and so the stroke) meets the real ball on the blade:
         # where the ball really crosses the plane lies within the blade's radius.
@@ -215,7 +214,7 @@ def test_a_search_that_checks_more_takes_longer_to_take_effect(
     through every switch (no joint faster than its velocity limit between ticks)."""
     starts = []
     for cost in (0.0, 0.012):
-        config = replace(AgentConfig(), check_cost_s=cost)
+        config = replace(AgentConfig(), check_cost_s=cost, shot_check_cost_s=cost)
         agent = RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.0, config)
         agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
         references: list[NDArray[np.float64]] = []
