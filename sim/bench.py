@@ -46,6 +46,9 @@ def _bare_step_rate(steps: int) -> tuple[float, float, float, float]:
     ball = BallState([1.4, 0.1, 0.3], [-5.0, 0.2, 1.0], [0.0, -50.0, 0.0])
     flight = round(0.4 / world.timestep_s)
     world.launch_ball(ball)
+    world.step(world.sync_steps)  # load the compiled kernels before any timing
+    world.step()
+    world.launch_ball(ball)
     start = time.perf_counter()
     world.bare_steps(steps)
     raw = steps / (time.perf_counter() - start)
@@ -197,7 +200,9 @@ class DecisionLatency:
         count: Decisions.
         modelled_latency_ms: The latency of a decision that checks one return in full
             (``AgentConfig.decision_latency_s``); ``p99_within_latency``: p99 <= it.
-        check_cost_ms: What each further full check adds (``AgentConfig.check_cost_s``).
+        check_cost_ms, shot_check_cost_ms, search_cost_ms: What each further check
+            adds, or one that ends at the shot, and a search's scoring
+            (``AgentConfig.check_cost_s``, ``shot_check_cost_s``, ``search_cost_s``).
         modelled_p99: p99 of the decisions' modelled latencies.
         over_model_share: Share of the decisions whose wall time exceeded their own
             modelled latency (the model is honest on this machine where it is 0).
@@ -212,6 +217,8 @@ class DecisionLatency:
     modelled_latency_ms: float
     p99_within_latency: bool
     check_cost_ms: float
+    shot_check_cost_ms: float
+    search_cost_ms: float
     modelled_p99: float
     over_model_share: float
     replan_period_ms: float
@@ -328,6 +335,8 @@ def run_bench(
             modelled_latency_ms=round(latency_ms, 3),
             p99_within_latency=bool(p99 <= latency_ms),
             check_cost_ms=round(1000.0 * agent.check_cost_s, 3),
+            shot_check_cost_ms=round(1000.0 * agent.shot_check_cost_s, 3),
+            search_cost_ms=round(1000.0 * agent.search_cost_s, 3),
             modelled_p99=round(float(np.percentile(modelled, 99)), 3),
             over_model_share=round(float(np.mean(d > modelled)), 4),
             replan_period_ms=round(1000.0 * agent.replan_every_s, 1),

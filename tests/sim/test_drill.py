@@ -37,7 +37,9 @@ def test_the_drill_returns_real_balls_within_the_limits(drill_keys: tuple[str, .
 
 def test_searches_that_find_nothing_back_off() -> None:
     balls = drill_balls(1, np.random.default_rng(5))
-    never = DrillConfig(agent=AgentConfig(max_checks=0))  # every search finds nothing
+    # Every search finds nothing, and costs only the base latency: without back-off the
+    # robot would search at every re-planning tick.
+    never = DrillConfig(agent=AgentConfig(max_checks=0, search_cost_s=0.0))
     backed_off = run_drill(balls, expert_weights(), seed=5, config=never)[0]
     every = DrillConfig(agent=replace(never.agent, search_backoff_max_s=0.0))  # every re-plan
     eager = run_drill(balls, expert_weights(), seed=5, config=every)[0]
@@ -57,4 +59,7 @@ def test_swapping_weights_moves_the_returns() -> None:
     for cell, wanted in (("long_forehand", (2, 2)), ("short_backhand", (0, 0))):
         cells = [ITTF_TABLE.cell_of(p) for p in landings[cell]]
         assert sum(c == wanted for c in cells) > len(cells) / 2, (cell, cells)  # most land there
-    assert landings["short_backhand"][:, 0].mean() < landings["long_forehand"][:, 0].mean() - 0.6
+    # On average the two land more than a cell's depth apart.
+    cell_depth = ITTF_TABLE.half_length_m / 3.0
+    short, long = landings["short_backhand"][:, 0].mean(), landings["long_forehand"][:, 0].mean()
+    assert short < long - cell_depth
