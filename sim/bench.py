@@ -79,14 +79,13 @@ def _play(points: int, seed: int) -> tuple[float, float, list[tuple[float, float
     setup = robot_vs_opponent(resolve_weights(DEFAULT)[0], "nice")
     rng = np.random.default_rng(seed)
     simulated = 0.0
-    searches: list[float] = []
     start = time.perf_counter()
     for k in range(points):
         server = Side.ROBOT if k % 2 == 0 else Side.OPPONENT
         simulated += play_rally(setup.world, setup.players, server, rng).duration_s
-        searches += setup.robot.agent.track_summary().search_ms[:1]
     wall = time.perf_counter() - start
     stats = setup.robot.stats
+    searches = list(stats.first_search_ms)
     return simulated, wall, list(zip(stats.decision_ms, stats.latency_ms, strict=True)), searches
 
 
@@ -198,8 +197,9 @@ class DecisionLatency:
         p50, p99, max: Of the wall times of every decision.
         first_search_p99: p99 of the wall times of the first searches for a stroke.
         count: Decisions.
-        modelled_latency_ms: The latency of a decision that checks one return in full
-            (``AgentConfig.decision_latency_s``); ``p99_within_latency``: p99 <= it.
+        modelled_latency_ms: The base latency of every decision (a re-plan's,
+            ``AgentConfig.decision_latency_s``); ``p99_within_latency``: p99 <= it (a
+            search may take longer: it is modelled to, see ``over_model_share``).
         check_cost_ms, shot_check_cost_ms, search_cost_ms: What each further check
             adds, or one that ends at the shot, and a search's scoring
             (``AgentConfig.check_cost_s``, ``shot_check_cost_s``, ``search_cost_s``).

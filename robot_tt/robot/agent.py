@@ -129,12 +129,12 @@ class AgentConfig:
         freeze_before_s: Stop re-planning this long before the impact, s.
         control_period_s: The joint servo's tick, s (1 kHz, as on the real arm).
         max_checks: Candidate returns tried per decision, best first.
-        max_out_of_time: A search gives up once this many of its candidates were
-            refused because the arm cannot get to the ball in time from where it
-            is (``late``, or past a position limit on the way): the other returns
-            of the same ball ask the same move of it, and seldom fare better (in
-            8 points against the nice opponent, no search found a stroke after
-            its first such refusal).
+        max_out_of_time: A search of one hitting plane gives up (and the next plane
+            is tried) once this many of its candidates were refused because the
+            arm cannot get to the ball in time from where it is (``late``, or past
+            a position limit on the way): the other returns of the same ball ask
+            the same move of it, and seldom fare better (in 8 points against the
+            nice opponent, no search found a stroke after its first such refusal).
         grid: The robot's candidate returns: two depths in each third of the
             court, and the bounce speeds it can give, slow ones included (from
             behind its end line a ball that drops into the short third bounces
@@ -303,6 +303,8 @@ class AgentStats:
             modelled latency for the model to be honest.
         latency_ms: The modelled latency of each of them, ms (``decision_latency_s``
             plus its search's and checks' costs).
+        first_search_ms: Wall time of each ball's first search for a stroke (a
+            serve's included), ms: the costliest decisions.
         refusals: Candidate strokes refused, by reason.
         limit_violations: Ticks with a joint past its position limit or its
             velocity limit (read at every agent tick), and servo windows whose
@@ -312,6 +314,7 @@ class AgentStats:
     decisions: int
     decision_ms: tuple[float, ...]
     latency_ms: tuple[float, ...]
+    first_search_ms: tuple[float, ...]
     refusals: Mapping[str, int]
     limit_violations: Mapping[str, int]
 
@@ -411,10 +414,10 @@ class _OutOfTimeError(Exception):
 
 class _Checks:
     """The modelled time of one decision's work: it takes effect at ``start_s`` (its
-    latency after it began) if it checks at most one candidate, and later by the
-    cost of each further check: ``cost_s``, or ``shot_cost_s`` for one refused
-    because no shot reaches its target (one the quick screen turns away costs
-    nothing)."""
+    latency after it began) plus any other work charged (:meth:`add`) if it checks
+    at most one candidate, and later by the cost of each further check:
+    ``cost_s``, or ``shot_cost_s`` for one refused because no shot reaches its
+    target (one the quick screen turns away costs nothing)."""
 
     def __init__(self, start_s: float, cost_s: float, shot_cost_s: float) -> None:
         self.start_s = start_s
@@ -496,6 +499,7 @@ class RobotAgent:
         self._strokes_this_rally = 0
         self._decision_ms: list[float] = []
         self._latency_ms: list[float] = []
+        self._first_search_ms: list[float] = []
         self._violations = {"position": 0, "velocity": 0}
         self._warm_up()
 
@@ -503,7 +507,8 @@ class RobotAgent:
         """Run the tracker and a serve's planning once before play, as a robot boots
         before a match: the first call of each compiled kernel loads it (numba's
         cache, or compiles it), which would otherwise cost a decision hundreds of
-        ms. Nothing of it is kept."""
+        ms. Its results are dropped (the IK's QP solver keeps its warm start, as
+        after any solve: the same for every agent, so play stays deterministic)."""
         tracker = BallTracker(TrackerConfig(measurement_sigma_m=self._measurement_sigma_m))
         for k in range(6):
             t = 0.005 * k
@@ -526,6 +531,7 @@ class RobotAgent:
             decisions=len(self._decision_ms),
             decision_ms=tuple(self._decision_ms),
             latency_ms=tuple(self._latency_ms),
+            first_search_ms=tuple(self._first_search_ms),
             refusals=refusals,
             limit_violations={**self._violations, "torque": self.servo.saturated},
         )
@@ -623,7 +629,7 @@ class RobotAgent:
                 break
         self._struck = False
         self._rally_state = RallyState.PLAYER_SERVE
-        self._record(track, start, checks.done_s - now_s, searched=False)
+        self._record(track, start, checks.done_s - now_s, searched=True)
         track.busy_until_s = checks.done_s
         if isinstance(stroke, Refusal):
             return None
@@ -735,6 +741,8 @@ class RobotAgent:
         self._decision_ms.append(spent_ms)
         self._latency_ms.append(latency_ms)
         if searched:
+            if not track.search_ms:
+                self._first_search_ms.append(spent_ms)
             track.search_ms.append(spent_ms)
             track.search_latency_ms.append(latency_ms)
 

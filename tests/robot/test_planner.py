@@ -99,11 +99,13 @@ def test_sampling_a_plan_at_once_equals_ruckig_at_every_time(
     before the start, inside (brakes included: moving starts) and after the end."""
     planner = JointPlanner(robot.limits)
     lim = robot.limits
-    checked = 0
-    for _ in range(30):
+    checked = braked = 0
+    for k in range(40):
+        # The last ten start faster than the limits allow: Ruckig brakes first.
+        fast = 1.4 if k >= 30 else 0.5
         start = JointState(
-            lim.lower + (lim.upper - lim.lower) * rng.uniform(0.2, 0.8, robot.nq),
-            lim.velocity * rng.uniform(-0.5, 0.5, robot.nq),
+            lim.lower + (lim.upper - lim.lower) * rng.uniform(0.3, 0.7, robot.nq),
+            lim.velocity * rng.uniform(-fast, fast, robot.nq),
             lim.acceleration * rng.uniform(-0.3, 0.3, robot.nq),
         )
         target = lim.lower + (lim.upper - lim.lower) * rng.uniform(0.1, 0.9, robot.nq)
@@ -123,4 +125,5 @@ def test_sampling_a_plan_at_once_equals_ruckig_at_every_time(
             assert np.allclose(v[i], s.velocity, atol=1e-9)
             assert np.allclose(a[i], s.acceleration, atol=1e-9)
         checked += 1
-    assert checked >= 15
+        braked += k >= 30
+    assert checked >= 15 and braked >= 3
