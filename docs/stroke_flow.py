@@ -69,7 +69,7 @@ BOXES = [
         "robot",
         "Striker.plan_stroke",
         "shot -> racket_for -> RacketIK (OSQP)\n-> Ruckig -> torque and table checks;\n"
-        "each full check after the first: + 5 ms,\nfrom where the arm will be then",
+        "search +10 ms, each further check +5 ms\n(no shot: 2 ms), from the arm's state then",
         7.5,
         5.85,
         3.6,
