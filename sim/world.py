@@ -881,7 +881,10 @@ class TableWorld:
         out: list[ContactEvent] = []
         half = 0.5 * self.timestep_s
         while self.data.time < end - half:
-            new = self.step()
+            # A sync period at a time (in chunks where no impact can happen), and no
+            # further than the end.
+            left = round((end - self.data.time) / self.timestep_s)
+            new = self.step(max(1, min(self.sync_steps, left)))
             out.extend(new)
             if any(e.surface in stop_surfaces for e in new):
                 break
