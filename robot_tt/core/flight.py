@@ -648,6 +648,17 @@ def _racket_kernel(v_in, v_want, w_in, contact, iterations):  # pragma: no cover
     return True, n, speed_n * n
 
 
+def _racket_contact(model: BallModel) -> tuple[float, float, float, float]:
+    """The racket impact's constants for the kernels: restitution, friction, the
+    ball's radius and inertia factor."""
+    return (
+        float(model.racket.restitution),
+        float(model.racket.friction),
+        float(model.ball.radius_m),
+        float(model.ball.inertia_factor),
+    )
+
+
 def racket_inversion(
     velocity_in_world_mps: FloatArray,
     velocity_out_world_mps: FloatArray,
@@ -664,12 +675,7 @@ def racket_inversion(
     already leaves as wanted (no stroke). Compiled; the reference is
     :func:`robot_tt.core.shooting.racket_for`'s description.
     """
-    contact = (
-        float(model.racket.restitution),
-        float(model.racket.friction),
-        float(model.ball.radius_m),
-        float(model.ball.inertia_factor),
-    )
+    contact = _racket_contact(model)
     ok, n, velocity = _racket_kernel(
         np.asarray(velocity_in_world_mps, dtype=float),
         np.asarray(velocity_out_world_mps, dtype=float),
@@ -715,12 +721,7 @@ def brush_residuals(
     the residuals of :func:`robot_tt.core.shooting.racket_with_spin`, through the
     racket impact of :func:`robot_tt.core.ball.impact`.
     """
-    contact = (
-        float(model.racket.restitution),
-        float(model.racket.friction),
-        float(model.ball.radius_m),
-        float(model.ball.inertia_factor),
-    )
+    contact = _racket_contact(model)
     return _brush_kernel(
         np.ascontiguousarray(xs, dtype=float),
         np.ascontiguousarray(frame, dtype=float),
