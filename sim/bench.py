@@ -303,6 +303,9 @@ def run_bench(
     """Every figure of the module's list (``match_games`` or ``evaluate_points`` 0: skip
     that figure)."""
     raw, stepped, chunked, dt = _bare_step_rate(steps)
+    # One untimed point first: on a fresh install the compiled kernels of the flight,
+    # the tracker and the players are built (and cached) on their first call.
+    _play(1, seed + 1)
     simulated, wall, decisions, searches = _play(points, seed)
     match = _match(match_games, match_points_to_win, seed) if match_games else None
     rate = _evaluate_rate(evaluate_points, seed) if evaluate_points else None

@@ -35,6 +35,7 @@ apply.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,10 +97,33 @@ class Flight:
     bounce_time_s: FloatArray
     net_clearance_m: FloatArray
     jacobian: FloatArray | None = None
+    crossings: PlaneCrossings | None = None
+
+
+@dataclass(frozen=True)
+class PlaneCrossings:
+    """Where the balls of a flight crossed planes ``x = const`` on their way (K planes;
+    :func:`fly`'s ``cross_x_m``): each exactly where a flight stopping at that plane
+    would have ended.
+
+    Attributes:
+        x_m: (K,) the planes' x, m.
+        position_world_m, velocity_world_mps, spin_world_radps: (N, K, 3) each ball
+            at each crossing (NaN where it did not cross).
+        time_s: (N, K) time of each crossing from the start, s (NaN: not crossed).
+        bounces: (N, K) table bounces before each crossing.
+    """
+
+    x_m: FloatArray
+    position_world_m: FloatArray
+    velocity_world_mps: FloatArray
+    spin_world_radps: FloatArray
+    time_s: FloatArray
+    bounces: NDArray[np.int_]
 
 
 # --- the compiled kernel -------------------------------------------------------------------
-# One ball at a time in scalars, compiled by numba (the only module that uses it): a
+# One ball at a time in scalars, compiled by numba: a
 # planner asks for thousands of single-ball flights per second, and numpy's per-call
 # overhead on 3-vectors cost 20 to 40 ms per shot. The arithmetic is written in the
 # order of the vectorised reference it replaced, so that results stay bit for bit.
@@ -344,7 +368,7 @@ def _partial_tangent(p, v, w, h, s, ds, dh, dp, dv, dw, dt, kd, km, g):  # pragm
 
 @njit(cache=True)
 def _fly_kernel(
-    p_all, v_all, w_all, physics, stop, out, bounce, b_count, b_time, jac
+    p_all, v_all, w_all, physics, stop, out, bounce, b_count, b_time, jac, marks, marked
 ):  # pragma: no cover
     """Fly each ball of (N, 3) ``p_all``, ``v_all``, ``w_all`` in place (see :func:`fly`).
 
@@ -357,6 +381,10 @@ def _fly_kernel(
     ``b_count`` (N,); ``b_time`` (N, B); ``jac`` (N, 10, 9): the derivatives of
     the end state (position, velocity, spin) and of the end time with respect
     to the start state, or (0, 10, 9) to skip them (they do not change the flight).
+    ``marks`` (K,): planes x = const whose crossings (in the stop's direction) are
+    recorded on the way without stopping, into ``marked`` (N, K, 11): position,
+    velocity, spin, time, bounces so far (NaN time: not crossed); each exactly what
+    a flight stopping at that plane ends with (without tangents).
     """
     kd, km, g, r, net_top, net_half_span, half_length, half_width = physics[:8]
     restitution, friction, alpha = physics[8:]
@@ -391,6 +419,24 @@ def _fly_kernel(
             if _sign(p[0]) * _sign(p1[0]) < 0.0:
                 sgn = _sign(p[0])
                 s_net = _crossing(sgn * p[0], sgn * v[0] * h, sgn * p1[0], sgn * v1[0] * h)
+            for k in range(marks.shape[0]):
+                if not np.isnan(marked[i, k, 9]):
+                    continue
+                d0 = direction * (marks[k] - p[0])
+                d1 = direction * (marks[k] - p1[0])
+                if not (d0 > 0.0 and d1 <= 0.0):
+                    continue
+                s_mark = _crossing(d0, -direction * v[0] * h, d1, -direction * v1[0] * h)
+                if not s_mark < s_table:
+                    continue  # a flight stopping there bounces first, and crosses later
+                if np.isfinite(s_net) and s_net <= s_mark:  # into the net first?
+                    y = _hermite(p[1], v[1] * h, p1[1], v1[1] * h, s_net)
+                    z = _hermite(p[2], v[2] * h, p1[2], v1[2] * h, s_net)
+                    if not abs(y) > net_half_span + r and z < net_top:
+                        continue
+                pm, vm = _rk4(p, v, w, s_mark * h, kd, km, g)
+                marked[i, k, :3], marked[i, k, 3:6], marked[i, k, 6:9] = pm, vm, w
+                marked[i, k, 9], marked[i, k, 10] = t + s_mark * h, count[i]
             s_plane = inf
             if has_stop > 0.0:
                 d0 = direction * (stop_x - p[0])  # > 0 before the crossing
@@ -591,7 +637,18 @@ def _launch_kernel(
         count = np.zeros(7, dtype=np.int64)
         b_time = np.full((7, max_bounces), np.nan)
         _fly_kernel(
-            p_all, v_all, w_all, physics, stop, out, bounce, count, b_time, np.empty((0, 10, 9))
+            p_all,
+            v_all,
+            w_all,
+            physics,
+            stop,
+            out,
+            bounce,
+            count,
+            b_time,
+            np.empty((0, 10, 9)),
+            np.empty(0),
+            np.empty((7, 0, 11)),
         )
         for k in range(7):
             _measured(mode, side, net_clearance, out, bounce[0], bounce[1], k, values[k])
@@ -857,6 +914,7 @@ def fly(
     dt_s: float = 0.01,
     table: TableGeometry = ITTF_TABLE,
     jacobian: bool = False,
+    cross_x_m: Sequence[float] = (),
 ) -> Flight:
     """Fly balls through up to ``max_bounces`` table bounces, or to the plane ``x = stop_x_m``.
 
@@ -874,6 +932,10 @@ def fly(
         jacobian: Also differentiate each flight (:attr:`Flight.jacobian`), by
             the variational equations of the same steps: the flight itself is
             the same to the bit either way.
+        cross_x_m: Planes ``x = const`` whose crossings (in the stop plane's
+            direction) are recorded on the way (:attr:`Flight.crossings`), each
+            to the bit what a flight stopping there ends with: one flight for
+            several planes.
 
     Returns:
         A :class:`Flight` (see :data:`OUTCOMES` for how each ball's flight ended).
@@ -889,7 +951,19 @@ def fly(
     physics = kernel_physics(model, table)
     stop = _stop(max_bounces, stop_x_m, stop_towards_negative_x, stop_at_apex, max_time_s, dt_s)
     jac = np.full((n if jacobian else 0, 10, 9), np.nan)
-    _fly_kernel(p, v, w, physics, stop, out, bounce, count, b_time, jac)
+    marks = np.array(cross_x_m, dtype=float).reshape(-1)
+    marked = np.full((n, len(marks), 11), np.nan)
+    _fly_kernel(p, v, w, physics, stop, out, bounce, count, b_time, jac, marks, marked)
+    crossings = None
+    if len(marks):
+        crossings = PlaneCrossings(
+            x_m=marks,
+            position_world_m=marked[..., :3],
+            velocity_world_mps=marked[..., 3:6],
+            spin_world_radps=marked[..., 6:9],
+            time_s=marked[..., 9],
+            bounces=np.nan_to_num(marked[..., 10]).astype(int),
+        )
     return Flight(
         outcome=out[:, 0].astype(int),
         end=BallState(p, v, w),
@@ -903,6 +977,7 @@ def fly(
         bounce_time_s=b_time,
         net_clearance_m=out[:, 2].copy(),
         jacobian=jac if jacobian else None,
+        crossings=crossings,
     )
 
 
@@ -922,7 +997,20 @@ def transition_kernel(x, duration, physics, max_bounces, dt, jac):  # pragma: no
     b_time = np.full((1, max_bounces), np.nan)
     sens = np.empty((1, 10, 9))
     stop = (float(max_bounces), 0.0, 0.0, -1.0, 0.0, duration, dt)
-    _fly_kernel(p_all, v_all, w_all, physics, stop, out, bounce, count, b_time, sens)
+    _fly_kernel(
+        p_all,
+        v_all,
+        w_all,
+        physics,
+        stop,
+        out,
+        bounce,
+        count,
+        b_time,
+        sens,
+        np.empty(0),
+        np.empty((1, 0, 11)),
+    )
     p, v, w, d = p_all[0], v_all[0], w_all[0], sens[0]
     if out[0, 0] != TIME:
         # It stopped early: it flies on for the time left, through nothing, in one step

@@ -819,8 +819,7 @@ class RobotAgent:
         tracker = track.tracker
         planes = c.hitting_planes_x_m if plane_x_m is None else (plane_x_m,)
         ranked: list[tuple[float, float, Crossing, bool]] = []
-        for x in planes:
-            crossing = tracker.predict_crossing(x)
+        for x, crossing in zip(planes, tracker.predict_crossings(planes), strict=True):
             if crossing is None:
                 continue
             miss = abs(float(crossing.position_world_m[2]) - c.hitting_height_m)

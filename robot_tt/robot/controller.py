@@ -127,11 +127,11 @@ class JointServo:
         saturation count."""
         ticks = max(1, int(np.ceil((end_time_s - start_time_s) / self.period_s - 1e-6)))
         n = self.robot.nq
-        pos, vel, ff = np.empty((ticks, n)), np.empty((ticks, n)), np.empty((ticks, n))
+        pos, vel, acc = np.empty((ticks, n)), np.empty((ticks, n)), np.empty((ticks, n))
         for k in range(ticks):
             s = reference.at(start_time_s + k * self.period_s)
-            pos[k], vel[k] = s.position, s.velocity
-            ff[k] = self.robot.inverse_dynamics(s.position, s.velocity, s.acceleration)
+            pos[k], vel[k], acc[k] = s.position, s.velocity, s.acceleration
+        ff = self.robot.inverse_dynamics_many(pos, vel, acc)
         out = ServoSetpoints(
             start_time_s, self.period_s, pos, vel, ff, self.stiffness, self.damping
         )

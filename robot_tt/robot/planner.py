@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
 
@@ -178,33 +179,58 @@ def _integrate(
     t: FloatArray, duration_s: float, pieces: _Pieces
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Ruckig's ``Trajectory.at_time`` at the plan times ``t`` (N,), all at once, with
-    its arithmetic in its order: the step each joint is in at each time, and the
-    constant-jerk integration from that step's start."""
-    x = t[:, None] * np.ones(pieces.t_sum.shape[0])  # (N, D): the time into each joint
-    braking = x < pieces.brake_s
-    second = x >= pieces.brake_t[:, 0]
-    bx = np.where(second, x - pieces.brake_t[:, 0], x)
-    x = np.where(pieces.brake_s > 0.0, x - pieces.brake_s, x)
-    step = (x[:, :, None] >= pieces.t_sum[None, :, :]).sum(axis=2)  # upper bound, (N, D)
-    done = step == 7
-    before = np.concatenate([np.zeros((pieces.t_sum.shape[0], 1)), pieces.t_sum], axis=1)
-    joints = np.arange(pieces.t_sum.shape[0])
-    x = x - before[joints, step]  # the last step: the time past the profile's end
-    p0, v0, a0, j = (pieces.pvaj[k][joints, step] for k in range(4))
-    j = np.where(done, 0.0, j)
-    bstep = second.astype(int)
-    bp, bv, ba, bj = (pieces.brake_pvaj[k][joints, bstep] for k in range(4))
-    x = np.where(braking, bx, x)
-    p0, v0, a0, j = (np.where(braking, b, m) for b, m in ((bp, p0), (bv, v0), (ba, a0), (bj, j)))
-    end = t >= duration_s  # past the end: from the end state, its time past the profile
-    if end.any():
-        tail = t[end, None] - (pieces.brake_s + pieces.t_sum[:, 6])
-        x[end] = tail
-        p0[end], v0[end], a0[end] = (pieces.pvaj[k][:, 7] for k in range(3))
-        j[end] = 0.0
-    q = p0 + x * (v0 + x * (a0 / 2 + x * j / 6))
-    v = v0 + x * (a0 + x * j / 2)
-    a = a0 + x * j
+    its arithmetic in its order (compiled: :func:`_integrate_kernel`)."""
+    return _integrate_kernel(
+        np.ascontiguousarray(t, dtype=float),
+        float(duration_s),
+        pieces.brake_s,
+        pieces.brake_t,
+        pieces.brake_pvaj,
+        pieces.t_sum,
+        pieces.pvaj,
+    )
+
+
+@njit(cache=True)
+def _integrate_kernel(
+    t: FloatArray,
+    duration_s: float,
+    brake_s: FloatArray,
+    brake_t: FloatArray,
+    brake_pvaj: FloatArray,
+    t_sum: FloatArray,
+    pvaj: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """For each time and joint: the step it is in (the brake's two, the profile's
+    seven, or the end held), and the constant-jerk integration from that step's start."""
+    n, dofs = t.shape[0], t_sum.shape[0]
+    q, v, a = np.empty((n, dofs)), np.empty((n, dofs)), np.empty((n, dofs))
+    for i in range(n):
+        ti = t[i]
+        for d in range(dofs):
+            if ti >= duration_s:  # past the end: from the end state, its time past the profile
+                x = ti - (brake_s[d] + t_sum[d, 6])
+                p0, v0, a0, j = pvaj[0, d, 7], pvaj[1, d, 7], pvaj[2, d, 7], 0.0
+            elif ti < brake_s[d]:  # in the brake: its first or second step
+                k = 1 if ti >= brake_t[d, 0] else 0
+                x = ti - brake_t[d, 0] if k == 1 else ti
+                p0, v0 = brake_pvaj[0, d, k], brake_pvaj[1, d, k]
+                a0, j = brake_pvaj[2, d, k], brake_pvaj[3, d, k]
+            else:
+                x = ti - brake_s[d] if brake_s[d] > 0.0 else ti
+                step = 0
+                for k in range(7):
+                    if x >= t_sum[d, k]:
+                        step += 1
+                if step > 0:
+                    x = x - t_sum[d, step - 1]
+                else:
+                    x = x - 0.0
+                p0, v0, a0 = pvaj[0, d, step], pvaj[1, d, step], pvaj[2, d, step]
+                j = 0.0 if step == 7 else pvaj[3, d, step]
+            q[i, d] = p0 + x * (v0 + x * (a0 / 2 + x * j / 6))
+            v[i, d] = v0 + x * (a0 + x * j / 2)
+            a[i, d] = a0 + x * j
     return q, v, a
 
 

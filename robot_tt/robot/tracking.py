@@ -32,6 +32,7 @@ that imports filterpy.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,7 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
 from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState
-from robot_tt.core.flight import PLANE, fly, kernel_physics, transition_kernel
+from robot_tt.core.flight import fly, kernel_physics, transition_kernel
 from robot_tt.core.geometry import ITTF_TABLE
 
 _N = 9  # state: position, velocity, spin
@@ -453,36 +454,60 @@ class BallTracker:
         transform, spin included) through the flight, table bounces included.
         None if no track is running or the mean does not reach the plane.
         """
+        return self.predict_crossings((x_plane_m,), towards_negative_x, max_time_s)[0]
+
+    def predict_crossings(
+        self,
+        planes_x_m: Sequence[float],
+        towards_negative_x: bool = True,
+        max_time_s: float = 2.0,
+    ) -> list[Crossing | None]:
+        """:meth:`predict_crossing` of each plane, from one flight of the sigma points
+        through them all (each crossing the same to the bit as its own prediction)."""
         if self._time is None:
-            return None
+            return [None] * len(planes_x_m)
         points = self._sigma.sigma_points(self._x, self._p)
         weights = self._sigma.Wm
         ball = BallState(points[:, :3], points[:, 3:6], points[:, 6:])
+        planes = [float(x) for x in planes_x_m]
+        # The flight stops at the last plane on the way (in the ball's direction).
+        last = min(planes) if towards_negative_x else max(planes)
         f = fly(
             ball,
             self.config.model,
             max_bounces=2,
-            stop_x_m=x_plane_m,
+            stop_x_m=last,
             stop_towards_negative_x=towards_negative_x,
             max_time_s=max_time_s,
+            cross_x_m=planes,
         )
-        if f.outcome[0] != PLANE:
-            return None
-        ok = f.outcome == PLANE
-        w = np.where(ok, weights, 0.0)
-        w = w / w.sum() if w.sum() > 0 else weights
-        pos, vel, t = f.end.position_world_m, f.end.velocity_world_mps, f.end_time_s
-        mean_p, mean_t = pos[0], float(t[0])  # the mean's own flight: sigma points can miss
-        dp = np.where(ok[:, None], pos - mean_p, 0.0)
-        cov = (w[:, None] * dp).T @ dp
-        dt = np.where(ok, t - mean_t, 0.0)
-        return Crossing(
-            time_s=self._time + mean_t,
-            position_world_m=mean_p.copy(),
-            velocity_world_mps=vel[0].copy(),
-            position_covariance=cov,
-            time_sigma_s=float(np.sqrt(max(float(w @ dt**2), 0.0))),
-            bounces=int(f.bounces[0]),
-            spin_world_radps=f.end.spin_world_radps[0].copy(),
-            bounce_x_m=tuple(float(b) for b in f.bounce_position_world_m[0, : f.bounces[0], 0]),
-        )
+        assert f.crossings is not None
+        c = f.crossings
+        out: list[Crossing | None] = []
+        for k in range(len(planes)):
+            t = c.time_s[:, k]
+            ok = ~np.isnan(t)
+            if not ok[0]:  # the mean does not reach the plane
+                out.append(None)
+                continue
+            w = np.where(ok, weights, 0.0)
+            w = w / w.sum() if w.sum() > 0 else weights
+            pos = c.position_world_m[:, k]
+            mean_p, mean_t = pos[0], float(t[0])  # the mean's own flight: sigma points can miss
+            dp = np.where(ok[:, None], pos - mean_p, 0.0)
+            cov = (w[:, None] * dp).T @ dp
+            dt = np.where(ok, t - mean_t, 0.0)
+            bounces = int(c.bounces[0, k])
+            out.append(
+                Crossing(
+                    time_s=self._time + mean_t,
+                    position_world_m=mean_p.copy(),
+                    velocity_world_mps=c.velocity_world_mps[0, k].copy(),
+                    position_covariance=cov,
+                    time_sigma_s=float(np.sqrt(max(float(w @ dt**2), 0.0))),
+                    bounces=bounces,
+                    spin_world_radps=c.spin_world_radps[0, k].copy(),
+                    bounce_x_m=tuple(float(b) for b in f.bounce_position_world_m[0, :bounces, 0]),
+                )
+            )
+        return out

@@ -91,6 +91,35 @@ def test_stop_plane_and_time_match_the_reference(rng: np.random.Generator) -> No
     assert np.linalg.norm(timed.end.position_world_m[0] - ref_t.state.position_world_m) < 1e-6
 
 
+def test_crossings_on_the_way_are_the_flights_stopped_there(rng: np.random.Generator) -> None:
+    # Incoming balls (towards the robot, some bouncing before the planes, some into the
+    # net or slow enough to time out), planes close enough that a fast ball crosses two
+    # in one step: each recorded crossing is, to the bit, a flight stopped at its plane.
+    n = 300
+    p = np.column_stack(
+        [rng.uniform(0.3, 1.4, n), rng.uniform(-0.6, 0.6, n), rng.uniform(0.05, 0.5, n)]
+    )
+    v = np.column_stack([rng.uniform(-16, -2, n), rng.uniform(-1, 1, n), rng.uniform(-3, 3, n)])
+    balls = BallState(p, v, rng.normal(0.0, 100.0, (n, 3)))
+    planes = (-1.35, -1.4, -1.45, -1.55, -0.2)
+    f = fly(balls, max_bounces=2, stop_x_m=-1.55, max_time_s=1.5, cross_x_m=planes)
+    c = f.crossings
+    assert c is not None and c.time_s.shape == (n, len(planes))
+    for k, x in enumerate(planes):
+        alone = fly(balls, max_bounces=2, stop_x_m=x, max_time_s=1.5)
+        crossed = alone.outcome == PLANE
+        assert np.array_equal(crossed, ~np.isnan(c.time_s[:, k]))
+        assert np.array_equal(c.time_s[crossed, k], alone.end_time_s[crossed])
+        assert np.array_equal(c.position_world_m[crossed, k], alone.end.position_world_m[crossed])
+        assert np.array_equal(
+            c.velocity_world_mps[crossed, k], alone.end.velocity_world_mps[crossed]
+        )
+        assert np.array_equal(c.spin_world_radps[crossed, k], alone.end.spin_world_radps[crossed])
+        assert np.array_equal(c.bounces[crossed, k], alone.bounces[crossed])
+        assert crossed.sum() > 50 and (~crossed).sum() > 10
+    assert (c.bounces[:, 0] == 1).sum() > 50 and (c.bounces[:, 0] == 0).sum() > 10
+
+
 def test_net_clearance_is_the_height_over_the_net_top() -> None:
     # A slow lob straight over the middle of the net, in vacuum: the parabola's height.
     vacuum = replace(DEFAULT_BALL_MODEL, drag_coefficient=0.0, magnus_coefficient=0.0)
