@@ -11,9 +11,9 @@ integration error stays below a micrometre) and finds each crossing on the
 step's cubic Hermite interpolant, then lands on it with an exact partial RK4
 step. Bounces follow the model's :func:`robot_tt.core.ball.impact` on the table.
 
-The flight runs one ball at a time in scalar code compiled by numba (this is
-the only module that uses numba; the first call in a fresh checkout compiles
-it, about ten seconds, and later runs load it from the cache): about 40 us
+The flight runs one ball at a time in scalar code compiled by numba (the
+first call in a fresh checkout compiles it, about ten seconds, and later runs
+load it from the cache): about 40 us
 per flight against 10 ms for the vectorised numpy loop it replaced, with the
 same arithmetic in the same order, so the results are the same to the bit.
 The two solvers a stroke plan calls for every candidate return are compiled
@@ -42,7 +42,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallModelError, BallState
 from robot_tt.core.geometry import ITTF_TABLE, TableGeometry
 
 FloatArray = NDArray[np.float64]
@@ -79,6 +79,8 @@ class Flight:
         net_clearance_m: (N,) height of the ball's lowest point above the net top
             where it crossed the net line (NaN if it did not cross, or crossed
             beside the posts).
+        crossings: With ``fly(..., cross_x_m=...)``, where each ball crossed those
+            planes on its way (:class:`PlaneCrossings`), else None.
         jacobian: (N, 10, 9) with ``fly(..., jacobian=True)``, else None: the
             derivatives of each ball's end state (position, velocity, spin; rows
             0 to 8) and of its end time (row 9) with respect to its start state
@@ -111,7 +113,7 @@ class PlaneCrossings:
         position_world_m, velocity_world_mps, spin_world_radps: (N, K, 3) each ball
             at each crossing (NaN where it did not cross).
         time_s: (N, K) time of each crossing from the start, s (NaN: not crossed).
-        bounces: (N, K) table bounces before each crossing.
+        bounces: (N, K) table bounces before each crossing (0 where not crossed).
     """
 
     x_m: FloatArray
@@ -428,7 +430,7 @@ def _fly_kernel(
                     continue
                 s_mark = _crossing(d0, -direction * v[0] * h, d1, -direction * v1[0] * h)
                 if not s_mark < s_table:
-                    continue  # a flight stopping there bounces first, and crosses later
+                    continue  # a flight stopping there bounces first (and may cross later)
                 if np.isfinite(s_net) and s_net <= s_mark:  # into the net first?
                     y = _hermite(p[1], v[1] * h, p1[1], v1[1] * h, s_net)
                     z = _hermite(p[2], v[2] * h, p1[2], v1[2] * h, s_net)
@@ -935,7 +937,8 @@ def fly(
         cross_x_m: Planes ``x = const`` whose crossings (in the stop plane's
             direction) are recorded on the way (:attr:`Flight.crossings`), each
             to the bit what a flight stopping there ends with: one flight for
-            several planes.
+            several planes. They need a stop plane, none beyond it, and no
+            ``stop_at_apex``.
 
     Returns:
         A :class:`Flight` (see :data:`OUTCOMES` for how each ball's flight ended).
@@ -952,6 +955,13 @@ def fly(
     stop = _stop(max_bounces, stop_x_m, stop_towards_negative_x, stop_at_apex, max_time_s, dt_s)
     jac = np.full((n if jacobian else 0, 10, 9), np.nan)
     marks = np.array(cross_x_m, dtype=float).reshape(-1)
+    if len(marks):
+        ahead = -1.0 if stop_towards_negative_x else 1.0
+        if stop_x_m is None or stop_at_apex or np.any(ahead * (marks - stop_x_m) > 0.0):
+            raise BallModelError(
+                "planes crossed on the way need a stop plane at or beyond them all "
+                "and no stop at the apex"
+            )
     marked = np.full((n, len(marks), 11), np.nan)
     _fly_kernel(p, v, w, physics, stop, out, bounce, count, b_time, jac, marks, marked)
     crossings = None

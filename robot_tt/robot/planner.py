@@ -81,7 +81,7 @@ class Plan:
     def sample(self, times_s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """The planned positions, velocities and accelerations (each (N, joints)) at
         absolute times (N,), held at the end after it: :meth:`at` at every time, in
-        one vectorised evaluation of the profiles' closed form (each joint's jerk
+        one compiled evaluation of the profiles' closed form (each joint's jerk
         is constant between its knots)."""
         t = np.clip(np.asarray(times_s, dtype=float) - self.start_time_s, 0.0, self.duration_s)
         pieces = self._pieces()
@@ -200,7 +200,7 @@ def _integrate_kernel(
     brake_pvaj: FloatArray,
     t_sum: FloatArray,
     pvaj: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray]:  # pragma: no cover - compiled
     """For each time and joint: the step it is in (the brake's two, the profile's
     seven, or the end held), and the constant-jerk integration from that step's start."""
     n, dofs = t.shape[0], t_sum.shape[0]

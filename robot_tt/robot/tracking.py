@@ -19,12 +19,13 @@ contact. Each detection is gated by its Mahalanobis distance before the
 update (a gross outlier is rejected, not averaged in; the update itself is
 the Joseph form); a non-finite one is rejected outright; gaps are bridged by
 prediction, and a track that keeps rejecting detections or has not seen one
-for too long starts over. :meth:`BallTracker.predict_crossing` flies the
-estimate and its uncertainty (by sigma points) to a hitting plane.
+for too long starts over. :meth:`BallTracker.predict_crossings` flies the
+estimate and its uncertainty (by sigma points) once past all hitting planes,
+recording each crossing on the way.
 
 A detection's whole filter step (flight, Jacobian, covariance, gate and
 update) is one compiled call (numba, like the flight it calls): a few
-microseconds, at the camera's 200 Hz. The prediction to a hitting plane is an
+microseconds, at the camera's 200 Hz. The prediction to the hitting planes is an
 unscented transform on filterpy's sigma points; this module is the only one
 that imports filterpy.
 """
@@ -464,7 +465,7 @@ class BallTracker:
     ) -> list[Crossing | None]:
         """:meth:`predict_crossing` of each plane, from one flight of the sigma points
         through them all (each crossing the same to the bit as its own prediction)."""
-        if self._time is None:
+        if self._time is None or not len(planes_x_m):
             return [None] * len(planes_x_m)
         points = self._sigma.sigma_points(self._x, self._p)
         weights = self._sigma.Wm

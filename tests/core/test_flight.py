@@ -7,7 +7,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallState, Plane, fly_to_plane, propagate
+from robot_tt.core.ball import (
+    DEFAULT_BALL_MODEL,
+    BallModelError,
+    BallState,
+    Plane,
+    fly_to_plane,
+    propagate,
+)
 from robot_tt.core.contact import Surface
 from robot_tt.core.flight import APEX, BOUNCED, NET, OFF_TABLE, PLANE, TIME, fly, transition
 
@@ -101,7 +108,7 @@ def test_crossings_on_the_way_are_the_flights_stopped_there(rng: np.random.Gener
     )
     v = np.column_stack([rng.uniform(-16, -2, n), rng.uniform(-1, 1, n), rng.uniform(-3, 3, n)])
     balls = BallState(p, v, rng.normal(0.0, 100.0, (n, 3)))
-    planes = (-1.35, -1.4, -1.45, -1.55, -0.2)
+    planes = (-1.35, -1.4, -1.45, -1.55, -0.2, -0.05, 0.0)  # 0: the net line itself
     f = fly(balls, max_bounces=2, stop_x_m=-1.55, max_time_s=1.5, cross_x_m=planes)
     c = f.crossings
     assert c is not None and c.time_s.shape == (n, len(planes))
@@ -118,6 +125,10 @@ def test_crossings_on_the_way_are_the_flights_stopped_there(rng: np.random.Gener
         assert np.array_equal(c.bounces[crossed, k], alone.bounces[crossed])
         assert crossed.sum() > 50 and (~crossed).sum() > 10
     assert (c.bounces[:, 0] == 1).sum() > 50 and (c.bounces[:, 0] == 0).sum() > 10
+    with pytest.raises(BallModelError):  # a plane beyond the stop is never reached
+        fly(balls, stop_x_m=-1.4, cross_x_m=(-1.45,))
+    with pytest.raises(BallModelError):
+        fly(balls, stop_x_m=-1.55, stop_at_apex=True, cross_x_m=(-1.45,))
 
 
 def test_net_clearance_is_the_height_over_the_net_top() -> None:

@@ -106,6 +106,36 @@ def test_a_noise_free_camera_converges_to_the_truth(rng: np.random.Generator) ->
     assert tracker.bounces == 0 and not np.any(tracker.spin_world_radps)
 
 
+def test_one_prediction_for_several_planes_is_each_planes_own(
+    rng: np.random.Generator,
+) -> None:
+    # The agent predicts all its hitting planes from one flight of the sigma points:
+    # each crossing is the one-plane prediction's, to the bit (a plane behind the ball
+    # gives None in both).
+    planes = (-1.35, -1.45, -1.55, -1.65, 0.5)
+    for _ in range(3):
+        ball, t_bounce = spun_incoming(rng)
+        tracker = track(ball, CameraConfig(), rng, t_bounce - 0.05)
+        together = tracker.predict_crossings(planes)
+        for x, crossing in zip(planes, together, strict=True):
+            alone = tracker.predict_crossing(x)
+            assert (crossing is None) == (alone is None)
+            if alone is None or crossing is None:
+                continue
+            assert crossing.time_s == alone.time_s and crossing.bounces == alone.bounces
+            assert crossing.bounce_x_m == alone.bounce_x_m
+            assert crossing.time_sigma_s == alone.time_sigma_s
+            for a, b in (
+                (crossing.position_world_m, alone.position_world_m),
+                (crossing.velocity_world_mps, alone.velocity_world_mps),
+                (crossing.spin_world_radps, alone.spin_world_radps),
+                (crossing.position_covariance, alone.position_covariance),
+            ):
+                assert np.array_equal(a, b)
+        assert together[0] is not None and together[-1] is None
+    assert tracker.predict_crossings(()) == []
+
+
 def test_the_spin_is_estimated_from_the_flight(rng: np.random.Generator) -> None:
     # A camera sees no spin, but the Magnus force bends the flight and the table's
     # friction turns the bounce: with the default camera the spin predicted at the
