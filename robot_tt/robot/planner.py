@@ -222,10 +222,8 @@ def _integrate_kernel(
                 for k in range(7):
                     if x >= t_sum[d, k]:
                         step += 1
-                if step > 0:
+                if step > 0:  # the time into its step (the last: past the profile's end)
                     x = x - t_sum[d, step - 1]
-                else:
-                    x = x - 0.0
                 p0, v0, a0 = pvaj[0, d, step], pvaj[1, d, step], pvaj[2, d, step]
                 j = 0.0 if step == 7 else pvaj[3, d, step]
             q[i, d] = p0 + x * (v0 + x * (a0 / 2 + x * j / 6))
