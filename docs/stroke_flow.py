@@ -44,10 +44,11 @@ BOXES = [
     (
         "tracker",
         "robot",
-        "BallTracker.update / predict_crossing",
+        "BallTracker.update / predict_crossings",
         "EKF on position, velocity and spin: one compiled (numba) step per detection;\n"
-        "sigma points (filterpy) to each hitting plane; decide once legal, sharp and\n"
-        "<= 0.7 s ahead, re-plan every 20 ms: a decision at t takes effect at t + 20 ms",
+        "sigma points (filterpy) in one flight past all hitting planes; decide once\n"
+        "legal, sharp and <= 0.7 s ahead, re-plan every 20 ms: a decision at t takes\n"
+        "effect at t + 20 ms",
         5.0,
         7.7,
         7.6,
