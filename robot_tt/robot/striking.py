@@ -253,6 +253,9 @@ class Striker:
         slide = robot.joint_names.index("gantry_x")
         self._slide = slide
         self._wrist = np.array([robot.joint_names.index(f"panda_joint{k}") for k in (5, 6, 7)])
+        self._slow_arm = np.array(
+            [robot.joint_names.index(f"panda_joint{k}") for k in (1, 2, 3, 4)]
+        )
         seed = robot.neutral()
         seed[0], seed[slide] = 0.0, config.strike_slide_m
         facing = np.array([1.0, 0.0, 0.0])
@@ -311,26 +314,42 @@ class Striker:
         q: ArrayLike,
         blade_velocity_mps: ArrayLike,
         fixed: dict[int, float] | None = None,
+        prior: FloatArray | None = None,
     ) -> FloatArray:
         """The joint velocity giving the blade centre ``blade_velocity_mps`` at ``q``.
 
-        The least-norm solution in a metric of the acceleration limits (each
-        joint contributes in proportion to the square of its acceleration
-        limit: a joint that speeds up slowly needs a long run-up for its
-        share, so the gantry's axes carry the pace and the shoulder little;
-        weighting by the speed limits instead left more strokes late). Joints
-        in ``fixed`` (index: velocity) keep the given velocity and the others
-        make up the rest.
+        The solution nearest ``prior`` (default: standing still) in a metric of
+        the acceleration limits (each joint contributes in proportion to the
+        square of its acceleration limit: a joint that speeds up slowly needs
+        a long run-up for its share, so the gantry's axes carry the pace and
+        the shoulder little; weighting by the speed limits instead left more
+        strokes late). A stroke's prior is the shoulder's and elbow's average
+        speed on their way to the impact: nearest that, no slow joint has to
+        turn back to arrive (a shoulder that must arrive moving against its
+        way there overshoots and comes back, which made high balls late half
+        a second ahead). Joints in ``fixed`` (index: velocity) keep the given
+        velocity and the others make up the rest.
         """
         jac = self.robot.racket_jacobian(q)[:3]
         w2 = self._weights2.copy()
-        qd = np.zeros(self.robot.nq)
-        want = np.asarray(blade_velocity_mps, dtype=float).copy()
+        qd = np.zeros(self.robot.nq) if prior is None else np.asarray(prior, dtype=float).copy()
         for j, v in (fixed or {}).items():
             qd[j], w2[j] = v, 0.0
-            want -= jac[:, j] * v
+        want = np.asarray(blade_velocity_mps, dtype=float) - jac @ qd
         gram = (jac * w2) @ jac.T + 1e-9 * np.eye(3)
         return qd + w2 * (jac.T @ np.linalg.solve(gram, want))
+
+    def _approach_speed(self, q: FloatArray, now: JointState, arrive_in_s: float) -> FloatArray:
+        """The prior of a stroke's impact velocity: each of the shoulder's and the elbow's
+        joints at its average speed on its way from ``now`` to ``q``, within half its
+        speed limit (the gantry's run-up is planned for it; the wrist, quick, is left
+        free to make the late corrections)."""
+        prior = np.zeros_like(q)
+        if arrive_in_s > 0.0:
+            j = self._slow_arm
+            cap = 0.5 * self.robot.limits.velocity[j]
+            prior[j] = np.clip((q[j] - now.position[j]) / arrive_in_s, -cap, cap)
+        return prior
 
     def screen(
         self, ball_position_m: ArrayLike, ball_velocity_mps: ArrayLike, target: StrokeTarget
@@ -420,6 +439,7 @@ class Striker:
                 ik.q,
                 racket.velocity_world_mps,
                 {j: float(previous.qd_impact[j]) for j in gantry} if previous is not None else None,
+                prior=self._approach_speed(ik.q, now, arrive_in),
             )
             if np.any(np.abs(qd) > c.velocity_fraction * lim.velocity):
                 refused = self._refuse(Refusal(Reason.TOO_FAST))

@@ -225,10 +225,17 @@ def test_a_search_that_checks_more_takes_longer_to_take_effect(
         decided_s, choice = chosen[0]
         summary = agent.track_summary()
         for latency in summary.search_latency_ms:
+            # One search per hitting plane tried (a first decision falls back to the
+            # other planes), each with its scoring and its checks after the first.
             base = config.decision_latency_s + config.search_cost_s
-            further = (latency / 1000.0 - base) / max(cost, 1e-12)
             assert latency / 1000.0 >= base - 1e-12
-            assert cost == 0.0 or abs(further - round(further)) < 1e-6
+            if cost > 0.0:
+                work = latency / 1000.0 - config.decision_latency_s
+                whole = [
+                    (work - m * config.search_cost_s) / cost
+                    for m in range(1, len(config.hitting_planes_x_m) + 1)
+                ]
+                assert any(w >= -1e-6 and abs(w - round(w)) < 1e-6 for w in whole), latency
         start = choice.stroke.plan.start_time_s
         assert start == pytest.approx(decided_s + summary.search_latency_ms[-1] / 1000.0)
         starts.append(start - decided_s)

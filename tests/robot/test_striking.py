@@ -215,3 +215,28 @@ def test_a_late_correction_only_turns_the_wrist(striker: Striker) -> None:
     far = hit + np.array([0.0, 0.1, 0.0])
     refused = striker.correct_stroke(stroke, stroke.plan.at(now), now, far, v_in, w_in)
     assert isinstance(refused, Refusal) and refused.reason is Reason.UNREACHABLE
+
+
+def test_the_impact_velocity_is_the_one_nearest_its_prior(
+    striker: Striker, robot: RobotModel, rng: np.random.Generator
+) -> None:
+    """It gives the blade its velocity exactly, and of all joint velocities that do, it
+    is the nearest to the prior (each joint's speed on its way there) in the metric
+    of the acceleration limits: a slow joint is not made to arrive turning back."""
+    q = striker.ready_posture(0.2)
+    q[1] = StrikerConfig().strike_slide_m
+    jac = robot.racket_jacobian(q)[:3]
+    metric = 1.0 / robot.limits.acceleration**2
+    null = np.linalg.svd(jac)[2][3:]  # joint velocities that leave the blade still
+    for _ in range(20):
+        blade = rng.uniform([1.0, -1.0, -0.5], [4.0, 1.0, 1.5])
+        prior = rng.normal(0.0, 0.5, robot.nq)
+        qd = striker.impact_velocity(q, blade, prior=prior)
+        assert np.allclose(jac @ qd, blade, atol=1e-6)
+        best = float((qd - prior) ** 2 @ metric)
+        for _ in range(10):
+            other = qd + null.T @ rng.normal(0.0, 0.3, null.shape[0])
+            assert np.allclose(jac @ other, blade, atol=1e-6)
+            assert float((other - prior) ** 2 @ metric) >= best - 1e-9
+    still = striker.impact_velocity(q, jac @ prior, prior=prior)  # the prior already fits
+    assert np.allclose(still, prior, atol=1e-6)
