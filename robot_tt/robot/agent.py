@@ -95,9 +95,9 @@ class AgentConfig:
             takes the one where the ball is nearest ``hitting_height_m`` (the
             arm then barely changes its height, the slow part of a stroke), or
             if no stroke fits there the next best, and keeps it while it
-            re-plans. The farthest, 0.4 m behind the end line, is for the fast
-            deep balls that are still low further in (a competitive opponent's:
-            it returned 27 % of them instead of 19 % without it, the drill the same).
+            re-plans. The farthest, 0.38 m behind the end line, is for the fast
+            deep balls still low further in (a competitive opponent's: see the
+            README for what it returns).
         hitting_height_m: The height of the ball the robot prefers to meet, m.
         decide_margin_s: Plan once the predicted impact is at most this far ahead, s,
             and the prediction is sharp (``decide_sigma_m``), or at the latest

@@ -16,10 +16,11 @@ For one candidate return (bounce point and speed on the opponent's court),
    with that normal, by IK on OSQP within the joint limits
    (:class:`robot_tt.robot.ik.RacketIK`), started from a striking posture whose
    slide sits where it has room to speed up and to brake;
-4. takes the joint velocity at impact as the least-norm one, weighted by the
-   joints' acceleration limits, that gives the blade centre its velocity (the
-   Jacobian's linear rows), refused if a joint would pass a share of its
-   speed limit;
+4. takes the joint velocity at impact that gives the blade centre its
+   velocity (the Jacobian's linear rows) nearest, in a metric of the joints'
+   acceleration limits, to the shoulder and elbow going on as they come (at
+   their average speed on the way there), refused if a joint would pass a
+   share of its speed limit;
 5. asks Ruckig for a move that arrives exactly at the impact time, refused if
    late or past a position limit (:class:`robot_tt.robot.planner.JointPlanner`);
 6. checks the move's torque by inverse dynamics against a share of the
@@ -314,21 +315,18 @@ class Striker:
         q: ArrayLike,
         blade_velocity_mps: ArrayLike,
         fixed: dict[int, float] | None = None,
-        prior: FloatArray | None = None,
+        prior: ArrayLike | None = None,
     ) -> FloatArray:
         """The joint velocity giving the blade centre ``blade_velocity_mps`` at ``q``.
 
-        The solution nearest ``prior`` (default: standing still) in a metric of
-        the acceleration limits (each joint contributes in proportion to the
-        square of its acceleration limit: a joint that speeds up slowly needs
-        a long run-up for its share, so the gantry's axes carry the pace and
-        the shoulder little; weighting by the speed limits instead left more
-        strokes late). A stroke's prior is the shoulder's and elbow's average
-        speed on their way to the impact: nearest that, no slow joint has to
-        turn back to arrive (a shoulder that must arrive moving against its
-        way there overshoots and comes back, which made high balls late half
-        a second ahead). Joints in ``fixed`` (index: velocity) keep the given
-        velocity and the others make up the rest.
+        The one nearest ``prior`` (a joint velocity, m/s or rad/s; default
+        standing still) in a metric of the acceleration limits: each joint
+        contributes in proportion to the square of its acceleration limit (a
+        joint that speeds up slowly needs a long run-up for its share, so the
+        gantry's axes carry the pace and the shoulder little; weighting by the
+        speed limits instead left more strokes late). Joints in ``fixed``
+        (index: velocity) keep the given velocity, whatever the prior, and the
+        others make up the rest.
         """
         jac = self.robot.racket_jacobian(q)[:3]
         w2 = self._weights2.copy()
@@ -340,10 +338,17 @@ class Striker:
         return qd + w2 * (jac.T @ np.linalg.solve(gram, want))
 
     def _approach_speed(self, q: FloatArray, now: JointState, arrive_in_s: float) -> FloatArray:
-        """The prior of a stroke's impact velocity: each of the shoulder's and the elbow's
-        joints at its average speed on its way from ``now`` to ``q``, within half its
-        speed limit (the gantry's run-up is planned for it; the wrist, quick, is left
-        free to make the late corrections)."""
+        """The prior of a stroke's impact velocity (:meth:`impact_velocity`): each of the
+        shoulder's and the elbow's joints at its average speed on its way from ``now``
+        to ``q``, within half its speed limit; the gantry's axes and the wrist at zero
+        (the gantry's run-up is planned for it, the wrist is quick).
+
+        Nearest zero instead, the shoulder was often to arrive moving against its
+        way there: Ruckig then has it overshoot and come back, and balls half a
+        second ahead were refused as late. A re-plan takes the prior afresh from
+        where the arm will be (keeping the previous stroke's impact velocity for
+        these joints returned no more balls).
+        """
         prior = np.zeros_like(q)
         if arrive_in_s > 0.0:
             j = self._slow_arm
@@ -354,7 +359,11 @@ class Striker:
     def screen(
         self, ball_position_m: ArrayLike, ball_velocity_mps: ArrayLike, target: StrokeTarget
     ) -> bool:
-        """Whether a return may be playable (a quick, drag-free estimate; see the module)."""
+        """Whether a return may be playable (a quick, drag-free estimate; see the module).
+
+        Optimistic by design: its impact velocity has no prior (see
+        :meth:`impact_velocity`), so a return it passes may still be refused as too fast.
+        """
         hit = np.asarray(ball_position_m, dtype=float)
         v_in = np.asarray(ball_velocity_mps, dtype=float)
         v_out = self._drag_free(hit, target)

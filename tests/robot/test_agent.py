@@ -214,7 +214,9 @@ def test_a_search_that_checks_more_takes_longer_to_take_effect(
     through every switch (no joint faster than its velocity limit between ticks)."""
     starts = []
     for cost in (0.0, 0.012):
-        config = replace(AgentConfig(), check_cost_s=cost, shot_check_cost_s=cost)
+        config = replace(
+            AgentConfig(), check_cost_s=cost, shot_check_cost_s=cost, search_cost_s=0.0107
+        )
         agent = RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.0, config)
         agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
         references: list[NDArray[np.float64]] = []
@@ -226,7 +228,8 @@ def test_a_search_that_checks_more_takes_longer_to_take_effect(
         summary = agent.track_summary()
         for latency in summary.search_latency_ms:
             # One search per hitting plane tried (a first decision falls back to the
-            # other planes), each with its scoring and its checks after the first.
+            # other planes), each adding its scoring; every check after the decision's
+            # first adds ``cost`` (the search cost is incommensurate with it).
             base = config.decision_latency_s + config.search_cost_s
             assert latency / 1000.0 >= base - 1e-12
             if cost > 0.0:

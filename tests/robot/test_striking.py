@@ -240,3 +240,41 @@ def test_the_impact_velocity_is_the_one_nearest_its_prior(
             assert float((other - prior) ** 2 @ metric) >= best - 1e-9
     still = striker.impact_velocity(q, jac @ prior, prior=prior)  # the prior already fits
     assert np.allclose(still, prior, atol=1e-6)
+
+
+def test_fixed_joints_keep_their_velocity_and_the_rest_is_nearest_the_prior(
+    striker: Striker, robot: RobotModel, rng: np.random.Generator
+) -> None:
+    q = striker.ready_posture(-0.3)
+    q[1] = StrikerConfig().strike_slide_m
+    jac = robot.racket_jacobian(q)[:3]
+    free = np.arange(2, robot.nq)  # the gantry's two axes fixed, as a re-plan keeps them
+    metric = 1.0 / robot.limits.acceleration[free] ** 2
+    null = np.linalg.svd(jac[:, free])[2][3:]
+    for _ in range(10):
+        blade, prior = rng.uniform([2.0, -0.5, 0.0], [4.0, 0.5, 1.0]), rng.normal(0, 0.5, 9)
+        fixed = {0: float(rng.uniform(-0.5, 0.5)), 1: float(rng.uniform(1.0, 3.0))}
+        qd = striker.impact_velocity(q, blade, fixed, prior=prior)
+        assert qd[0] == fixed[0] and qd[1] == fixed[1]
+        assert np.allclose(jac @ qd, blade, atol=1e-6)
+        best = float((qd[free] - prior[free]) ** 2 @ metric)
+        for _ in range(10):
+            other = qd[free] + null.T @ rng.normal(0.0, 0.3, null.shape[0])
+            assert float((other - prior[free]) ** 2 @ metric) >= best - 1e-9
+
+
+def test_the_prior_is_the_slow_arm_joints_average_way_within_half_their_speed(
+    striker: Striker, robot: RobotModel
+) -> None:
+    now = JointState.at_rest(striker.ready_posture(0.0))
+    goal = now.position + np.array([0.5, 0.3, 0.2, -0.1, 0.05, -2.0, 0.3, 0.3, 0.3])
+    prior = striker._approach_speed(goal, now, 0.5)
+    names = robot.joint_names
+    slow = [names.index(f"panda_joint{k}") for k in (1, 2, 3, 4)]
+    others = [j for j in range(robot.nq) if j not in slow]
+    assert np.all(prior[others] == 0.0)  # the gantry and the wrist
+    expected = (goal - now.position)[slow] / 0.5
+    cap = 0.5 * robot.limits.velocity[slow]
+    assert np.allclose(prior[slow], np.clip(expected, -cap, cap))
+    assert abs(prior[names.index("panda_joint4")]) == pytest.approx(cap[3])  # 4 rad/s, capped
+    assert np.all(striker._approach_speed(goal, now, 0.0) == 0.0)  # no time left: no prior
