@@ -13,7 +13,10 @@ ball no stroke can reach is let go, the arm staying at ready.
 
 Every ball starts with the arm at rest in the ready posture and a fresh
 track (each ball is an independent trial). The outcome comes from the
-world's contact events, as the referee would see them.
+world's contact events, as the referee would see them. Other balls in the
+shipped data's format can be played instead (:func:`file_balls`), and scored
+as serves (:attr:`DrillConfig.serves`): legal when the ball bounces first on
+the server's court and then on the robot's.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robot_tt.core.ball import BallState
-from robot_tt.core.ball_data import load_real_ball_states
+from robot_tt.core.ball_data import BallDataError, load_real_ball_states
 from robot_tt.core.contact import ContactEvent, Surface
 from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE
 from robot_tt.robot.agent import AgentConfig, RobotAgent, Sensed, StandingOpponent, TrackSummary
@@ -49,12 +52,17 @@ class DrillConfig:
         camera: The camera model (the robot's tracker is set to its noise).
         max_time_s: Longest a ball is followed, s.
         opponent_xy_m: Where the (absent) opponent is assumed to stand, m.
+        serves: The balls are the opponent's serves: legal when their first
+            bounce is on the opponent's court and their second on the robot's
+            (else: when their first contact is the robot's court), and the
+            robot knows it returns a serve.
     """
 
     agent: AgentConfig = field(default_factory=AgentConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     max_time_s: float = 2.5
     opponent_xy_m: tuple[float, float] = (1.9, 0.3)
+    serves: bool = False
 
 
 @dataclass
@@ -62,7 +70,8 @@ class BallOutcome:
     """What happened to one ball.
 
     Attributes:
-        legal_incoming: Its first contact was the robot's court.
+        legal_incoming: Its first contact was the robot's court (a serve: the
+            opponent's court, then the robot's).
         racket_hit: The robot's blade touched it.
         returned: After the blade, its first contact was the opponent's court.
         target_xy_m: The return the robot chose (None if it let the ball go).
@@ -148,7 +157,7 @@ class DrillRobot:
         world.launch_ball(ball)
         check_camera_sync(c.camera, world)
         camera = Camera(c.camera, rng, start_time_s=start)
-        agent.reset(start, JointState.at_rest(ready), ball_coming=True)
+        agent.reset(start, JointState.at_rest(ready), ball_coming=True, serve=c.serves)
         before = agent.stats
         crossed: dict[float, tuple[float, FloatArray]] = {}
         previous_ball = world.ball_position_m()
@@ -202,7 +211,7 @@ class DrillRobot:
         out.search_ms = list(track.search_ms)
         if track.stroke is not None:
             out.target_xy_m = track.stroke.target.target_xy_m
-        self._score(out, list(world.events), track, crossed)
+        self._score(out, list(world.events), track, crossed, c.serves)
         return out
 
     @staticmethod
@@ -243,11 +252,15 @@ class DrillRobot:
         events: list[ContactEvent],
         track: TrackSummary,
         crossed: dict[float, tuple[float, FloatArray]],
+        serve: bool = False,
     ) -> None:
         stroke, plane, predictions = track.stroke, track.plane_x_m, track.predictions
         racket = next((i for i, e in enumerate(events) if e.surface is Surface.ROBOT_RACKET), None)
-        before = events if racket is None else events[:racket]
-        out.legal_incoming = bool(before) and before[0].surface is Surface.ROBOT_COURT
+        before = [e.surface for e in (events if racket is None else events[:racket])]
+        if serve:
+            out.legal_incoming = before[:2] == [Surface.OPPONENT_COURT, Surface.ROBOT_COURT]
+        else:
+            out.legal_incoming = bool(before) and before[0] is Surface.ROBOT_COURT
         if racket is not None and racket + 1 < len(events):
             landing = events[racket + 1]
             if landing.surface is Surface.OPPONENT_COURT:
@@ -273,6 +286,24 @@ class DrillRobot:
 def drill_balls(n: int, rng: np.random.Generator) -> BallState:
     """``n`` real post-hit ball states, turned to travel towards the robot (a batch)."""
     return load_real_ball_states().mirrored_towards_robot().sample(n, rng).states
+
+
+def file_balls(path: str, n: int | None, rng: np.random.Generator) -> BallState:
+    """The ball states of a file in the shipped data's format
+    (:func:`robot_tt.core.ball_data.load_real_ball_states`: the same fields and
+    frame, mapped the same way), turned to travel towards the robot: all of them
+    in the file's order, or ``n`` drawn with ``rng``.
+
+    Raises:
+        BallDataError: naming the file, if it cannot be read or holds fewer than ``n``.
+    """
+    states = load_real_ball_states(path).mirrored_towards_robot()
+    if n is None:
+        return states.states
+    try:
+        return states.sample(n, rng).states
+    except BallDataError as exc:
+        raise BallDataError(f"{path}: {exc}") from exc
 
 
 def run_drill(

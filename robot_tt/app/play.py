@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 from robot_tt.app.options import (
     SHIPPED_HELP,
     Subcommands,
+    UsageError,
     add_games,
     add_json,
     add_opponent,
@@ -199,6 +200,8 @@ class DrillReport:
         summary: The drill's figures (:class:`sim.drill.DrillSummary`).
         wall_s: Wall time, s.
         video: The film, if one was made.
+        balls_file: The file the balls came from (None: the shipped real balls).
+        serves: Whether they were scored as the opponent's serves.
     """
 
     seed: int
@@ -206,12 +209,16 @@ class DrillReport:
     summary: DrillSummary
     wall_s: float
     video: VideoFile | None = None
+    balls_file: str | None = None
+    serves: bool = False
 
     def to_dict(self) -> dict[str, object]:
         """The ``robot-tt drill --json`` object."""
         doc: dict[str, object] = {
             "seed": self.seed,
             "weights": self.weights,
+            "balls_file": self.balls_file,
+            "serves": self.serves,
             **self.summary.to_dict(),
             "wall_s": self.wall_s,
         }
@@ -220,9 +227,15 @@ class DrillReport:
         return doc
 
     def lines(self) -> Iterator[str]:
+        source = "real balls" if self.balls_file is None else f"balls of {self.balls_file}"
+        legal = (
+            "were legal serves (the opponent's court, then the robot's)"
+            if self.serves
+            else "bounced on the robot's court"
+        )
         yield (
-            f"return drill (seed {self.seed}, weights: {self.weights}): {self.summary.balls} real "
-            f"balls, {self.summary.legal_incoming} bounced on the robot's court"
+            f"return drill (seed {self.seed}, weights: {self.weights}): {self.summary.balls} "
+            f"{source}, {self.summary.legal_incoming} {legal}"
         )
         yield (
             f"  returned onto the opponent's court: {self.summary.returned} "
@@ -244,11 +257,20 @@ def run_drill(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from sim.drill import drill_balls, drill_summary, run_drill
+    from robot_tt.core.ball_data import BallDataError
+    from sim.drill import DrillConfig, drill_balls, drill_summary, file_balls, run_drill
 
     check_video(args.video)
     chosen = weights_arg(args.weights)
-    balls = drill_balls(args.balls, np.random.default_rng(args.seed))
+    rng = np.random.default_rng(args.seed)
+    if args.balls_file is None:
+        balls = drill_balls(20 if args.balls is None else args.balls, rng)
+    else:
+        try:
+            balls = file_balls(args.balls_file, args.balls, rng)
+        except BallDataError as exc:
+            raise UsageError(str(exc)) from exc
+    count = balls.batch_size or 1
     filmed: list[VideoWriter] = []
     on_step = None
     if args.video:
@@ -260,11 +282,18 @@ def run_drill(args: argparse.Namespace) -> int:
             filmed[0].maybe_capture()
 
     def progress(i: int, outcome: object) -> None:
-        tty_progress(not args.json, f"ball {i + 1}/{args.balls}")
+        tty_progress(not args.json, f"ball {i + 1}/{count}")
 
     start = time.perf_counter()
     try:
-        outcomes = run_drill(balls, chosen.weights, args.seed, progress=progress, on_step=on_step)
+        outcomes = run_drill(
+            balls,
+            chosen.weights,
+            args.seed,
+            DrillConfig(serves=args.serves),
+            progress=progress,
+            on_step=on_step,
+        )
     finally:
         for video in filmed:
             video.close()
@@ -275,6 +304,8 @@ def run_drill(args: argparse.Namespace) -> int:
         drill_summary(outcomes),
         round(time.perf_counter() - start, 1),
         VideoFile.of(filmed[0]) if filmed else None,
+        args.balls_file,
+        args.serves,
     )
     return emit(report, args.json)
 
@@ -464,10 +495,26 @@ def add_parsers(sub: Subcommands) -> None:
         description="Real post-hit ball states (D'Ambrosio et al. 2025, CC-BY 4.0), turned to "
         "travel towards the robot, are launched in MuJoCo; the robot sees each through a noisy "
         "camera, tracks it with a Kalman filter, picks a return with the reward weights, plans "
-        "it with IK and Ruckig and strikes under torque control. Prints the return rate, "
+        "it with IK and Ruckig and strikes under torque control (--balls-file: your own ball "
+        "states in the same format; --serves: scored as serves). Prints the return rate, "
         "landing and tracker errors, decision times, limit checks and where the returns bounced.",
     )
-    drill.add_argument("--balls", type=int_at_least(1), default=20, help="balls (default 20)")
+    drill.add_argument(
+        "--balls",
+        type=int_at_least(1),
+        default=None,
+        help="balls (default 20 of the shipped ones, or all of a --balls-file)",
+    )
+    drill.add_argument(
+        "--balls-file",
+        metavar="F.json",
+        help="ball states in the shipped data's format (fields and frame of rallies.json)",
+    )
+    drill.add_argument(
+        "--serves",
+        action="store_true",
+        help="score the balls as the opponent's serves (first bounce on its court)",
+    )
     add_seed(drill)
     add_weights(drill, f"{SHIPPED_HELP} (default: the synthetic expert's weights)")
     add_json(drill)

@@ -558,14 +558,17 @@ class RobotAgent:
 
     # --- a rally or a ball -------------------------------------------------------------
 
-    def reset(self, now_s: float, joints: JointState, ball_coming: bool = False) -> None:
+    def reset(
+        self, now_s: float, joints: JointState, ball_coming: bool = False, serve: bool = False
+    ) -> None:
         """A new rally (or drill ball): hold the posture ``joints`` from ``now_s``, a fresh
         track, nothing planned; ``ball_coming``: a ball is on its way already (the drill)
-        rather than the robot waiting for a serve or a strike."""
+        rather than the robot waiting for a serve or a strike; ``serve``: that ball is
+        the opponent's serve."""
         self._track = self._fresh_track(JointState.at_rest(joints.position), now_s)
         self._next_tick_s = -np.inf
         self._struck = not ball_coming
-        self._rally_state = RallyState.NOT_SERVED
+        self._rally_state = RallyState.OPPONENT_SERVE if serve else RallyState.NOT_SERVED
         self._strokes_this_rally = 0
 
     def serve_toss(self, carriage_y_m: float) -> BallState:

@@ -276,3 +276,25 @@ def test_drill_with_a_bad_weight_file_is_one_line(run_cli, tmp_path) -> None:  #
     out = run_cli("drill", "--balls", "1", "--weights", str(bad))
     assert out.status == 2 and "Traceback" not in out.err
     assert len(out.err.strip().splitlines()) == 1
+
+
+def test_drill_reads_a_balls_file_and_refuses_a_bad_one(run_cli, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    fields = ("pos_x", "pos_y", "pos_z", "vel_x", "vel_y", "vel_z", "w_vel_x", "w_vel_y", "w_vel_z")
+    # A ball coming to the robot (the data frame: along the table is y), twice.
+    ball = dict(zip(fields, (0.1, 1.2, 0.2, 0.3, -5.5, 0.8, 10.0, 30.0, 0.0), strict=True))
+    good = tmp_path / "balls.json"
+    good.write_text(json.dumps([{"id": 1, **ball}, {"id": 2, **ball}]))
+    out = run_cli("drill", "--balls-file", str(good), "--json")
+    assert out.status == 0, out.err
+    doc = json.loads(out.out)
+    assert doc["balls"] == 2 and doc["balls_file"] == str(good) and doc["serves"] is False
+    broken = tmp_path / "broken.json"
+    broken.write_text('[{"id": 1, "pos_x": 0.1}]')
+    for args in (
+        ("--balls-file", str(broken)),
+        ("--balls-file", str(tmp_path / "missing.json")),
+        ("--balls-file", str(good), "--balls", "3"),
+    ):
+        bad = run_cli("drill", *args)
+        assert bad.status == 2 and "Traceback" not in bad.err, bad.err
+        assert len(bad.err.strip().splitlines()) == 1 and args[1] in bad.err, bad.err

@@ -38,7 +38,10 @@ def test_drill_report_prints_every_figure_of_the_summary(drill_keys: tuple[str, 
     summary = drill_summary([])  # no balls: every figure is still there, empty or None
     assert tuple(summary.to_dict()) == drill_keys
     doc = DrillReport(7, "mms", summary, 1.5, None).to_dict()
-    assert doc == {"seed": 7, "weights": "mms", **summary.to_dict(), "wall_s": 1.5}
+    source = {"balls_file": None, "serves": False}  # the shipped balls, as rally balls
+    assert doc == {"seed": 7, "weights": "mms", **source, **summary.to_dict(), "wall_s": 1.5}
+    lines = list(DrillReport(7, "mms", summary, 1.5, None, "b.json", True).lines())
+    assert "balls of b.json" in lines[0] and "legal serves" in lines[0]
     assert summary.return_rate is None and summary.heat_map["counts"] == [[0] * 3] * 3
 
 

@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from robot_tt.core.ball_data import R_WORLD_DATA
 from robot_tt.core.geometry import ITTF_TABLE
+from robot_tt.core.shooting import serve_velocity
 from robot_tt.robot.agent import AgentConfig
-from sim.drill import DrillConfig, drill_balls, run_drill, summarize
+from sim.drill import DrillConfig, drill_balls, file_balls, run_drill, summarize
 from strategy.synthetic import expert_weights
 from strategy.weights import resolve_weights
 
@@ -63,3 +66,33 @@ def test_swapping_weights_moves_the_returns() -> None:
     cell_depth = ITTF_TABLE.half_length_m / 3.0
     short, long = landings["short_backhand"][:, 0].mean(), landings["long_forehand"][:, 0].mean()
     assert short < long - cell_depth
+
+
+def write_serves(path: Path, n: int) -> None:
+    """``n`` serves from the opponent's end in the shipped data's format and frame: each
+    bounces on the server's court 0.4 m in front of the hit, then deep on the robot's."""
+    rng = np.random.default_rng(2)
+    records = []
+    for k in range(n):
+        hit = np.array([1.6, rng.uniform(-0.4, 0.4), 0.15])
+        target = np.array([rng.uniform(-1.1, -0.7), rng.uniform(-0.5, 0.5)])
+        v = serve_velocity(hit, target, 0.4).velocity_world_mps
+        p, v = R_WORLD_DATA.T @ hit, R_WORLD_DATA.T @ v  # the data's frame
+        fields = ("pos_x", "pos_y", "pos_z", "vel_x", "vel_y", "vel_z")
+        record = {"id": k, **dict(zip(fields, [*p, *v], strict=True))}
+        records.append(record | {"w_vel_x": 0.0, "w_vel_y": 0.0, "w_vel_z": 0.0})
+    path.write_text(json.dumps(records))
+
+
+def test_a_file_of_serves_is_scored_as_serves(tmp_path: Path) -> None:
+    """A serve bounces on the server's court first: legal as a serve, not as a rally ball;
+    the robot, told it is a serve, returns it all the same."""
+    path = tmp_path / "serves.json"
+    write_serves(path, 2)
+    balls = file_balls(str(path), None, np.random.default_rng(0))
+    assert balls.batch_size == 2 and np.all(balls.velocity_world_mps[:, 0] < 0.0)
+    served = run_drill(balls, expert_weights(), seed=1, config=DrillConfig(serves=True))
+    rally = run_drill(balls, expert_weights(), seed=1)
+    assert all(o.legal_incoming for o in served) and not any(o.legal_incoming for o in rally)
+    assert sum(o.returned for o in served) >= 1  # 9 of 10 such long serves in a longer run
+    assert all(o.limit_violations == {"position": 0, "velocity": 0, "torque": 0} for o in served)
