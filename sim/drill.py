@@ -288,6 +288,15 @@ def drill_balls(n: int, rng: np.random.Generator) -> BallState:
     return load_real_ball_states().mirrored_towards_robot().sample(n, rng).states
 
 
+_LOWEST_M = np.array([-4.0, -3.0, -0.5])
+_HIGHEST_M = np.array([4.0, 3.0, 3.0])
+"""The box a ball of a file must start in, world frame, m: the room around the table."""
+_FASTEST_MPS = 40.0
+"""Largest velocity component of a ball of a file, m/s (smashes reach about 30 m/s)."""
+_MOST_SPIN_RADPS = 1000.0
+"""Largest spin component of a ball of a file, rad/s (the shipped 95th percentile: 104)."""
+
+
 def file_balls(path: str, n: int | None, rng: np.random.Generator) -> BallState:
     """The ball states of a file in the shipped data's format
     (:func:`robot_tt.core.ball_data.load_real_ball_states`: the same fields and
@@ -295,9 +304,24 @@ def file_balls(path: str, n: int | None, rng: np.random.Generator) -> BallState:
     in the file's order, or ``n`` drawn with ``rng``.
 
     Raises:
-        BallDataError: naming the file, if it cannot be read or holds fewer than ``n``.
+        BallDataError: naming the file, if it cannot be read, holds a ball outside the
+            room around the table, faster or spinning harder than any stroke, or
+            holds fewer than ``n``.
     """
     states = load_real_ball_states(path).mirrored_towards_robot()
+    b = states.states
+    for name, values, low, high in (
+        ("position (m)", b.position_world_m, _LOWEST_M, _HIGHEST_M),
+        ("velocity (m/s)", b.velocity_world_mps, -_FASTEST_MPS, _FASTEST_MPS),
+        ("spin (rad/s)", b.spin_world_radps, -_MOST_SPIN_RADPS, _MOST_SPIN_RADPS),
+    ):
+        bad = np.flatnonzero(np.any((values < low) | (values > high), axis=1))
+        if bad.size:
+            raise BallDataError(
+                f"{path}: record id {int(states.ids[bad[0]])} has a {name} of "
+                f"{np.round(values[bad[0]], 3).tolist()}, outside {np.asarray(low).tolist()} to "
+                f"{np.asarray(high).tolist()}"
+            )
     if n is None:
         return states.states
     try:
@@ -347,13 +371,15 @@ class DrillSummary:
     """The drill's figures (in this order, the keys of ``robot-tt drill --json``).
 
     ``return_rate`` is the share of the legal incoming balls (first contact on
-    the robot's court) that the robot returned onto the opponent's court.
+    the robot's court; for serves, the opponent's court and then the robot's: a
+    let, touching the net on the way, is not legal) that the robot returned onto
+    the opponent's court.
     Distances are in m, times in ms. ``heat_map`` counts where those returns
     bounced on the opponent's court, per cell of the reward features (rows from
     the net, columns from the opponent's backhand side).
 
     Attributes:
-        balls, legal_incoming: Balls launched, and those that bounced on the robot's court.
+        balls, legal_incoming: Balls launched, and the legal ones among them.
         returned, return_rate: Of those, returned onto the opponent's court, and the share.
         racket_hits, let_go: Balls the racket met; legal balls the robot let go.
         landing_error_m: Median and p90 distance of the returns' bounces from the targets.

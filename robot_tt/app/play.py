@@ -263,6 +263,10 @@ def run_drill(args: argparse.Namespace) -> int:
     check_video(args.video)
     chosen = weights_arg(args.weights)
     rng = np.random.default_rng(args.seed)
+    if args.serves and args.balls_file is None:
+        raise UsageError(
+            "--serves scores the serves of a --balls-file (the shipped balls are rallies)"
+        )
     if args.balls_file is None:
         balls = drill_balls(20 if args.balls is None else args.balls, rng)
     else:

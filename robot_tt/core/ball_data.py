@@ -27,6 +27,9 @@ from robot_tt.core.ball import BallState
 R_WORLD_DATA = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 """Rotation taking a vector in the data frame to the world frame."""
 
+MAX_FILE_BYTES = 64 * 1024 * 1024
+"""Largest ball-state file read, bytes (the shipped one has 3.7 MB)."""
+
 _FIELDS = ("pos_x", "pos_y", "pos_z", "vel_x", "vel_y", "vel_z", "w_vel_x", "w_vel_y", "w_vel_z")
 
 
@@ -88,18 +91,32 @@ def default_path() -> Path:
 def load_real_ball_states(path: Path | str | None = None) -> RealBallStates:
     """Load the real ball states (the shipped copy unless ``path`` is given) in the world frame."""
     file = Path(path) if path is not None else default_path()
+    if not file.is_file():  # a directory, a pipe or a device is never read (nor waited on)
+        what = "no such file" if not file.exists() else "not a regular file"
+        raise BallDataError(f"cannot read ball states from {file}: {what}")
     try:
-        records = json.loads(file.read_text())
+        size = file.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise BallDataError(
+                f"{file}: {size} bytes, more than the {MAX_FILE_BYTES} a ball-state file may have"
+            )
+        records = json.loads(file.read_bytes().decode("utf-8"))
     except OSError as exc:
         raise BallDataError(f"cannot read ball states from {file}: {exc.strerror}") from exc
     except json.JSONDecodeError as exc:
         raise BallDataError(f"{file}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
+    except UnicodeDecodeError as exc:
+        raise BallDataError(f"{file}: not UTF-8 text (byte {exc.start})") from exc
+    except (RecursionError, ValueError) as exc:
+        raise BallDataError(
+            f"{file}: not a JSON file of ball states ({type(exc).__name__})"
+        ) from exc
     if not isinstance(records, list) or not records:
         raise BallDataError(f"{file}: expected a non-empty JSON list of ball-state records")
     try:
         ids = np.array([int(r["id"]) for r in records], dtype=np.int64)
         raw = np.array([[float(r[f]) for f in _FIELDS] for r in records], dtype=float)
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise BallDataError(
             f"{file}: every record needs an integer 'id' and numbers {', '.join(_FIELDS)} ({exc})"
         ) from exc

@@ -288,13 +288,27 @@ def test_drill_reads_a_balls_file_and_refuses_a_bad_one(run_cli, tmp_path) -> No
     assert out.status == 0, out.err
     doc = json.loads(out.out)
     assert doc["balls"] == 2 and doc["balls_file"] == str(good) and doc["serves"] is False
-    broken = tmp_path / "broken.json"
-    broken.write_text('[{"id": 1, "pos_x": 0.1}]')
+    served = json.loads(run_cli("drill", "--balls-file", str(good), "--serves", "--json").out)
+    assert served["serves"] is True and served["legal_incoming"] == 0  # rally balls: no serves
+    files = {
+        "broken.json": '[{"id": 1, "pos_x": 0.1}]',
+        "latin1.json": b'[{"id": 1, "pos_x": "\xe9"}]',
+        "deep.json": "[" * 100_000,
+        "huge_id.json": json.dumps([{"id": 10**30, **ball}]),
+        "far.json": json.dumps([{"id": 1, **ball, "pos_z": 1e300}]),
+        "fast.json": json.dumps([{"id": 1, **ball, "vel_y": -500.0}]),
+    }
+    for name, text in files.items():
+        path = tmp_path / name
+        path.write_bytes(text if isinstance(text, bytes) else text.encode())
     for args in (
-        ("--balls-file", str(broken)),
+        *(("--balls-file", str(tmp_path / name)) for name in files),
         ("--balls-file", str(tmp_path / "missing.json")),
+        ("--balls-file", str(tmp_path)),  # a directory
         ("--balls-file", str(good), "--balls", "3"),
     ):
         bad = run_cli("drill", *args)
-        assert bad.status == 2 and "Traceback" not in bad.err, bad.err
+        assert bad.status == 2 and "Traceback" not in bad.err, (args, bad.err)
         assert len(bad.err.strip().splitlines()) == 1 and args[1] in bad.err, bad.err
+    alone = run_cli("drill", "--serves")
+    assert alone.status == 2 and "--balls-file" in alone.err
