@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robot_tt.core.ball import BallState
-from robot_tt.core.ball_data import BallDataError, load_real_ball_states
+from robot_tt.core.ball_data import BallDataError, check_in_play, load_real_ball_states
 from robot_tt.core.contact import ContactEvent, Surface
 from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE
 from robot_tt.robot.agent import AgentConfig, RobotAgent, Sensed, StandingOpponent, TrackSummary
@@ -288,15 +288,6 @@ def drill_balls(n: int, rng: np.random.Generator) -> BallState:
     return load_real_ball_states().mirrored_towards_robot().sample(n, rng).states
 
 
-_LOWEST_M = np.array([-4.0, -3.0, -0.5])
-_HIGHEST_M = np.array([4.0, 3.0, 3.0])
-"""The box a ball of a file must start in, world frame, m: the room around the table."""
-_FASTEST_MPS = 40.0
-"""Largest velocity component of a ball of a file, m/s (smashes reach about 30 m/s)."""
-_MOST_SPIN_RADPS = 1000.0
-"""Largest spin component of a ball of a file, rad/s (the shipped 95th percentile: 104)."""
-
-
 def file_balls(path: str, n: int | None, rng: np.random.Generator) -> BallState:
     """The ball states of a file in the shipped data's format
     (:func:`robot_tt.core.ball_data.load_real_ball_states`: the same fields and
@@ -309,19 +300,7 @@ def file_balls(path: str, n: int | None, rng: np.random.Generator) -> BallState:
             holds fewer than ``n``.
     """
     states = load_real_ball_states(path).mirrored_towards_robot()
-    b = states.states
-    for name, values, low, high in (
-        ("position (m)", b.position_world_m, _LOWEST_M, _HIGHEST_M),
-        ("velocity (m/s)", b.velocity_world_mps, -_FASTEST_MPS, _FASTEST_MPS),
-        ("spin (rad/s)", b.spin_world_radps, -_MOST_SPIN_RADPS, _MOST_SPIN_RADPS),
-    ):
-        bad = np.flatnonzero(np.any((values < low) | (values > high), axis=1))
-        if bad.size:
-            raise BallDataError(
-                f"{path}: record id {int(states.ids[bad[0]])} has a {name} of "
-                f"{np.round(values[bad[0]], 3).tolist()}, outside {np.asarray(low).tolist()} to "
-                f"{np.asarray(high).tolist()}"
-            )
+    check_in_play(states, str(path))
     if n is None:
         return states.states
     try:

@@ -83,6 +83,37 @@ class RealBallStates:
         return RealBallStates(self.ids, BallState(p, v, w))
 
 
+IN_PLAY_LOWEST_M = np.array([-4.0, -3.0, -0.5])
+IN_PLAY_HIGHEST_M = np.array([4.0, 3.0, 3.0])
+"""The box a ball in play is in, world frame, m: the room around the table."""
+IN_PLAY_FASTEST_MPS = 40.0
+"""Largest velocity component of a ball in play, m/s (smashes reach about 30 m/s)."""
+IN_PLAY_MOST_SPIN_RADPS = 1000.0
+"""Largest spin component of a ball in play, rad/s (the shipped 95th percentile: 104)."""
+
+
+def check_in_play(states: RealBallStates, source: str) -> None:
+    """Refuse ball states no stroke could have given: outside the room around the
+    table, faster or spinning harder than any stroke.
+
+    Raises:
+        BallDataError: naming ``source`` and the first such record.
+    """
+    b = states.states
+    for name, values, low, high in (
+        ("position (m)", b.position_world_m, IN_PLAY_LOWEST_M, IN_PLAY_HIGHEST_M),
+        ("velocity (m/s)", b.velocity_world_mps, -IN_PLAY_FASTEST_MPS, IN_PLAY_FASTEST_MPS),
+        ("spin (rad/s)", b.spin_world_radps, -IN_PLAY_MOST_SPIN_RADPS, IN_PLAY_MOST_SPIN_RADPS),
+    ):
+        bad = np.flatnonzero(np.any((values < low) | (values > high), axis=1))
+        if bad.size:
+            raise BallDataError(
+                f"{source}: record id {int(states.ids[bad[0]])} has a {name} of "
+                f"{np.round(values[bad[0]], 3).tolist()}, outside {np.asarray(low).tolist()} to "
+                f"{np.asarray(high).tolist()}"
+            )
+
+
 def default_path() -> Path:
     """Path of the shipped ``rallies.json``."""
     return Path(str(resources.files("robot_tt.core") / "data" / "dm_ball_states" / "rallies.json"))
