@@ -97,7 +97,12 @@ class AgentConfig:
             if no stroke fits there the next best, and keeps it while it
             re-plans. The farthest, 0.38 m behind the end line, is for the fast
             deep balls still low further in (a competitive opponent's: see the
-            README for what it returns).
+            README for what it returns). Those over the table (the last five,
+            up to 0.52 m in front of the end line) come last, for the balls that
+            do not legally reach the others (short ones, which would bounce twice
+            on the robot's court): the arm reaches them stretched, with the
+            slide brought forward while the ball comes
+            (:meth:`robot_tt.robot.striking.Striker.ready_posture`).
         hitting_height_m: The height of the ball the robot prefers to meet, m.
         decide_margin_s: Plan once the predicted impact is at most this far ahead, s,
             and the prediction is sharp (``decide_sigma_m``), or at the latest
@@ -152,7 +157,18 @@ class AgentConfig:
         serve_candidates: At most this many serve targets tried, best first.
     """
 
-    hitting_planes_x_m: tuple[float, ...] = (-1.75, -1.65, -1.55, -1.45, -1.35)
+    hitting_planes_x_m: tuple[float, ...] = (
+        -1.75,
+        -1.65,
+        -1.55,
+        -1.45,
+        -1.35,
+        -1.25,
+        -1.15,
+        -1.05,
+        -0.95,
+        -0.85,
+    )
     hitting_height_m: float = 0.25
     decide_margin_s: float = 0.7
     decide_sigma_m: float = 0.04
@@ -765,8 +781,9 @@ class RobotAgent:
         crossing = ranked[0][1] if ranked else None
         legal = bool(ranked) and ranked[0][2]
         if crossing is not None and stroke is None:  # meanwhile, get ready for the ball
+            p = crossing.position_world_m
             across = self.striker.plan_return(
-                reference.at(effect), effect, float(crossing.position_world_m[1]), hurry=True
+                reference.at(effect), effect, float(p[1]), hurry=True, hit_x_m=float(p[0])
             )
             if isinstance(across, Plan):
                 reference.switch(effect, across)
@@ -836,7 +853,10 @@ class RobotAgent:
             legal = ahead_own + seen == 1 and ahead_own == crossing.bounces
             if legal:
                 track.predictions[x].append((now, crossing.position_world_m))
-            ranked.append((miss + (0.0 if legal else 10.0), x, crossing, legal))
+            # Over the table the arm is stretched and slow: those planes are for the
+            # balls that do not legally reach the ones behind the end line.
+            over = 1.0 if x > -ITTF_TABLE.half_length_m else 0.0
+            ranked.append((miss + over + (0.0 if legal else 10.0), x, crossing, legal))
         ranked.sort(key=lambda r: r[0])
         return [(x, crossing, legal) for _, x, crossing, legal in ranked]
 

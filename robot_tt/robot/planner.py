@@ -240,6 +240,8 @@ class JointPlanner:
         position_margin: Distance every plan keeps from the position limits (rad or m).
         speed_fraction: Share of the velocity, acceleration and jerk limits plans use
             (headroom for the feedback controller).
+        acceleration_fraction: Share of the acceleration and jerk limits instead, if
+            given (a gentle move that may still reach the same speeds).
         check_step_s: Sampling step of the position check, s. Between samples a
             joint can pass its sampled peak by at most ``a dt^2 / 8`` (10 um at
             the fastest joint's acceleration), far inside the margin.
@@ -257,10 +259,14 @@ class JointPlanner:
         speed_fraction: float = 0.95,
         check_step_s: float = 0.002,
         synchronize: bool = True,
+        acceleration_fraction: float | None = None,
     ) -> None:
         self.limits = limits
         self.margin = position_margin
         self.fraction = speed_fraction
+        self.acceleration_fraction = (
+            speed_fraction if acceleration_fraction is None else acceleration_fraction
+        )
         self.check_step_s = check_step_s
         self.synchronize = synchronize
         self._dofs = int(limits.lower.shape[0])
@@ -292,8 +298,8 @@ class JointPlanner:
         inp.target_velocity = np.asarray(target_v, dtype=float).tolist()
         inp.target_acceleration = [0.0] * self._dofs
         inp.max_velocity = (f * lim.velocity).tolist()
-        inp.max_acceleration = (f * lim.acceleration).tolist()
-        inp.max_jerk = (f * lim.jerk).tolist()
+        inp.max_acceleration = (self.acceleration_fraction * lim.acceleration).tolist()
+        inp.max_jerk = (self.acceleration_fraction * lim.jerk).tolist()
         if arrive_in_s is not None:
             inp.minimum_duration = float(arrive_in_s)
         elif not self.synchronize:

@@ -120,6 +120,8 @@ class StrikerConfig:
             IK starts from this posture.
         ready_slide_m: The slide's position in the ready posture, m (well back:
             the run-up). The ready posture is the striking one drawn back.
+        run_up_m: The least travel the slide keeps in front of a ready posture moved
+            forward for a short ball (:meth:`Striker.ready_posture`), m.
         velocity_fraction: Share of each joint's speed limit allowed at impact.
         torque_fraction: Share of each effort limit the planned moves may need.
         torque_check_step_s: Sampling step of the torque check, s.
@@ -157,6 +159,7 @@ class StrikerConfig:
     nominal_hit_m: tuple[float, float, float] = (-1.55, 0.0, 0.25)
     strike_slide_m: float = -0.3
     ready_slide_m: float = -0.65
+    run_up_m: float = 0.35
     velocity_fraction: float = 0.9
     torque_fraction: float = 0.9
     torque_check_step_s: float = 0.01
@@ -234,6 +237,9 @@ class Striker:
         self._braking = tuple(
             JointPlanner(robot.limits, speed_fraction=f) for f in (0.45, 0.6, 0.8)
         )
+        self._gentle = tuple(
+            JointPlanner(robot.limits, acceleration_fraction=f) for f in (0.7, 0.5)
+        )
         self._hurry = tuple(
             JointPlanner(robot.limits, speed_fraction=f, synchronize=False)
             for f in config.ready_fractions
@@ -273,11 +279,20 @@ class Striker:
         self.rejections: dict[Reason, int] = dict.fromkeys(Reason, 0)
         """Every candidate refused so far, by reason."""
 
-    def ready_posture(self, carriage_y_m: float = 0.0) -> FloatArray:
-        """The ready posture with the carriage at ``carriage_y_m`` (clipped to its travel)."""
+    def ready_posture(self, carriage_y_m: float = 0.0, hit_x_m: float | None = None) -> FloatArray:
+        """The ready posture with the carriage at ``carriage_y_m`` (clipped to its travel).
+
+        For a ball to be met at ``hit_x_m`` in front of the nominal hitting point
+        (over the table: a short ball), the slide stands that much further forward,
+        keeping ``run_up_m`` of its travel in front of it for the stroke.
+        """
         q = self.ready.copy()
         lim = self.robot.limits
         q[0] = float(np.clip(carriage_y_m, lim.lower[0] + 0.05, lim.upper[0] - 0.05))
+        if hit_x_m is not None:
+            ahead = max(0.0, hit_x_m - self.config.nominal_hit_m[0])
+            s = self._slide
+            q[s] = min(q[s] + ahead, max(q[s], lim.upper[s] - self.config.run_up_m))
         return q
 
     def _refuse(self, refusal: Refusal) -> Refusal:
@@ -453,12 +468,9 @@ class Striker:
             if np.any(np.abs(qd) > c.velocity_fraction * lim.velocity):
                 refused = self._refuse(Refusal(Reason.TOO_FAST))
                 continue
-            plan = _plan(self.planner, now, ik.q, qd, arrive_in_s=arrive_in, start_time_s=now_s)
+            plan = self._approach(now, now_s, ik.q, qd, arrive_in)
             if isinstance(plan, Refusal):
                 refused = self._refuse(plan)
-                continue
-            if not self._torque_ok(plan):
-                refused = self._refuse(Refusal(Reason.TORQUE, "on the way to the impact"))
                 continue
             follow = self._follow_through(ik.q, qd, impact_time_s)
             if isinstance(follow, Refusal):
@@ -614,6 +626,22 @@ class Striker:
             raise ShootingError("the shot and the spin the racket gives it do not settle")
         return solved.shot, solved.racket, solved.spin_world_radps
 
+    def _approach(
+        self, now: JointState, now_s: float, q: FloatArray, qd: FloatArray, arrive_in: float
+    ) -> Plan | Refusal:
+        """The move to the impact state on time, within the torques: at the limits' pace,
+        or if that needs too much torque (a stretched arm reaching over the table
+        carries much of its effort limit in gravity alone), at a gentler one."""
+        refused: Refusal = Refusal(Reason.NO_CANDIDATES)
+        for planner in (self.planner, *self._gentle):
+            plan = _plan(planner, now, q, qd, arrive_in_s=arrive_in, start_time_s=now_s)
+            if isinstance(plan, Refusal):
+                return plan if planner is self.planner else refused
+            if self._torque_ok(plan):
+                return plan
+            refused = Refusal(Reason.TORQUE, "on the way to the impact")
+        return refused
+
     def _follow_through(
         self, q: FloatArray, qd: FloatArray, impact_time_s: float
     ) -> Plan | Refusal:
@@ -646,16 +674,18 @@ class Striker:
         now_s: float,
         carriage_y_m: float | None = None,
         hurry: bool = False,
+        hit_x_m: float | None = None,
     ) -> Plan | Refusal:
         """The move to the ready posture with the carriage at ``carriage_y_m``
-        (default: where it is), as gently as it can be made within the limits
+        (default: where it is), for a ball met at ``hit_x_m`` (:meth:`ready_posture`;
+        None: the usual one), as gently as it can be made within the limits
         and torques; with ``hurry``, as fast (each joint on its own, so that
         the carriage does not wait for the arm: see ``ready_fractions``). A
         refusal (the last planner's) if no such move was found: keep the current plan."""
         y = float(now.position[0]) if carriage_y_m is None else carriage_y_m
         refused = Refusal(Reason.NO_CANDIDATES)
         for planner in self._hurry if hurry else self._braking:
-            plan = _plan(planner, now, self.ready_posture(y), start_time_s=now_s)
+            plan = _plan(planner, now, self.ready_posture(y, hit_x_m), start_time_s=now_s)
             if isinstance(plan, Refusal):
                 refused = plan
             elif self._torque_ok(plan):

@@ -57,6 +57,27 @@ def test_every_accepted_plan_respects_every_limit(
     assert accepted >= 10 and refused >= 10  # both cases were exercised
 
 
+def test_a_gentle_plan_keeps_to_its_share_of_the_acceleration_not_of_the_speed(
+    robot: RobotModel,
+) -> None:
+    lim = robot.limits
+    gentle = JointPlanner(lim, acceleration_fraction=0.5)
+    start = JointState.at_rest(0.5 * (lim.lower + lim.upper))
+    target = start.position + 0.3 * (lim.upper - start.position)
+    velocity = 0.8 * lim.velocity  # above half the speed limit: still allowed
+    plan = gentle.plan(start, target, velocity, arrive_in_s=2.0)
+    assert isinstance(plan, Plan), plan
+    _, v, a = sample(plan)
+    assert np.allclose(v[-1], velocity, atol=1e-8)
+    assert np.all(np.abs(a) <= 0.5 * lim.acceleration + 1e-9)
+    assert np.abs(a).max(axis=0).max() > 0.2 * lim.acceleration.min()  # it does accelerate
+    brisk = JointPlanner(lim).plan(start, target, velocity)
+    assert (
+        isinstance(brisk, Plan)
+        and brisk.duration_s < gentle.plan(start, target, velocity).duration_s
+    )
+
+
 def test_an_impossible_deadline_is_refused_not_silently_late(robot: RobotModel) -> None:
     planner = JointPlanner(robot.limits)
     start = JointState.at_rest(robot.neutral())

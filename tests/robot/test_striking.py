@@ -49,7 +49,7 @@ def sample(plan: Plan, dt: float = 1e-3) -> list[JointState]:
 
 
 def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: Striker) -> None:
-    robot, lim = striker.robot, striker.robot.limits
+    robot = striker.robot
     accepted = 0
     for hit, v_in, w_in in real_hits(12):
         start = JointState.at_rest(striker.ready_posture(float(hit[1])))
@@ -83,23 +83,77 @@ def test_accepted_strokes_meet_the_ball_as_planned_within_every_limit(striker: S
         assert out.outcome[0] == BOUNCED
         landing = out.bounce_position_world_m[0, 0, :2]
         assert np.linalg.norm(landing - stroke.target.target_xy_m) < 0.03
-        # Both moves stay inside every limit, the torques included, and the blade off
-        # the table (its lowest rim point over the table top stays above the surface).
-        radius = striker.config.racket.blade_radius_m
-        for plan in (stroke.plan, stroke.follow_through):
-            for s in sample(plan):
-                c, r = robot.racket_pose(s.position)
-                if abs(c[0]) <= ITTF_TABLE.half_length_m + radius:
-                    lowest = c[2] - radius * np.sqrt(max(0.0, 1.0 - r[2, 2] ** 2))
-                    assert lowest > 0.0
-                assert np.all(s.position >= lim.lower) and np.all(s.position <= lim.upper)
-                assert np.all(np.abs(s.velocity) <= lim.velocity + 1e-9)
-                tau = robot.inverse_dynamics(s.position, s.velocity, s.acceleration)
-                assert np.all(np.abs(tau) <= striker.config.torque_fraction * lim.effort + 1e-6)
-        assert stroke.follow_through.at(stroke.follow_through.end_time_s).velocity == pytest.approx(
-            np.zeros(robot.nq), abs=1e-9
-        )
+        assert_within_limits_and_off_the_table(striker, stroke)
     assert accepted >= 8  # most real balls are playable half a second ahead
+
+
+def assert_within_limits_and_off_the_table(striker: Striker, stroke: Stroke) -> None:
+    """Both moves of ``stroke`` stay inside every limit, the torques included, and the
+    blade off the table (its lowest rim point over the table top stays above the
+    surface); the follow-through ends at rest."""
+    robot, lim = striker.robot, striker.robot.limits
+    radius = striker.config.racket.blade_radius_m
+    for plan in (stroke.plan, stroke.follow_through):
+        for s in sample(plan):
+            c, r = robot.racket_pose(s.position)
+            if abs(c[0]) <= ITTF_TABLE.half_length_m + radius:
+                lowest = c[2] - radius * np.sqrt(max(0.0, 1.0 - r[2, 2] ** 2))
+                assert lowest > 0.0
+            assert np.all(s.position >= lim.lower) and np.all(s.position <= lim.upper)
+            assert np.all(np.abs(s.velocity) <= lim.velocity + 1e-9)
+            tau = robot.inverse_dynamics(s.position, s.velocity, s.acceleration)
+            assert np.all(np.abs(tau) <= striker.config.torque_fraction * lim.effort + 1e-6)
+    assert stroke.follow_through.at(stroke.follow_through.end_time_s).velocity == pytest.approx(
+        np.zeros(robot.nq), abs=1e-9
+    )
+
+
+def test_a_short_ball_is_met_over_the_table_from_a_posture_brought_forward(
+    striker: Striker,
+) -> None:
+    # A short backspin serve: untouched it would bounce twice on the robot's court,
+    # the second time before the end line, so it can only be met over the table.
+    g_hit = np.array([1.52, 0.0, 0.15])
+    spin = np.array([0.0, 160.0, 0.0])  # backspin, travelling towards -x
+    serve = BallState(g_hit, np.array([-5.0, 0.0, -2.3]), spin)
+    bounces = fly(serve, DEFAULT_BALL_MODEL, max_bounces=3).bounce_position_world_m[0, :, 0]
+    assert bounces[0] > 0.0 > bounces[1] > bounces[2] > -ITTF_TABLE.half_length_m
+    plane = -0.95
+    f = fly(serve, DEFAULT_BALL_MODEL, max_bounces=3, stop_x_m=plane)
+    assert f.outcome[0] == PLANE and f.bounces[0] == 2
+    hit, v_in, w_in = (
+        f.end.position_world_m[0],
+        f.end.velocity_world_mps[0],
+        f.end.spin_world_radps[0],
+    )
+    slide = striker.robot.joint_names.index("gantry_x")
+    usual, forward = striker.ready_posture(0.0), striker.ready_posture(0.0, hit_x_m=plane)
+    ahead = plane - striker.config.nominal_hit_m[0]
+    assert forward[slide] == pytest.approx(usual[slide] + ahead)  # forward by as much
+    assert forward[slide] <= striker.robot.limits.upper[slide] - striker.config.run_up_m
+    assert np.array_equal(striker.ready_posture(0.0, hit_x_m=-1.7), usual)  # never back
+    targets = [
+        StrokeTarget(np.array([x, y]), v)
+        for v in (4.1, 4.5)
+        for x in (0.5, 0.8)
+        for y in (-0.3, 0.3)
+    ]
+    stroke = striker.plan_stroke(
+        JointState.at_rest(forward), 0.0, 0.5, hit, v_in, targets, ball_spin_radps=w_in
+    )
+    assert isinstance(stroke, Stroke), stroke
+    assert_within_limits_and_off_the_table(striker, stroke)
+    v_out, w_out = impact(
+        v_in,
+        w_in,
+        stroke.racket_normal_world,
+        DEFAULT_BALL_MODEL.racket,
+        DEFAULT_BALL_MODEL.ball,
+        stroke.racket_velocity_world_mps,
+    )
+    out = fly(BallState(hit, v_out, w_out), DEFAULT_BALL_MODEL)
+    assert out.outcome[0] == BOUNCED
+    assert np.linalg.norm(out.bounce_position_world_m[0, 0, :2] - stroke.target.target_xy_m) < 0.03
 
 
 def test_a_served_ball_bounces_on_the_own_court_then_on_the_target(striker: Striker) -> None:
