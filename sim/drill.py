@@ -16,7 +16,8 @@ track (each ball is an independent trial). The outcome comes from the
 world's contact events, as the referee would see them. Other balls in the
 shipped data's format can be played instead (:func:`file_balls`), and scored
 as serves (:attr:`DrillConfig.serves`): legal when the ball bounces first on
-the server's court and then on the robot's.
+the server's court and then on the robot's; so can the virtual opponent's
+serves, of one style or its mix (:func:`served_balls`).
 """
 
 from __future__ import annotations
@@ -31,12 +32,16 @@ from numpy.typing import NDArray
 from robot_tt.core.ball import BallState
 from robot_tt.core.ball_data import BallDataError, check_in_play, load_real_ball_states
 from robot_tt.core.contact import ContactEvent, Surface
-from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE
+from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE, Side
 from robot_tt.robot.agent import AgentConfig, RobotAgent, Sensed, StandingOpponent, TrackSummary
 from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState
+from robot_tt.robot.tracking import SpinReading
+from sim import SimError
 from sim.camera import Camera, CameraConfig, check_camera_sync
+from sim.player import SERVE_STYLES, VirtualPlayer, scripted_opponent, scripted_policy
 from sim.robot import RobotInterface, robot_world
+from sim.stroke_reading import StrokeReader, StrokeReaderConfig
 from sim.world import TableWorld
 from strategy.weights import RewardWeights
 
@@ -56,6 +61,9 @@ class DrillConfig:
             bounce is on the opponent's court and their second on the robot's
             (else: when their first contact is the robot's court), and the
             robot knows it returns a serve.
+        stroke_reader: How well the robot reads the spin of the (absent)
+            opponent's stroke as each ball leaves it (:mod:`sim.stroke_reading`);
+            None: it reads none, and tracks from the prior of rally strokes.
     """
 
     agent: AgentConfig = field(default_factory=AgentConfig)
@@ -63,6 +71,7 @@ class DrillConfig:
     max_time_s: float = 2.5
     opponent_xy_m: tuple[float, float] = (1.9, 0.3)
     serves: bool = False
+    stroke_reader: StrokeReaderConfig | None = field(default_factory=StrokeReaderConfig)
 
 
 @dataclass
@@ -157,6 +166,10 @@ class DrillRobot:
         world.launch_ball(ball)
         check_camera_sync(c.camera, world)
         camera = Camera(c.camera, rng, start_time_s=start)
+        readings: list[SpinReading] = []
+        if c.stroke_reader is not None:  # its own generator: the camera's draws stay the same
+            reader = StrokeReader(c.stroke_reader, rng.spawn(1)[0])
+            readings.append(reader.read(start, np.asarray(ball.spin_world_radps).reshape(3)))
         agent.reset(start, JointState.at_rest(ready), ball_coming=True, serve=c.serves)
         before = agent.stats
         crossed: dict[float, tuple[float, FloatArray]] = {}
@@ -172,8 +185,9 @@ class DrillRobot:
             o = self.arm.observe()
             joints = JointState.measured(o.q, o.qd)
             command = agent.step(
-                Sensed(now, joints, camera.deliver(now), events), None, now + sync_s
+                Sensed(now, joints, camera.deliver(now), events, readings), None, now + sync_s
             )
+            readings = []
             if command.setpoints is not None:
                 self.arm.follow(command.setpoints)
             events = world.step(sync)
@@ -307,6 +321,46 @@ def file_balls(path: str, n: int | None, rng: np.random.Generator) -> BallState:
         return states.sample(n, rng).states
     except BallDataError as exc:
         raise BallDataError(f"{path}: {exc}") from exc
+
+
+SERVE_STYLE_CHOICES = (*SERVE_STYLES, "competitive")
+"""What ``served_balls`` takes: one of the virtual players' serve styles, or the
+competitive opponent's mix of them."""
+
+
+def served_balls(style: str, n: int, rng: np.random.Generator) -> BallState:
+    """``n`` serves of the competitive virtual opponent (a batch, as they leave its racket),
+    in ``style`` (a name of :data:`sim.player.SERVE_STYLES`, or ``competitive``: its mix).
+
+    Each is tossed and struck as in a rally (:meth:`sim.player.VirtualPlayer.served_ball`,
+    its execution error included) from a stand drawn across its end, and aimed
+    against the robot standing at the centre; a serve it could not plan is drawn again.
+
+    Raises:
+        SimError: for an unknown style.
+    """
+    if style not in SERVE_STYLE_CHOICES:
+        raise SimError(
+            f"unknown serve style {style!r} (expected one of {', '.join(SERVE_STYLE_CHOICES)})"
+        )
+    server = scripted_opponent("competitive")
+    receiver = VirtualPlayer(Side.ROBOT, scripted_policy("nice"), name="robot")
+    chosen = None if style == "competitive" else SERVE_STYLES[style]
+    balls: list[BallState] = []
+    for _ in range(20 * n):
+        if len(balls) == n:
+            break
+        server.reset(float(rng.uniform(-0.4, 0.4)))
+        ball = server.served_ball(receiver, rng, chosen)
+        if ball is not None:
+            balls.append(ball)
+    if len(balls) < n:
+        raise SimError(f"the {style} server planned only {len(balls)} of {n} serves")
+    return BallState(
+        np.array([b.position_world_m for b in balls]),
+        np.array([b.velocity_world_mps for b in balls]),
+        np.array([b.spin_world_radps for b in balls]),
+    )
 
 
 def run_drill(

@@ -48,7 +48,7 @@ from sim.player import (
     PlayerParameters,
     StrokeRecord,
     VirtualPlayer,
-    scripted_policy,
+    scripted_opponent,
     strategy_policy,
 )
 from sim.rally import UNFINISHED, rally_world
@@ -226,12 +226,8 @@ def play_condition(
         Side.ROBOT: VirtualPlayer(
             Side.ROBOT, _policy_for(subject, condition), params=subject.params, name=subject.name
         ),
-        Side.OPPONENT: VirtualPlayer(
-            Side.OPPONENT,
-            scripted_policy(condition),  # the opponent's style is named after the condition
-            params=opponent,
-            name="opponent",
-        ),
+        # The opponent's style is named after the condition.
+        Side.OPPONENT: scripted_opponent(condition, params=opponent),
     }
     rng = np.random.default_rng(np.random.SeedSequence(seed))
     world = rally_world()

@@ -37,7 +37,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState, propagate
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState, impact, propagate
 from robot_tt.core.ballistics import direct_speed_band_mps
 from robot_tt.core.contact import ContactEvent, Surface
 from robot_tt.core.flight import APEX, NET, PLANE, fly
@@ -131,6 +131,77 @@ class Return:
 
 SAFE_RETURN = Return(np.array([0.75, 0.0]), 6.0)
 """The return a player falls back on when the one it wants cannot be shot."""
+
+
+@dataclass(frozen=True)
+class ServeStyle:
+    """One kind of serve: how long, with what spin.
+
+    Attributes:
+        name: What it is called (``robot-tt drill --serve-style``).
+        depth_m: Range of the second bounce's distance past the net, on the
+            receiver's court, m (drawn uniformly; the policy keeps its placement
+            across the table).
+        spin_radps: Spin about the horizontal axis across the ball's travel, rad/s
+            (positive topspin, negative backspin), as near as the rubber's grip allows.
+        sidespin_radps: Spin about the vertical, rad/s (positive: counter-clockwise
+            seen from above).
+        first_bounce_depth_m: The first bounce's distance in front of the hitting
+            point, on the server's court, m.
+        half_width_m: The policy's placement across is kept within this of the
+            centre line, m (a short serve's second bounce on the receiver's court
+            drifts further out).
+        short: Whether, untouched, the ball is meant to bounce twice on the
+            receiver's court.
+    """
+
+    name: str
+    depth_m: tuple[float, float]
+    spin_radps: float
+    sidespin_radps: float = 0.0
+    first_bounce_depth_m: float = 0.25
+    half_width_m: float = 0.6
+    short: bool = False
+
+    def spin_world_radps(self, velocity_out_world_mps: FloatArray) -> FloatArray:
+        """The spin this serve wants the ball to leave the racket with."""
+        side = np.array([0.0, 0.0, self.sidespin_radps])
+        return topspin_world_radps(velocity_out_world_mps, self.spin_radps) + side
+
+
+SERVE_STYLES: dict[str, ServeStyle] = {
+    s.name: s
+    for s in (
+        ServeStyle("short_backspin", (0.3, 0.45), -160.0, half_width_m=0.4, short=True),
+        ServeStyle("short_sidespin", (0.3, 0.45), -120.0, 80.0, half_width_m=0.4, short=True),
+        ServeStyle("long_topspin", (0.95, 1.2), 80.0, first_bounce_depth_m=0.4),
+        ServeStyle("long_backspin", (0.95, 1.2), -100.0, first_bounce_depth_m=0.35),
+    )
+}
+"""The serves a virtual player can play. Short serves (second bounce within half a
+metre of the net, 120 to 160 rad/s, 19 to 25 revolutions a second, of backspin, some
+of it with sidespin) are the usual serve of competitive play; long fast ones with
+topspin or backspin keep the receiver from waiting over the table. The spins are club
+to competitive players' (about 20 to 50 revolutions a second)."""
+
+ServeMix = tuple[tuple[ServeStyle, float], ...]
+"""Serve styles with their shares (summing to 1); empty: the player serves where its
+policy aims, long, with its stroke's topspin."""
+
+
+def serve_mix(style: str) -> ServeMix:
+    """The scripted opponent's serves: a ``competitive`` player mixes short backspin
+    (and sidespin) serves with long ones, mostly short; the others serve long with
+    their stroke's topspin (empty)."""
+    if style != "competitive":
+        return ()
+    return (
+        (SERVE_STYLES["short_backspin"], 0.4),
+        (SERVE_STYLES["short_sidespin"], 0.2),
+        (SERVE_STYLES["long_topspin"], 0.25),
+        (SERVE_STYLES["long_backspin"], 0.15),
+    )
+
 
 Policy = Callable[[States, FloatArray, np.random.Generator], Return]
 """A policy maps the deciding player's state (own view), its hitting point (own
@@ -253,6 +324,8 @@ class VirtualPlayer:
     racket: RacketGeometry = DEFAULT_RACKET
     """Its racket (:meth:`get_ready` takes the world's, where its mocap racket is)."""
     shots: ShotSolving = ShotSolving()
+    serves: ServeMix = ()
+    """Its serve styles and their shares (empty: long, where its policy aims)."""
     body: _Body = field(default_factory=lambda: _Body(0.0))
     strokes: list[StrokeRecord] = field(default_factory=list)
     trace: list[tuple[float, float]] | None = None
@@ -389,14 +462,25 @@ class VirtualPlayer:
         at_elbow = p.elbow_sigma_m * np.exp(-(((hit_y - self.elbow_xy_m[1]) / 0.12) ** 2))
         return p.aim_sigma_m * pace * hand + hurry + at_elbow
 
-    def _racket(self, v_in: FloatArray, w_in: FloatArray, v_out: FloatArray) -> RacketState:
-        """The racket that sends the ball out at ``v_out`` with this player's topspin.
+    def _racket(
+        self,
+        v_in: FloatArray,
+        w_in: FloatArray,
+        v_out: FloatArray,
+        style: ServeStyle | None = None,
+    ) -> RacketState:
+        """The racket that sends the ball out at ``v_out`` with this player's topspin
+        (or a serve ``style``'s spin).
 
         The racket brushes the ball for ``stroke_topspin_radps`` of topspin, as
         near to it as the rubber's friction allows
         (:func:`robot_tt.core.shooting.racket_with_spin`).
         """
-        wanted = topspin_world_radps(v_out, self.params.stroke_topspin_radps)
+        wanted = (
+            topspin_world_radps(v_out, self.params.stroke_topspin_radps)
+            if style is None
+            else style.spin_world_radps(v_out)
+        )
         return racket_with_spin(v_in, v_out, w_in, wanted, self.model)[0]
 
     def _solve(
@@ -407,8 +491,10 @@ class VirtualPlayer:
         target: FloatArray,
         speed: float,
         serve: bool,
+        style: ServeStyle | None = None,
     ) -> tuple[FloatArray, float] | None:
-        """The outgoing velocity that sends the ball to ``target`` (world), and its flight time.
+        """The outgoing velocity that sends the ball to ``target`` (world), and its flight time
+        (a serve in ``style``, if given).
 
         The shot is solved without spin first, then again with the spin the
         ball will really leave the racket with, until that spin settles (it
@@ -427,8 +513,10 @@ class VirtualPlayer:
                 tolerance_radps=how.spin_tolerance_radps,
                 dt_s=how.step_s,
                 serve=serve,
-                serve_bounce_depth_m=how.serve_bounce_depth_m,
-                racket=lambda v_out: self._racket(v_in, w_in, v_out),
+                serve_bounce_depth_m=(
+                    how.serve_bounce_depth_m if style is None else style.first_bounce_depth_m
+                ),
+                racket=lambda v_out: self._racket(v_in, w_in, v_out, style),
                 model=self.model,
             )
         except ShootingError:
@@ -445,8 +533,10 @@ class VirtualPlayer:
         rng: np.random.Generator,
         margin_s: float,
         serve: bool,
+        style: ServeStyle | None = None,
     ) -> bool:
-        """Plan the stroke for ``goal`` and execute it with this player's error.
+        """Plan the stroke for ``goal`` (a serve in ``style``, if given) and execute it
+        with this player's error.
 
         The shot is solved for the intended bounce point; the execution error
         then deflects the ball leaving the racket by an aiming error drawn
@@ -465,14 +555,14 @@ class VirtualPlayer:
             speeds = (float(np.clip(speed, lo, max(lo, hi))), 0.5 * (lo + hi))
         solved = None
         for v in speeds:
-            solved = self._solve(hit_point, v_in, w_in, target, v, serve)
+            solved = self._solve(hit_point, v_in, w_in, target, v, serve, style)
             if solved is not None:
                 break
         if solved is None:
             return False
         v_out, flight_s = solved
         deflection = self._world(error_own) / max(flight_s, 0.05)
-        racket = self._racket(v_in, w_in, v_out + np.array([*deflection, 0.0]))
+        racket = self._racket(v_in, w_in, v_out + np.array([*deflection, 0.0]), style)
         half = 0.5 * self.racket.blade_thickness_m + self.model.ball.radius_m
         centre = hit_point - half * racket.normal_world
         lead = 0.04
@@ -486,7 +576,40 @@ class VirtualPlayer:
         return True
 
     def serve(self, world: TableWorld, opponent: Player, rng: np.random.Generator) -> None:
-        """Toss the ball up from the open hand behind the end line, and plan the serve.
+        """Toss the ball up from the open hand behind the end line, and plan the serve
+        (in one of its :attr:`serves` styles, drawn by their shares, if it has any)."""
+        toss, t_strike, at_strike = self._toss()
+        world.launch_ball(toss)
+        self._plan_serve(world.time_s + t_strike, at_strike, opponent, rng, self.serves)
+
+    def served_ball(
+        self, opponent: Player, rng: np.random.Generator, style: ServeStyle | None = None
+    ) -> BallState | None:
+        """The ball as this player's serve sends it off the racket, without a world (the
+        drill's serves): the toss and the serve planned as in a rally, its execution
+        error included, in ``style`` (None: as :meth:`serve` draws it), struck by the
+        shared impact model (the world's). None if no serve could be planned."""
+        _, _, at_strike = self._toss()
+        mix = self.serves if style is None else ((style, 1.0),)
+        if not self._plan_serve(0.0, at_strike, opponent, rng, mix):
+            return None
+        plan = self._plan
+        assert plan is not None
+        p = at_strike.position_world_m[0]
+        v_out, w_out = impact(
+            at_strike.velocity_world_mps[0],
+            np.zeros(3),
+            plan.rotation[:, 2],
+            self.model.racket,
+            self.model.ball,
+            plan.velocity_mps,
+        )
+        self._plan = None
+        return BallState(p.copy(), v_out, w_out)
+
+    def _toss(self) -> tuple[BallState, float, BallState]:
+        """The toss from the open hand, the time from it to the strike (s), and the ball
+        at the strike.
 
         ITTF law 2.6.2: the ball is projected near vertically upwards, rising at
         least 16 cm; it is tossed from 5 cm above the playing surface to rise
@@ -498,19 +621,36 @@ class VirtualPlayer:
         up_mps = float(np.sqrt(2.0 * g * rise_m))
         t_strike = up_mps / g + float(np.sqrt(2.0 * (palm[2] + rise_m - strike_z_m) / g))
         toss = BallState(palm, np.array([0.0, 0.0, up_mps]), np.zeros(3))
-        world.launch_ball(toss)
-        t0 = world.time_s
-        at_strike = fly(toss, self.model, max_time_s=t_strike).end
+        return toss, t_strike, fly(toss, self.model, max_time_s=t_strike).end
+
+    def _plan_serve(
+        self,
+        strike_time_s: float,
+        at_strike: BallState,
+        opponent: Player,
+        rng: np.random.Generator,
+        mix: ServeMix,
+    ) -> bool:
+        """Plan the serve of the ball ``at_strike`` (struck at ``strike_time_s``): where
+        the policy aims it, as long and with the spin of a style drawn from ``mix``
+        (none: long, with the stroke's topspin). Whether one could be planned."""
         hit = at_strike.position_world_m[0]
         v_in = at_strike.velocity_world_mps[0]
         state = self.state_for(opponent, RallyState.PLAYER_SERVE)
         goal = self.policy(state, self._own_view_point(hit), rng)
-        for attempt in (goal, SAFE_RETURN):  # if the wanted serve cannot be shot, play safe
-            if self._schedule(hit, t0 + t_strike, v_in, np.zeros(3), attempt, rng, 1.0, True):
+        style = _draw(mix, rng)
+        if style is not None:
+            depth = float(rng.uniform(*style.depth_m))
+            across = float(np.clip(goal.target_xy_m[1], -style.half_width_m, style.half_width_m))
+            goal = Return(np.array([depth, across]), goal.speed_mps)
+        # If the wanted serve cannot be shot, play safe.
+        for attempt, how in ((goal, style), (SAFE_RETURN, None)):
+            if self._schedule(hit, strike_time_s, v_in, np.zeros(3), attempt, rng, 1.0, True, how):
                 self.strokes.append(
-                    StrokeRecord(state, goal, t0 + t_strike, self._own_view_point(hit))
+                    StrokeRecord(state, goal, strike_time_s, self._own_view_point(hit))
                 )
-                return
+                return True
+        return False
 
     def _own_view_point(self, p: FloatArray) -> FloatArray:
         return np.array([*self._own_view(p[:2]), p[2]])
@@ -678,6 +818,19 @@ class VirtualPlayer:
         )
 
 
+def _draw(mix: ServeMix, rng: np.random.Generator) -> ServeStyle | None:
+    """A style of ``mix`` drawn by its shares (None if the mix is empty)."""
+    if not mix:
+        return None
+    u = float(rng.random())
+    total = 0.0
+    for style, share in mix:
+        total += share
+        if u < total:
+            return style
+    return mix[-1][0]
+
+
 # --- scripted policies ----------------------------------------------------------------
 
 
@@ -706,6 +859,16 @@ def scripted_policy(style: str) -> Policy:
         )
 
     return policy
+
+
+def scripted_opponent(
+    style: str, *, params: PlayerParameters = HUMAN, name: str = "opponent"
+) -> VirtualPlayer:
+    """The fixed opponent of a style at the far end: its returns (:func:`scripted_policy`)
+    and its serves (:func:`serve_mix`)."""
+    return VirtualPlayer(
+        Side.OPPONENT, scripted_policy(style), params=params, name=name, serves=serve_mix(style)
+    )
 
 
 def strategy_policy(weights: object, noise: object | None = None) -> Policy:

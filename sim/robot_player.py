@@ -18,7 +18,9 @@ What the robot knows comes from what a real robot could observe:
 - the opponent, through a body tracker (:class:`BodyTracker`), read when the
   strategy decides a return (and at a serve): the position of its racket hand,
   its elbow and its body's sideways velocity, each with a few centimetres of
-  noise (:attr:`RobotPlayerConfig.opponent_sigma_m`).
+  noise (:attr:`RobotPlayerConfig.opponent_sigma_m`);
+- the spin of each of the opponent's strokes, read from its racket as the ball
+  leaves it, with its error (:mod:`sim.stroke_reading`).
 
 The agent is asked every ``sync_period_s`` of the world (5 ms) and answers
 with its joint servo's set-points up to the next look, which the arm's
@@ -46,6 +48,7 @@ from sim import SimError
 from sim.camera import Camera, CameraConfig, check_camera_sync
 from sim.player import Player, Return, StrokeRecord
 from sim.robot import RobotInterface
+from sim.stroke_reading import StrokeReader, StrokeReaderConfig
 from sim.world import TableWorld
 from strategy.weights import RewardWeights
 
@@ -61,11 +64,14 @@ class RobotPlayerConfig:
         camera: Its ball camera (the agent's tracker is set to its noise).
         opponent_sigma_m: Noise of its body tracker on the opponent's hand and
             elbow, m (and on the opponent's speed, m/s, over one frame).
+        stroke_reader: How well it reads the spin of the opponent's strokes
+            (:mod:`sim.stroke_reading`); None: it reads none.
     """
 
     agent: AgentConfig = field(default_factory=AgentConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     opponent_sigma_m: float = 0.03
+    stroke_reader: StrokeReaderConfig | None = field(default_factory=StrokeReaderConfig)
 
 
 class BodyTracker:
@@ -208,18 +214,24 @@ class RobotPlayer:
         if self._camera is not None:
             self._camera.sample(now, world.ball_position_m())
             detections = self._camera.deliver(now)
+        readings = (
+            []
+            if self.config.stroke_reader is None
+            else StrokeReader(self.config.stroke_reader, rng).readings(events)
+        )
         until = now + world.config.sync_period_s  # when the rally runner asks again
-        command = self.agent.step(Sensed(now, self._joints(), detections, events), rng, until)
+        command = self.agent.step(
+            Sensed(now, self._joints(), detections, events, readings), rng, until
+        )
         if command.chosen is not None:  # a return chosen: record it
             c = command.chosen
-            self.strokes.append(
-                StrokeRecord(
-                    c.state,
-                    Return(c.stroke.target.target_xy_m, c.stroke.target.speed_mps),
-                    c.stroke.impact_time_s,
-                    c.stroke.hit_point_m,
-                )
+            record = StrokeRecord(
+                c.state,
+                Return(c.stroke.target.target_xy_m, c.stroke.target.speed_mps),
+                c.stroke.impact_time_s,
+                c.stroke.hit_point_m,
             )
+            self.strokes.append(record)
         if command.setpoints is not None:
             self.arm.follow(command.setpoints)
 

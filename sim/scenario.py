@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 from robot_tt.core.geometry import Side
 from robot_tt.robot.kinematics import RobotModel
-from sim.player import VirtualPlayer, scripted_policy
+from sim.player import VirtualPlayer, scripted_opponent
 from sim.robot import robot_world
 from sim.robot_player import RobotPlayer, RobotPlayerConfig
 from sim.world import TableWorld
@@ -66,6 +66,6 @@ def robot_vs_opponent(
         if config is None
         else RobotPlayer(model, arm, weights, config)
     )
-    opponent = VirtualPlayer(Side.OPPONENT, scripted_policy(opponent_style), name="opponent")
+    opponent = scripted_opponent(opponent_style)
     players: dict[Side, Player] = {Side.ROBOT: robot, Side.OPPONENT: opponent}
     return RobotMatchSetup(world, robot, opponent, opponent_style, players)

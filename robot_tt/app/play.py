@@ -138,15 +138,13 @@ def run_rally(args: argparse.Namespace) -> int:
     import numpy as np
 
     from robot_tt.core.geometry import Side
-    from sim.player import VirtualPlayer, scripted_policy, strategy_policy
+    from sim.player import VirtualPlayer, scripted_opponent, strategy_policy
     from sim.rally import play_rally, rally_world
 
     weights = weights_arg(args.weights).weights
     players: dict[Side, Player] = {
         Side.ROBOT: VirtualPlayer(Side.ROBOT, strategy_policy(weights), name="subject"),
-        Side.OPPONENT: VirtualPlayer(
-            Side.OPPONENT, scripted_policy(args.opponent), name="opponent"
-        ),
+        Side.OPPONENT: scripted_opponent(args.opponent),
     }
     server = Side.ROBOT if args.server == "subject" else Side.OPPONENT
     record = play_rally(rally_world(), players, server, np.random.default_rng(args.seed))
@@ -202,6 +200,7 @@ class DrillReport:
         video: The film, if one was made.
         balls_file: The file the balls came from (None: the shipped real balls).
         serves: Whether they were scored as the opponent's serves.
+        serve_style: The virtual opponent's serve style they were (None: not its serves).
     """
 
     seed: int
@@ -211,6 +210,7 @@ class DrillReport:
     video: VideoFile | None = None
     balls_file: str | None = None
     serves: bool = False
+    serve_style: str | None = None
 
     def to_dict(self) -> dict[str, object]:
         """The ``robot-tt drill --json`` object."""
@@ -219,6 +219,7 @@ class DrillReport:
             "weights": self.weights,
             "balls_file": self.balls_file,
             "serves": self.serves,
+            "serve_style": self.serve_style,
             **self.summary.to_dict(),
             "wall_s": self.wall_s,
         }
@@ -227,7 +228,13 @@ class DrillReport:
         return doc
 
     def lines(self) -> Iterator[str]:
-        source = "real balls" if self.balls_file is None else f"balls of {self.balls_file}"
+        source = (
+            f"{self.serve_style} serves of the virtual opponent"
+            if self.serve_style is not None
+            else "real balls"
+            if self.balls_file is None
+            else f"balls of {self.balls_file}"
+        )
         legal = (
             "were legal serves (the opponent's court, then the robot's)"
             if self.serves
@@ -258,7 +265,15 @@ def run_drill(args: argparse.Namespace) -> int:
     import numpy as np
 
     from robot_tt.core.ball_data import BallDataError
-    from sim.drill import DrillConfig, drill_balls, drill_summary, file_balls, run_drill
+    from sim import SimError
+    from sim.drill import (
+        DrillConfig,
+        drill_balls,
+        drill_summary,
+        file_balls,
+        run_drill,
+        served_balls,
+    )
 
     check_video(args.video)
     chosen = weights_arg(args.weights)
@@ -267,7 +282,15 @@ def run_drill(args: argparse.Namespace) -> int:
         raise UsageError(
             "--serves scores the serves of a --balls-file (the shipped balls are rallies)"
         )
-    if args.balls_file is None:
+    if args.serve_style is not None and args.balls_file is not None:
+        raise UsageError("--serve-style and --balls-file are two sources of balls: pick one")
+    serves = args.serves or args.serve_style is not None
+    if args.serve_style is not None:
+        try:
+            balls = served_balls(args.serve_style, 20 if args.balls is None else args.balls, rng)
+        except SimError as exc:
+            raise UsageError(str(exc)) from exc
+    elif args.balls_file is None:
         balls = drill_balls(20 if args.balls is None else args.balls, rng)
     else:
         try:
@@ -294,7 +317,7 @@ def run_drill(args: argparse.Namespace) -> int:
             balls,
             chosen.weights,
             args.seed,
-            DrillConfig(serves=args.serves),
+            DrillConfig(serves=serves),
             progress=progress,
             on_step=on_step,
         )
@@ -309,7 +332,8 @@ def run_drill(args: argparse.Namespace) -> int:
         round(time.perf_counter() - start, 1),
         VideoFile.of(filmed[0]) if filmed else None,
         args.balls_file,
-        args.serves,
+        serves,
+        args.serve_style,
     )
     return emit(report, args.json)
 
@@ -500,7 +524,8 @@ def add_parsers(sub: Subcommands) -> None:
         "travel towards the robot, are launched in MuJoCo; the robot sees each through a noisy "
         "camera, tracks it with a Kalman filter, picks a return with the reward weights, plans "
         "it with IK and Ruckig and strikes under torque control (--balls-file: your own ball "
-        "states in the same format; --serves: scored as serves). Prints the return rate, "
+        "states in the same format; --serves: scored as serves; --serve-style: the virtual "
+        "opponent's serves). Prints the return rate, "
         "landing and tracker errors, decision times, limit checks and where the returns bounced.",
     )
     drill.add_argument(
@@ -518,6 +543,14 @@ def add_parsers(sub: Subcommands) -> None:
         "--serves",
         action="store_true",
         help="score the balls as the opponent's serves (first bounce on its court)",
+    )
+    drill.add_argument(
+        "--serve-style",
+        metavar="STYLE",
+        default=None,
+        help="the balls are the competitive virtual opponent's serves of this style "
+        "(short_backspin, short_sidespin, long_topspin, long_backspin, or competitive: its mix), "
+        "scored as serves",
     )
     add_seed(drill)
     add_weights(drill, f"{SHIPPED_HELP} (default: the synthetic expert's weights)")

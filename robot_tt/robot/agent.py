@@ -67,7 +67,7 @@ from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState, Plan
 from robot_tt.robot.refusal import Reason, Refusal
 from robot_tt.robot.striking import Striker, StrikerConfig, Stroke, StrokeTarget
-from robot_tt.robot.tracking import BallTracker, Crossing, TrackerConfig
+from robot_tt.robot.tracking import BallTracker, Crossing, SpinReading, TrackerConfig
 from strategy.mdp import Actions, RallyState, States
 from strategy.selection import (
     CandidateGrid,
@@ -110,6 +110,11 @@ class AgentConfig:
         decide_sigma_m: Largest uncertainty (square root of the trace of the
             predicted impact point's covariance, m) to commit to a first plan.
         commit_margin_s: Plan at this time ahead however uncertain, s.
+        serve_margin_s: Both margins for a serve met over the table (a short one), s:
+            the stretched arm needs longer, and a short serve comes slowly, its first
+            bounce (on the server's court) seen early. A rally ball keeps the usual
+            margins: taken early for a short ball, one that goes long after all is
+            lost (its stroke keeps its plane).
         moved_m: A re-plan whose ball has moved this far from the planned hitting
             point, and whose return can no longer be re-planned, picks a new
             return from scratch (m).
@@ -173,6 +178,7 @@ class AgentConfig:
     decide_margin_s: float = 0.7
     decide_sigma_m: float = 0.04
     commit_margin_s: float = 0.55
+    serve_margin_s: float = 0.8
     moved_m: float = 0.04
     replan_every_s: float = 0.02
     replan_tolerance_m: float = 0.003
@@ -274,12 +280,15 @@ class Sensed:
         detections: Ball detections the camera delivered since the last tick, oldest first.
         events: Contacts of the ball since the last tick (the blade's and the
             opponent's strikes are heard, as a real robot's microphones would).
+        spin_readings: The spin read from the opponent's stroke since the last tick
+            (the ball it struck is tracked from that spin).
     """
 
     time_s: float
     joints: JointState
     detections: Sequence[Detection] = ()
     events: Sequence[ContactEvent] = ()
+    spin_readings: Sequence[SpinReading] = ()
 
 
 @dataclass(frozen=True)
@@ -688,6 +697,8 @@ class RobotAgent:
                 fresh.reference = track.reference.released(now)
                 self._track = track = fresh
                 self._struck = False
+        for reading in sensed.spin_readings:
+            track.tracker.expect_spin(reading)
         track.reference.forget_before(now)
         planned = track.stroke
         if not track.served:
@@ -788,18 +799,19 @@ class RobotAgent:
             if isinstance(across, Plan):
                 reference.switch(effect, across)
         ahead = np.inf if crossing is None else crossing.time_s - now
+        decide_s, commit_s = self._margins_s(ranked[0][0] if ranked else 0.0)
         sharp = crossing is not None and (
             stroke is not None
-            or ahead <= c.commit_margin_s
+            or ahead <= commit_s
             or float(np.sqrt(np.trace(crossing.position_covariance))) <= c.decide_sigma_m
         )
-        if not (legal and sharp and ahead <= c.decide_margin_s):
+        if not (legal and sharp and ahead <= decide_s):
             return False
         if stroke is None and now < track.next_search_s - 1e-9:
             return False
         # A first decision falls back to the other planes the ball crosses legally.
         for x, option, ok in ranked if stroke is None else ranked[:1]:
-            if not ok or option.time_s - now > c.decide_margin_s:
+            if not ok or option.time_s - now > self._margins_s(x)[0]:
                 continue
             new = self._decide(checks, reference, option, stroke, rng)
             if new is not None:
@@ -811,6 +823,14 @@ class RobotAgent:
             wait = c.replan_every_s * 2.0**track.failed_searches
             track.next_search_s = now + min(wait, max(c.search_backoff_max_s, c.replan_every_s))
         return stroke is None
+
+    def _margins_s(self, plane_x_m: float) -> tuple[float, float]:
+        """How far ahead a ball crossing ``plane_x_m`` is planned for, s: at most
+        (when the prediction is sharp), and at the latest (``serve_margin_s``)."""
+        c = self.config
+        if plane_x_m > -ITTF_TABLE.half_length_m and self._rally_state is RallyState.OPPONENT_SERVE:
+            return c.serve_margin_s, c.serve_margin_s
+        return c.decide_margin_s, c.commit_margin_s
 
     def _setpoints(
         self, now: float, joints: JointState, reference: _StrokePlayback, until_s: float | None

@@ -8,11 +8,13 @@ through the table bounce, so the spin shows in the curvature of the flight
 (the Magnus force of 100 rad/s at 5 m/s is about 3 m/s^2) and in how the
 bounce turns the velocity (the table's friction acts on the spin). A new
 track starts from the mean spin of real rally strokes, with their spread
-(:attr:`TrackerConfig.prior_spin_radps`); the spin about the line of flight
-gives no Magnus force and stays near that prior. The transition and its
-Jacobian come from :func:`robot_tt.core.flight.transition_kernel`: the
-derivative of the flight's own RK4 steps (the variational equations of drag
-and Magnus in velocity and spin), of its bounce times and of the table's
+(:attr:`TrackerConfig.prior_spin_radps`), or from the spin read from the
+opponent's stroke if the robot read one (:meth:`BallTracker.expect_spin`); the
+spin about the line of flight gives no Magnus force and stays near that prior.
+The transition and its Jacobian come from
+:func:`robot_tt.core.flight.transition_kernel`: the derivative of the
+flight's own RK4 steps (the variational equations of drag and Magnus in
+velocity and spin), of its bounce times and of the table's
 impact, not a finite difference; small white acceleration and spin noise cover
 what the model leaves out, and extra noise at a bounce covers the table's
 contact. Each detection is gated by its Mahalanobis distance before the
@@ -92,6 +94,22 @@ class TrackerConfig:
     model: BallModel = DEFAULT_BALL_MODEL
     prior_spin_radps: tuple[float, float, float] = (-0.9, 36.2, -1.7)
     prior_spin_sigma_radps: tuple[float, float, float] = (26.1, 38.1, 25.7)
+
+
+@dataclass(frozen=True)
+class SpinReading:
+    """The spin read from the opponent's stroke (the motion of its racket) as the ball
+    leaves it.
+
+    Attributes:
+        time_s: When the ball left the racket, s.
+        spin_world_radps: The spin read, rad/s.
+        sigma_radps: Its standard deviation about each axis, rad/s.
+    """
+
+    time_s: float
+    spin_world_radps: FloatArray
+    sigma_radps: float
 
 
 @dataclass(frozen=True)
@@ -284,6 +302,7 @@ class BallTracker:
         """Table bounces the track has gone through since the last :meth:`reset`."""
         self.bounce_x_m: list[float] = []
         """Where along x each of those bounces was, about (m; the sign says whose court)."""
+        self._expected_spin: SpinReading | None = None
 
     # --- state -------------------------------------------------------------------------
 
@@ -302,6 +321,13 @@ class BallTracker:
         self._forget()
         self.bounces = 0
         self.bounce_x_m = []
+        self._expected_spin = None
+
+    def expect_spin(self, reading: SpinReading) -> None:
+        """Start the next track (and any restart of it, until :meth:`reset`) from the
+        spin read from the opponent's stroke, with its uncertainty, instead of the
+        prior of real rally strokes. A track already running keeps its estimate."""
+        self._expected_spin = reading
 
     def _forget(self) -> None:
         self._time = None
@@ -419,8 +445,13 @@ class BallTracker:
 
     def _spin_prior(self, velocity_world_mps: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Mean and covariance of a new track's spin, from the prior in the path
-        frame of a ball with this velocity (rad/s)."""
+        frame of a ball with this velocity (rad/s), or the spin read (if any)."""
         c = self.config
+        read = self._expected_spin
+        if read is not None:
+            return np.asarray(read.spin_world_radps, dtype=float).copy(), np.eye(3) * float(
+                read.sigma_radps
+            ) ** 2
         vx, vy = float(velocity_world_mps[0]), float(velocity_world_mps[1])
         length = math.hypot(vx, vy)
         ax, ay = (vx / length, vy / length) if length > 1e-9 else (1.0, 0.0)

@@ -312,3 +312,18 @@ def test_drill_reads_a_balls_file_and_refuses_a_bad_one(run_cli, tmp_path) -> No
         assert len(bad.err.strip().splitlines()) == 1 and args[1] in bad.err, bad.err
     alone = run_cli("drill", "--serves")
     assert alone.status == 2 and "--balls-file" in alone.err
+
+
+def test_drill_plays_the_virtual_opponents_serves_of_a_style(run_cli, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    out = run_cli("drill", "--serve-style", "short_backspin", "--balls", "2", "--json")
+    assert out.status == 0, out.err
+    doc = json.loads(out.out)
+    assert doc["serve_style"] == "short_backspin" and doc["serves"] is True
+    assert doc["balls"] == 2 and doc["legal_incoming"] >= 1
+    for args in (
+        ("--serve-style", "bogus"),
+        ("--serve-style", "short_backspin", "--balls-file", str(tmp_path / "b.json")),
+    ):
+        bad = run_cli("drill", *args)
+        assert bad.status == 2 and "Traceback" not in bad.err, (args, bad.err)
+        assert len(bad.err.strip().splitlines()) == 1, bad.err

@@ -38,10 +38,13 @@ def test_drill_report_prints_every_figure_of_the_summary(drill_keys: tuple[str, 
     summary = drill_summary([])  # no balls: every figure is still there, empty or None
     assert tuple(summary.to_dict()) == drill_keys
     doc = DrillReport(7, "mms", summary, 1.5, None).to_dict()
-    source = {"balls_file": None, "serves": False}  # the shipped balls, as rally balls
+    # The shipped balls, as rally balls.
+    source = {"balls_file": None, "serves": False, "serve_style": None}
     assert doc == {"seed": 7, "weights": "mms", **source, **summary.to_dict(), "wall_s": 1.5}
     lines = list(DrillReport(7, "mms", summary, 1.5, None, "b.json", True).lines())
     assert "balls of b.json" in lines[0] and "legal serves" in lines[0]
+    served = DrillReport(7, "mms", summary, 1.5, None, None, True, "short_backspin")
+    assert "short_backspin serves of the virtual opponent" in next(iter(served.lines()))
     assert summary.return_rate is None and summary.heat_map["counts"] == [[0] * 3] * 3
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallState, sample_trajectory
 from robot_tt.core.flight import PLANE, fly
-from robot_tt.robot.tracking import BallTracker, TrackerConfig, TrackingError
+from robot_tt.robot.tracking import BallTracker, SpinReading, TrackerConfig, TrackingError
 from sim import SimError
 from sim.camera import PERFECT_CAMERA, Camera, CameraConfig
 
@@ -231,3 +231,43 @@ def test_camera_rate_latency_and_config() -> None:
     for bad in ({"rate_hz": 0.0}, {"drop_probability": 1.5}, {"latency_s": -1.0}):
         with pytest.raises(SimError):
             CameraConfig(**bad)  # type: ignore[arg-type]
+
+
+def test_a_read_spin_starts_the_track_and_sharpens_an_early_prediction(
+    rng: np.random.Generator,
+) -> None:
+    # A backspin ball far from the prior of rally strokes (topspin): 0.2 s after the
+    # strike, before the bounce, a track started from the spin read (with its error)
+    # predicts the plane better than one started from the prior.
+    errors: dict[bool, list[float]] = {False: [], True: []}
+    balls: list[BallState] = []
+    while len(balls) < 6:  # slow enough to bounce well inside the court with backspin
+        ball = BallState(
+            [1.5, rng.uniform(-0.4, 0.4), rng.uniform(0.2, 0.35)],
+            [-rng.uniform(4.0, 5.5), rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5)],
+            [0.0, 120.0, 0.0],
+        )
+        f = fly(ball, DEFAULT_BALL_MODEL, max_bounces=2, stop_x_m=HIT_PLANE_X)
+        bounce_x = f.bounce_position_world_m[0, 0, 0]
+        if f.outcome[0] == PLANE and f.bounces[0] == 1 and -1.1 < bounce_x < -0.3:
+            balls.append(ball)
+    for ball in balls:
+        _, p_cross = true_crossing(ball, DEFAULT_BALL_MODEL)
+        read = SpinReading(0.0, np.array([0.0, 120.0, 0.0]) + rng.normal(0.0, 40.0, 3), 40.0)
+        for reads in (False, True):
+            tracker = BallTracker()
+            if reads:
+                tracker.expect_spin(read)
+            tracker = track(ball, CameraConfig(), rng, 0.2, tracker=tracker)
+            pred = tracker.predict_crossing(HIT_PLANE_X)  # None: into the net, it thinks
+            miss = 1.0 if pred is None else float(np.linalg.norm(pred.position_world_m - p_cross))
+            errors[reads].append(miss)
+    assert np.median(errors[True]) < 0.5 * np.median(errors[False])
+    seeded = BallTracker()  # its track starts from the reading's spin and spread
+    seeded.expect_spin(read)
+    start = track(balls[-1], CameraConfig(), rng, 0.06, tracker=seeded).estimate()
+    assert np.allclose(np.diag(start.covariance)[6:], 40.0**2, rtol=0.1)
+    tracker.reset()  # a new ball: the reading is forgotten, the prior is back
+    again = track(ball, CameraConfig(), rng, 0.06, tracker=tracker).estimate()
+    prior = np.array(TrackerConfig().prior_spin_sigma_radps) ** 2
+    assert np.allclose(np.sort(np.diag(again.covariance)[6:]), np.sort(prior), rtol=0.5)
