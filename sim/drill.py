@@ -169,7 +169,7 @@ class DrillRobot:
         readings: list[SpinReading] = []
         if c.stroke_reader is not None:  # its own generator: the camera's draws stay the same
             reader = StrokeReader(c.stroke_reader, rng.spawn(1)[0])
-            readings.append(reader.read(start, np.asarray(ball.spin_world_radps).reshape(3)))
+            readings.append(reader.read(np.asarray(ball.spin_world_radps).reshape(3)))
         agent.reset(start, JointState.at_rest(ready), ball_coming=True, serve=c.serves)
         before = agent.stats
         crossed: dict[float, tuple[float, FloatArray]] = {}
@@ -337,8 +337,11 @@ def served_balls(style: str, n: int, rng: np.random.Generator) -> BallState:
     against the robot standing at the centre; a serve it could not plan is drawn again.
 
     Raises:
-        SimError: for an unknown style.
+        SimError: for an unknown style or fewer than one serve (and if the server
+            could not plan ``n`` serves in ``20 n`` tries).
     """
+    if n < 1:
+        raise SimError(f"a drill of serves needs at least one, not {n}")
     if style not in SERVE_STYLE_CHOICES:
         raise SimError(
             f"unknown serve style {style!r} (expected one of {', '.join(SERVE_STYLE_CHOICES)})"
@@ -356,11 +359,7 @@ def served_balls(style: str, n: int, rng: np.random.Generator) -> BallState:
             balls.append(ball)
     if len(balls) < n:
         raise SimError(f"the {style} server planned only {len(balls)} of {n} serves")
-    return BallState(
-        np.array([b.position_world_m for b in balls]),
-        np.array([b.velocity_world_mps for b in balls]),
-        np.array([b.spin_world_radps for b in balls]),
-    )
+    return BallState.stack(balls)
 
 
 def run_drill(

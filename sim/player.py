@@ -37,7 +37,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState, impact, propagate
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState, propagate, racket_impact
 from robot_tt.core.ballistics import direct_speed_band_mps
 from robot_tt.core.contact import ContactEvent, Surface
 from robot_tt.core.flight import APEX, NET, PLANE, fly
@@ -181,8 +181,9 @@ SERVE_STYLES: dict[str, ServeStyle] = {
 """The serves a virtual player can play. Short serves (second bounce within half a
 metre of the net, 120 to 160 rad/s, 19 to 25 revolutions a second, of backspin, some
 of it with sidespin) are the usual serve of competitive play; long fast ones with
-topspin or backspin keep the receiver from waiting over the table. The spins are club
-to competitive players' (about 20 to 50 revolutions a second)."""
+topspin or backspin keep the receiver from waiting over the table. The spins are
+club players' (13 to 25 revolutions a second; the rubber's grip caps what a slow
+tossed ball takes, about 115 rad/s of the short serves' 160)."""
 
 ServeMix = tuple[tuple[ServeStyle, float], ...]
 """Serve styles with their shares (summing to 1); empty: the player serves where its
@@ -588,21 +589,21 @@ class VirtualPlayer:
         """The ball as this player's serve sends it off the racket, without a world (the
         drill's serves): the toss and the serve planned as in a rally, its execution
         error included, in ``style`` (None: as :meth:`serve` draws it), struck by the
-        shared impact model (the world's). None if no serve could be planned."""
+        shared impact model (the world's). None if no serve could be planned (in
+        ``style``, if given: it does not fall back on a safe long serve)."""
         _, _, at_strike = self._toss()
         mix = self.serves if style is None else ((style, 1.0),)
-        if not self._plan_serve(0.0, at_strike, opponent, rng, mix):
+        if not self._plan_serve(0.0, at_strike, opponent, rng, mix, fall_back=style is None):
             return None
         plan = self._plan
         assert plan is not None
         p = at_strike.position_world_m[0]
-        v_out, w_out = impact(
+        v_out, w_out = racket_impact(
             at_strike.velocity_world_mps[0],
             np.zeros(3),
             plan.rotation[:, 2],
-            self.model.racket,
-            self.model.ball,
             plan.velocity_mps,
+            self.model,
         )
         self._plan = None
         return BallState(p.copy(), v_out, w_out)
@@ -630,10 +631,12 @@ class VirtualPlayer:
         opponent: Player,
         rng: np.random.Generator,
         mix: ServeMix,
+        fall_back: bool = True,
     ) -> bool:
         """Plan the serve of the ball ``at_strike`` (struck at ``strike_time_s``): where
         the policy aims it, as long and with the spin of a style drawn from ``mix``
-        (none: long, with the stroke's topspin). Whether one could be planned."""
+        (none: long, with the stroke's topspin), or if that cannot be shot and
+        ``fall_back``, the safe return. Whether one could be planned."""
         hit = at_strike.position_world_m[0]
         v_in = at_strike.velocity_world_mps[0]
         state = self.state_for(opponent, RallyState.PLAYER_SERVE)
@@ -644,7 +647,8 @@ class VirtualPlayer:
             across = float(np.clip(goal.target_xy_m[1], -style.half_width_m, style.half_width_m))
             goal = Return(np.array([depth, across]), goal.speed_mps)
         # If the wanted serve cannot be shot, play safe.
-        for attempt, how in ((goal, style), (SAFE_RETURN, None)):
+        tries = ((goal, style), (SAFE_RETURN, None)) if fall_back else ((goal, style),)
+        for attempt, how in tries:
             if self._schedule(hit, strike_time_s, v_in, np.zeros(3), attempt, rng, 1.0, True, how):
                 self.strokes.append(
                     StrokeRecord(state, goal, strike_time_s, self._own_view_point(hit))

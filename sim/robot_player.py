@@ -138,6 +138,7 @@ class RobotPlayer:
         )
         self.strokes: list[StrokeRecord] = []
         self._camera: Camera | None = None
+        self._reader: StrokeReader | None = None
         self._ready = False
 
     @property
@@ -169,7 +170,7 @@ class RobotPlayer:
     def reset(self, y_m: float = 0.0) -> None:
         """Stand at the ready posture with the carriage at ``y_m``, at rest, nothing planned."""
         self.arm.set_configuration(self.agent.ready_posture(y_m))
-        self._camera, self._ready = None, False
+        self._camera, self._ready, self._reader = None, False, None
 
     def get_ready(self, world: TableWorld) -> None:
         """Hold the ready posture from the world's present time."""
@@ -214,11 +215,10 @@ class RobotPlayer:
         if self._camera is not None:
             self._camera.sample(now, world.ball_position_m())
             detections = self._camera.deliver(now)
-        readings = (
-            []
-            if self.config.stroke_reader is None
-            else StrokeReader(self.config.stroke_reader, rng).readings(events)
-        )
+        if self._reader is None and self.config.stroke_reader is not None:
+            # Its own generator: the rally's draws stay what they were without it.
+            self._reader = StrokeReader(self.config.stroke_reader, rng.spawn(1)[0])
+        readings = [] if self._reader is None else self._reader.readings(events)
         until = now + world.config.sync_period_s  # when the rally runner asks again
         command = self.agent.step(
             Sensed(now, self._joints(), detections, events, readings), rng, until

@@ -48,17 +48,17 @@ class StrokeReader:
     def __init__(self, config: StrokeReaderConfig, rng: np.random.Generator) -> None:
         self.config, self._rng = config, rng
 
-    def read(self, time_s: float, spin_world_radps: ArrayLike) -> SpinReading:
-        """The reading of a ball that left the racket at ``time_s`` with this spin."""
+    def read(self, spin_world_radps: ArrayLike) -> SpinReading:
+        """The reading of a ball that left the racket with this spin."""
         spin = np.asarray(spin_world_radps, dtype=float)
         c = self.config
         sigma = c.sigma_radps + c.relative_sigma * float(np.linalg.norm(spin))
-        return SpinReading(time_s, spin + self._rng.normal(0.0, sigma, 3), sigma)
+        return SpinReading(spin + self._rng.normal(0.0, sigma, 3), sigma)
 
     def readings(self, events: Iterable[ContactEvent]) -> list[SpinReading]:
         """The readings of the opponent's strikes among ``events``."""
         return [
-            self.read(e.time_s, e.spin_out_world_radps)
+            self.read(e.spin_out_world_radps)
             for e in events
             if e.surface is Surface.OPPONENT_RACKET
         ]

@@ -278,7 +278,7 @@ def run_drill(args: argparse.Namespace) -> int:
     check_video(args.video)
     chosen = weights_arg(args.weights)
     rng = np.random.default_rng(args.seed)
-    if args.serves and args.balls_file is None:
+    if args.serves and args.balls_file is None and args.serve_style is None:
         raise UsageError(
             "--serves scores the serves of a --balls-file (the shipped balls are rallies)"
         )

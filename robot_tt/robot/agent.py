@@ -102,7 +102,8 @@ class AgentConfig:
             do not legally reach the others (short ones, which would bounce twice
             on the robot's court): the arm reaches them stretched, with the
             slide brought forward while the ball comes
-            (:meth:`robot_tt.robot.striking.Striker.ready_posture`).
+            (:meth:`robot_tt.robot.striking.Striker.ready_posture`; for the planes
+            in front of its nominal hitting point too).
         hitting_height_m: The height of the ball the robot prefers to meet, m.
         decide_margin_s: Plan once the predicted impact is at most this far ahead, s,
             and the prediction is sharp (``decide_sigma_m``), or at the latest
@@ -433,6 +434,11 @@ class _Track:
 
 
 _OUT_OF_TIME = (Reason.LATE, Reason.POSITION_LIMITS)
+
+
+def _over_table(plane_x_m: float) -> bool:
+    """Whether a hitting plane lies over the robot's court (in front of its end line)."""
+    return plane_x_m > -ITTF_TABLE.half_length_m
 
 
 class _OutOfTimeError(Exception):
@@ -825,10 +831,11 @@ class RobotAgent:
         return stroke is None
 
     def _margins_s(self, plane_x_m: float) -> tuple[float, float]:
-        """How far ahead a ball crossing ``plane_x_m`` is planned for, s: at most
-        (when the prediction is sharp), and at the latest (``serve_margin_s``)."""
+        """How far ahead a ball crossing ``plane_x_m`` is planned for, s: at most (when
+        the prediction is sharp), and at the latest; ``serve_margin_s`` for both if
+        it is a serve met over the table."""
         c = self.config
-        if plane_x_m > -ITTF_TABLE.half_length_m and self._rally_state is RallyState.OPPONENT_SERVE:
+        if _over_table(plane_x_m) and self._rally_state is RallyState.OPPONENT_SERVE:
             return c.serve_margin_s, c.serve_margin_s
         return c.decide_margin_s, c.commit_margin_s
 
@@ -856,7 +863,8 @@ class RobotAgent:
         of them), best first, each with whether the ball is predicted to bounce
         on the robot's court first (only then is it played; before, the
         carriage just moves across). The best is the legal one whose ball is
-        nearest the preferred height."""
+        nearest the preferred height, those over the table ranked after the others
+        (a metre's miss added to theirs)."""
         c = self.config
         tracker = track.tracker
         planes = c.hitting_planes_x_m if plane_x_m is None else (plane_x_m,)
@@ -875,7 +883,7 @@ class RobotAgent:
                 track.predictions[x].append((now, crossing.position_world_m))
             # Over the table the arm is stretched and slow: those planes are for the
             # balls that do not legally reach the ones behind the end line.
-            over = 1.0 if x > -ITTF_TABLE.half_length_m else 0.0
+            over = 1.0 if _over_table(x) else 0.0
             ranked.append((miss + over + (0.0 if legal else 10.0), x, crossing, legal))
         ranked.sort(key=lambda r: r[0])
         return [(x, crossing, legal) for _, x, crossing, legal in ranked]

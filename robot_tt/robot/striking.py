@@ -132,6 +132,9 @@ class StrikerConfig:
         shot_step_s: The RK4 step of the flights a return's shot is solved on, s
             (twice the default: a planner in a hurry still lands within a
             fraction of a millimetre).
+        gentle_fractions: Shares of the acceleration and jerk limits a stroke whose
+            move needs too much torque is tried again at, in turn (a stretched arm
+            reaching over the table carries half its shoulder's effort in gravity).
         ready_fractions: Shares of the limits a hurried move to a ready posture
             tries, fastest first, until one passes the torque check; each joint
             then moves on its own (the carriage does not wait for the arm).
@@ -168,6 +171,7 @@ class StrikerConfig:
     spin_tolerance_radps: float = 3.0
     shot_step_s: float = 0.02
     ready_fractions: tuple[float, ...] = (0.9, 0.7, 0.5)
+    gentle_fractions: tuple[float, ...] = (0.7, 0.5)
     serve_bounce_depth_m: float = 0.9
     table_clearance_m: float = 0.02
     correction_tolerance_m: float = 0.015
@@ -238,7 +242,7 @@ class Striker:
             JointPlanner(robot.limits, speed_fraction=f) for f in (0.45, 0.6, 0.8)
         )
         self._gentle = tuple(
-            JointPlanner(robot.limits, acceleration_fraction=f) for f in (0.7, 0.5)
+            JointPlanner(robot.limits, acceleration_fraction=f) for f in config.gentle_fractions
         )
         self._hurry = tuple(
             JointPlanner(robot.limits, speed_fraction=f, synchronize=False)
@@ -283,7 +287,8 @@ class Striker:
         """The ready posture with the carriage at ``carriage_y_m`` (clipped to its travel).
 
         For a ball to be met at ``hit_x_m`` in front of the nominal hitting point
-        (over the table: a short ball), the slide stands that much further forward,
+        (``nominal_hit_m``: the nearer planes behind the end line, and those over
+        the table for a short ball), the slide stands that much further forward,
         keeping ``run_up_m`` of its travel in front of it for the stroke.
         """
         q = self.ready.copy()

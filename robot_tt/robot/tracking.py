@@ -102,12 +102,10 @@ class SpinReading:
     leaves it.
 
     Attributes:
-        time_s: When the ball left the racket, s.
         spin_world_radps: The spin read, rad/s.
         sigma_radps: Its standard deviation about each axis, rad/s.
     """
 
-    time_s: float
     spin_world_radps: FloatArray
     sigma_radps: float
 
@@ -324,9 +322,10 @@ class BallTracker:
         self._expected_spin = None
 
     def expect_spin(self, reading: SpinReading) -> None:
-        """Start the next track (and any restart of it, until :meth:`reset`) from the
-        spin read from the opponent's stroke, with its uncertainty, instead of the
-        prior of real rally strokes. A track already running keeps its estimate."""
+        """Start the next track (and any restart of it before the ball's first table
+        bounce, which changes the spin) from the spin read from the opponent's
+        stroke, with its uncertainty, instead of the prior of real rally strokes.
+        A track already running keeps its estimate; :meth:`reset` forgets the reading."""
         self._expected_spin = reading
 
     def _forget(self) -> None:
@@ -448,7 +447,7 @@ class BallTracker:
         frame of a ball with this velocity (rad/s), or the spin read (if any)."""
         c = self.config
         read = self._expected_spin
-        if read is not None:
+        if read is not None and self.bounces == 0:
             return np.asarray(read.spin_world_radps, dtype=float).copy(), np.eye(3) * float(
                 read.sigma_radps
             ) ** 2

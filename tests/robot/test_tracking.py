@@ -253,7 +253,7 @@ def test_a_read_spin_starts_the_track_and_sharpens_an_early_prediction(
             balls.append(ball)
     for ball in balls:
         _, p_cross = true_crossing(ball, DEFAULT_BALL_MODEL)
-        read = SpinReading(0.0, np.array([0.0, 120.0, 0.0]) + rng.normal(0.0, 40.0, 3), 40.0)
+        read = SpinReading(np.array([0.0, 120.0, 0.0]) + rng.normal(0.0, 40.0, 3), 40.0)
         for reads in (False, True):
             tracker = BallTracker()
             if reads:

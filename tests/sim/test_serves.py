@@ -96,17 +96,17 @@ def test_a_stroke_reading_is_the_spin_with_its_documented_error() -> None:
     config = StrokeReaderConfig(sigma_radps=20.0, relative_sigma=0.25)
     reader = StrokeReader(config, np.random.default_rng(0))
     spin = np.array([0.0, 120.0, -40.0])
-    reads = np.array([reader.read(1.0, spin).spin_world_radps for _ in range(4000)])
+    reads = np.array([reader.read(spin).spin_world_radps for _ in range(4000)])
     sigma = 20.0 + 0.25 * float(np.linalg.norm(spin))
     assert np.allclose(reads.mean(axis=0), spin, atol=3.0)
     assert np.allclose(reads.std(axis=0), sigma, rtol=0.05)
-    assert reader.read(1.0, spin).sigma_radps == pytest.approx(sigma)
+    assert reader.read(spin).sigma_radps == pytest.approx(sigma)
 
     def event(surface: Surface) -> ContactEvent:
         z = np.zeros(3)
         return ContactEvent(0.5, surface, z, z, z, z, z, spin)
 
     readings = reader.readings([event(Surface.OPPONENT_COURT), event(Surface.OPPONENT_RACKET)])
-    assert len(readings) == 1 and readings[0].time_s == 0.5  # only the opponent's strikes
+    assert len(readings) == 1  # only the opponent's strikes
     with pytest.raises(SimError):
         StrokeReaderConfig(sigma_radps=0.0)
