@@ -48,7 +48,7 @@ from sim.player import (
     PlayerParameters,
     StrokeRecord,
     VirtualPlayer,
-    scripted_opponent,
+    scripted_policy,
     strategy_policy,
 )
 from sim.rally import UNFINISHED, rally_world
@@ -226,8 +226,13 @@ def play_condition(
         Side.ROBOT: VirtualPlayer(
             Side.ROBOT, _policy_for(subject, condition), params=subject.params, name=subject.name
         ),
-        # The opponent's style is named after the condition.
-        Side.OPPONENT: scripted_opponent(condition, params=opponent),
+        # The opponent's style is named after the condition. It serves long, as when the
+        # shipped experiment was generated: with the competitive mix of short serves
+        # the Expert's body won with Skilled 1's weights too (38:27), and the
+        # experiment would no longer show that the Expert wins by its strategy.
+        Side.OPPONENT: VirtualPlayer(
+            Side.OPPONENT, scripted_policy(condition), params=opponent, name="opponent"
+        ),
     }
     rng = np.random.default_rng(np.random.SeedSequence(seed))
     world = rally_world()

@@ -320,6 +320,8 @@ def test_drill_plays_the_virtual_opponents_serves_of_a_style(run_cli, tmp_path) 
     doc = json.loads(out.out)
     assert doc["serve_style"] == "short_backspin" and doc["serves"] is True
     assert doc["balls"] == 2 and doc["legal_incoming"] >= 1
+    both = run_cli("drill", "--serve-style", "long_topspin", "--serves", "--balls", "1")
+    assert both.status == 0, both.err  # --serves says again what --serve-style implies
     for args in (
         ("--serve-style", "bogus"),
         ("--serve-style", "short_backspin", "--balls-file", str(tmp_path / "b.json")),
