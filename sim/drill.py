@@ -84,6 +84,7 @@ class BallOutcome:
         racket_hit: The robot's blade touched it.
         returned: After the blade, its first contact was the opponent's court.
         target_xy_m: The return the robot chose (None if it let the ball go).
+        hit_point_m: Where its stroke was planned to meet the ball (None likewise), m.
         landing_xy_m: Where a returned ball first bounced.
         landing_error_m: Distance from the target to the landing, m.
         tracker_error_m: Prediction error of the crossing of the hitting plane,
@@ -102,6 +103,7 @@ class BallOutcome:
     racket_hit: bool = False
     returned: bool = False
     target_xy_m: FloatArray | None = None
+    hit_point_m: FloatArray | None = None
     landing_xy_m: FloatArray | None = None
     landing_error_m: float = float("nan")
     tracker_error_m: dict[str, float] = field(
@@ -225,6 +227,7 @@ class DrillRobot:
         out.search_ms = list(track.search_ms)
         if track.stroke is not None:
             out.target_xy_m = track.stroke.target.target_xy_m
+            out.hit_point_m = track.stroke.hit_point_m
         self._score(out, list(world.events), track, crossed, c.serves)
         return out
 

@@ -13,7 +13,7 @@ from robot_tt.core.ball_data import R_WORLD_DATA
 from robot_tt.core.geometry import ITTF_TABLE
 from robot_tt.core.shooting import serve_velocity
 from robot_tt.robot.agent import AgentConfig
-from sim.drill import DrillConfig, drill_balls, file_balls, run_drill, summarize
+from sim.drill import DrillConfig, drill_balls, file_balls, run_drill, served_balls, summarize
 from strategy.synthetic import expert_weights
 from strategy.weights import resolve_weights
 
@@ -96,3 +96,16 @@ def test_a_file_of_serves_is_scored_as_serves(tmp_path: Path) -> None:
     assert all(o.legal_incoming for o in served) and not any(o.legal_incoming for o in rally)
     assert sum(o.returned for o in served) >= 1  # 9 of 10 such long serves in a longer run
     assert all(o.limit_violations == {"position": 0, "velocity": 0, "torque": 0} for o in served)
+
+
+def test_short_serves_are_met_over_the_table_clear_of_it() -> None:
+    """The virtual opponent's short backspin serves would bounce twice on the robot's
+    court before its planes behind the end line: the robot meets them over the table
+    (from a posture brought forward as the ball comes), never touching the table."""
+    balls = served_balls("short_backspin", 6, np.random.default_rng(2))
+    outcomes = run_drill(balls, expert_weights(), seed=2, config=DrillConfig(serves=True))
+    struck = [o for o in outcomes if o.hit_point_m is not None]
+    assert sum(o.returned for o in outcomes) >= 1  # 23 % of 200 in the README's run
+    assert struck and all(o.hit_point_m[0] > -ITTF_TABLE.half_length_m for o in struck)
+    assert all(o.table_contacts == 0 for o in outcomes)
+    assert all(sum(o.limit_violations.values()) == 0 for o in outcomes)
