@@ -69,3 +69,13 @@ def test_example_4_compares_two_weight_files_point_by_point() -> None:
     assert out.returncode == 0, out.stderr
     assert out.stdout.count("won ") == 2 and out.stdout.count("against mms") == 1
     assert "McNemar p" in out.stdout and "returns per cell" in out.stdout
+
+
+@pytest.mark.sim
+def test_example_5_serves_every_style_and_the_robot_receives_them() -> None:
+    cmd = [sys.executable, str(ROOT / "examples" / "05_serves.py"), "--balls", "1"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count("bounces at x") == 12 and out.stdout.count("robot, ") == 1
+    assert "short (twice on the receiver court)" in out.stdout and "-> long" in out.stdout
+    assert "legal serves" in out.stdout
