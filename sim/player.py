@@ -179,11 +179,11 @@ SERVE_STYLES: dict[str, ServeStyle] = {
     )
 }
 """The serves a virtual player can play. Short serves (second bounce within half a
-metre of the net, 120 to 160 rad/s, 19 to 25 revolutions a second, of backspin, some
-of it with sidespin) are the usual serve of competitive play; long fast ones with
-topspin or backspin keep the receiver from waiting over the table. The spins are
-club players' (13 to 25 revolutions a second; the rubber's grip caps what a slow
-tossed ball takes, about 115 rad/s of the short serves' 160)."""
+metre of the net, with backspin, some of it with sidespin) are the usual serve of
+competitive play; long fast ones with topspin or backspin keep the receiver from
+waiting over the table. The spins wanted, 80 to 160 rad/s (13 to 25 revolutions a
+second), are club players'; the rubber's grip caps what a slow tossed ball takes
+(about 115 rad/s of the short serves' 160)."""
 
 ServeMix = tuple[tuple[ServeStyle, float], ...]
 """Serve styles with their shares (summing to 1); empty: the player serves where its
@@ -865,13 +865,11 @@ def scripted_policy(style: str) -> Policy:
     return policy
 
 
-def scripted_opponent(
-    style: str, *, params: PlayerParameters = HUMAN, name: str = "opponent"
-) -> VirtualPlayer:
+def scripted_opponent(style: str) -> VirtualPlayer:
     """The fixed opponent of a style at the far end: its returns (:func:`scripted_policy`)
     and its serves (:func:`serve_mix`)."""
     return VirtualPlayer(
-        Side.OPPONENT, scripted_policy(style), params=params, name=name, serves=serve_mix(style)
+        Side.OPPONENT, scripted_policy(style), name="opponent", serves=serve_mix(style)
     )
 
 

@@ -225,13 +225,14 @@ class RobotPlayer:
         )
         if command.chosen is not None:  # a return chosen: record it
             c = command.chosen
-            record = StrokeRecord(
-                c.state,
-                Return(c.stroke.target.target_xy_m, c.stroke.target.speed_mps),
-                c.stroke.impact_time_s,
-                c.stroke.hit_point_m,
+            self.strokes.append(
+                StrokeRecord(
+                    c.state,
+                    Return(c.stroke.target.target_xy_m, c.stroke.target.speed_mps),
+                    c.stroke.impact_time_s,
+                    c.stroke.hit_point_m,
+                )
             )
-            self.strokes.append(record)
         if command.setpoints is not None:
             self.arm.follow(command.setpoints)
 

@@ -280,18 +280,20 @@ def run_drill(args: argparse.Namespace) -> int:
     rng = np.random.default_rng(args.seed)
     if args.serves and args.balls_file is None and args.serve_style is None:
         raise UsageError(
-            "--serves scores the serves of a --balls-file (the shipped balls are rallies)"
+            "--serves scores the serves of a --balls-file or a --serve-style "
+            "(the shipped balls are rallies)"
         )
     if args.serve_style is not None and args.balls_file is not None:
         raise UsageError("--serve-style and --balls-file are two sources of balls: pick one")
     serves = args.serves or args.serve_style is not None
+    some = 20 if args.balls is None else args.balls  # a file's balls default to all of them
     if args.serve_style is not None:
         try:
-            balls = served_balls(args.serve_style, 20 if args.balls is None else args.balls, rng)
+            balls = served_balls(args.serve_style, some, rng)
         except SimError as exc:
             raise UsageError(str(exc)) from exc
     elif args.balls_file is None:
-        balls = drill_balls(20 if args.balls is None else args.balls, rng)
+        balls = drill_balls(some, rng)
     else:
         try:
             balls = file_balls(args.balls_file, args.balls, rng)

@@ -805,7 +805,9 @@ class RobotAgent:
             if isinstance(across, Plan):
                 reference.switch(effect, across)
         ahead = np.inf if crossing is None else crossing.time_s - now
-        decide_s, commit_s = self._margins_s(ranked[0][0] if ranked else 0.0)
+        decide_s, commit_s = (
+            self._margins_s(ranked[0][0]) if ranked else (c.decide_margin_s, c.commit_margin_s)
+        )
         sharp = crossing is not None and (
             stroke is not None
             or ahead <= commit_s

@@ -26,7 +26,9 @@ For one candidate return (bounce point and speed on the opponent's court),
 6. checks the move's torque by inverse dynamics against a share of the
    effort limits (the feedback needs the rest), every 10 ms and at every
    knot of the Ruckig profiles, where the accelerations peak (with the
-   Panda's jerk limits an acceleration can change by 20 rad/s^2 in 3 ms);
+   Panda's jerk limits an acceleration can change by 20 rad/s^2 in 3 ms),
+   and if it needs too much, plans the move again at gentler accelerations
+   (``gentle_fractions``) before refusing it;
 7. plans the follow-through from the impact state back to the ready posture
    (gently where there is room: the arm carries the slide's deceleration),
    refused if the arm could not brake inside its position and torque limits;
