@@ -20,8 +20,10 @@ since the last tick) and gets back the joint torques to apply
    ``replan_tolerance_m``) until ``freeze_before_s`` before the impact,
    keeping the chosen return; after the impact the arm follows through;
 4. the joint servo (:mod:`robot_tt.robot.controller`) follows the plan: each
-   tick the agent answers with the servo's set-points up to the next tick
-   it will be asked, one per ``control_period_s``.
+   tick the agent answers with the servo's set-points, one per
+   ``control_period_s``, up to the next tick it will be asked or a decision
+   latency ahead, whichever is later (nothing decided meanwhile takes effect
+   before then), and nothing at the ticks in between.
 
 Thinking costs time: whatever the agent plans at time t from what it knew at
 t (a stroke, a re-plan, a move across, a serve) takes effect at
@@ -53,10 +55,11 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from itertools import pairwise
 from typing import Protocol
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
 from robot_tt.core.ball import BallState
@@ -394,12 +397,25 @@ class _StrokePlayback:
         return active
 
     def at(self, time_s: float) -> JointState:
+        return self._plan_at(time_s).at(time_s)
+
+    def _plan_at(self, time_s: float) -> Plan:
         part = self._active(time_s)
         if isinstance(part, Stroke):
-            if time_s >= part.impact_time_s:
-                return part.follow_through.at(time_s)
-            return part.plan.at(time_s)
-        return part.at(time_s)
+            return part.follow_through if time_s >= part.impact_time_s else part.plan
+        return part
+
+    def sample(self, times_s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`at` at every time (N,): positions, velocities and accelerations (each
+        (N, joints)), each run of times on one plan in one evaluation."""
+        times = np.asarray(times_s, dtype=float)
+        plans = [self._plan_at(float(t)) for t in times]
+        cuts = [0, *(k for k in range(1, len(times)) if plans[k] is not plans[k - 1]), len(times)]
+        runs = [plans[a].sample(times[a:b]) for a, b in pairwise(cuts)]
+        if len(runs) == 1:
+            return runs[0]
+        q, v, a = (np.concatenate([r[i] for r in runs]) for i in range(3))
+        return q, v, a
 
     def released(self, time_s: float) -> _StrokePlayback:
         """What the arm is following at ``time_s``, without the stroke (for a new ball)."""
@@ -702,6 +718,7 @@ class RobotAgent:
                 fresh = self._fresh_track(JointState.at_rest(sensed.joints.position), now)
                 fresh.reference = track.reference.released(now)
                 self._track = track = fresh
+                self._next_tick_s = -np.inf  # set-points from what it still follows
                 self._struck = False
         for reading in sensed.spin_readings:
             track.tracker.expect_spin(reading)
@@ -845,7 +862,11 @@ class RobotAgent:
         self, now: float, joints: JointState, reference: _StrokePlayback, until_s: float | None
     ) -> ServoSetpoints | None:
         """Count any joint past its position or velocity limit, and give the servo's
-        set-points of the ticks due from ``now`` to ``until_s`` (None: none is due yet)."""
+        set-points of the ticks due from ``now`` to ``until_s`` (None: none is due yet).
+
+        The window reaches ``decision_latency_s`` ahead if that is further: nothing
+        decided from now on takes effect before then, so those set-points are final
+        (a new ball's fresh track, which lets go of what was planned, sends them anew)."""
         lim = self.robot.limits
         q, qd = joints.position, joints.velocity
         self._violations["position"] += bool(((q < lim.lower) | (q > lim.upper)).any())
@@ -853,7 +874,9 @@ class RobotAgent:
         period = self.config.control_period_s
         if now < self._next_tick_s - 1e-9:
             return None
-        end = now + period if until_s is None else max(until_s, now + period)
+        end = max(now + period, now + self.config.decision_latency_s)
+        if until_s is not None:
+            end = max(end, until_s)
         out = self.servo.setpoints(reference, now, end, joints)
         self._next_tick_s = now + out.ticks * period
         return out

@@ -10,8 +10,8 @@ joint-impedance-plus-feed-forward law that real arms' servo boards run.
 
 The robot's computer streams the servo its set-points, one per control tick:
 :meth:`JointServo.setpoints` samples a reference (anything with
-``at(time_s) -> JointState``) at the ticks of a window and computes their
-feed-forward torques. The PD law itself needs the joints at every tick, so it
+``sample(times_s) -> (q, qd, qdd)``) at the ticks of a window and computes their
+feed-forward torques (all ticks at once). The PD law itself needs the joints at every tick, so it
 runs where the encoders are: in the simulator, inside MuJoCo's actuators
 (:mod:`sim.robot`), with no Python per physics step. :meth:`JointServo.torque`
 states the same law for one tick, for checks. This module never imports the
@@ -50,9 +50,10 @@ class Gains:
 
 
 class Reference(Protocol):
-    """A joint motion to follow: its state at any time."""
+    """A joint motion to follow: its positions, velocities and accelerations (each
+    (N, joints)) at any absolute times (N,)."""
 
-    def at(self, time_s: float) -> JointState: ...
+    def sample(self, times_s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]: ...
 
 
 @dataclass(frozen=True)
@@ -126,11 +127,7 @@ class JointServo:
         (excluded; at least one tick), with ``measured`` (the encoders now) for the
         saturation count."""
         ticks = max(1, int(np.ceil((end_time_s - start_time_s) / self.period_s - 1e-6)))
-        n = self.robot.nq
-        pos, vel, acc = np.empty((ticks, n)), np.empty((ticks, n)), np.empty((ticks, n))
-        for k in range(ticks):
-            s = reference.at(start_time_s + k * self.period_s)
-            pos[k], vel[k], acc[k] = s.position, s.velocity, s.acceleration
+        pos, vel, acc = reference.sample(start_time_s + self.period_s * np.arange(ticks))
         ff = self.robot.inverse_dynamics_many(pos, vel, acc)
         out = ServoSetpoints(
             start_time_s, self.period_s, pos, vel, ff, self.stiffness, self.damping

@@ -74,12 +74,13 @@ def play(
     references: list[NDArray[np.float64]] | None = None,
 ) -> tuple[list[tuple[float, Chosen]], int, NDArray[np.float64]]:
     """Feed one ball (perfect detections, camera rate and latency) to ``agent``: what it
-    chose (tick time, choice), how many ticks carried torques, and the ball's positions."""
+    chose (tick time, choice), the times of the servo's set-points, and the ball's positions."""
     positions, _ = sample_trajectory(ball, TIMES)
     ready = JointState.at_rest(agent.ready_posture(0.0))
     per_frame = round(CAMERA_PERIOD_S / TICK_S)
     late = round(CAMERA_LATENCY_S / TICK_S)
-    chosen, torques = [], 0
+    chosen: list[tuple[float, Chosen]] = []
+    ticks: list[float] = []
     for k, now in enumerate(TIMES):
         seen = k - late
         detections = (
@@ -89,12 +90,14 @@ def play(
         if struck_at_s is not None and abs(now - struck_at_s) < TICK_S / 2:
             events.append(contact(now, Surface.ROBOT_RACKET, positions[k]))
         command = agent.step(Sensed(float(now), ready, detections, events))
-        torques += command.setpoints is not None
+        if command.setpoints is not None:
+            sp = command.setpoints
+            ticks.extend(sp.start_time_s + sp.period_s * np.arange(sp.ticks))
         if references is not None and command.setpoints is not None:
             references.extend(command.setpoints.position)
         if command.chosen is not None:
             chosen.append((float(now), command.chosen))
-    return chosen, torques, positions
+    return chosen, np.array(ticks), positions
 
 
 def contact(time_s: float, surface: Surface, where: NDArray[np.float64]) -> ContactEvent:
@@ -110,7 +113,7 @@ def test_one_return_per_ball_met_where_the_ball_really_is(
     for i in range(balls.batch_size or 1):
         before = agent.stats.decisions
         agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
-        chosen, torques, positions = play(agent, balls[i])
+        chosen, ticks, positions = play(agent, balls[i])
         assert len(chosen) == 1, "one return chosen, and reported once"
         decided_s, choice = chosen[0]
         stroke = choice.stroke
@@ -133,7 +136,9 @@ def test_one_return_per_ball_met_where_the_ball_really_is(
         assert 0.0 < x < ITTF_TABLE.half_length_m and abs(y) < ITTF_TABLE.half_width_m
         # It kept re-planning as the prediction sharpened, and controlled at 1 kHz.
         assert agent.stats.decisions - before >= 3
-        assert torques == len(TIMES) // 2
+        # One set-point per millisecond, none missing, none twice, from the first tick.
+        assert ticks[0] == 0.0 and ticks[-1] >= TIMES[-1] - c.control_period_s
+        assert np.allclose(np.diff(ticks), c.control_period_s)
         summary = agent.track_summary()
         assert summary.stroke is not None
         assert summary.plane_x_m == pytest.approx(stroke.hit_point_m[0], abs=1e-6)
@@ -183,17 +188,24 @@ def test_a_grid_screened_with_another_shot_than_the_strikers_is_refused(
         RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), -1.0)
 
 
-def test_the_servo_gets_one_set_point_per_millisecond_up_to_the_next_look(
+def test_the_servo_gets_one_set_point_per_millisecond_a_decision_latency_ahead(
     robot: RobotModel,
 ) -> None:
+    """Nothing decided now takes effect before the decision latency has passed, so the
+    set-points reach that far (20 of them), and the looks in between send none."""
     agent = RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.0)
+    c = agent.config
     ready = JointState.at_rest(agent.ready_posture(0.0))
     agent.reset(0.0, ready)
     starts = []
-    for k in range(4):
+    for k in range(8):
         now = 0.005 * k
         sp = agent.step(Sensed(now, ready), until_s=now + 0.005).setpoints
-        assert sp is not None and sp.ticks == 5 and sp.period_s == agent.config.control_period_s
+        if k % 4:
+            assert sp is None
+            continue
+        assert sp is not None and sp.period_s == c.control_period_s
+        assert sp.ticks == round(c.decision_latency_s / c.control_period_s) == 20
         starts.append(sp.start_time_s)
         # Holding the ready posture: the set-points are the posture, the feed-forward
         # holds the arm against gravity (the servo's own law gives it at the posture).
@@ -202,7 +214,7 @@ def test_the_servo_gets_one_set_point_per_millisecond_up_to_the_next_look(
         assert np.allclose(
             tau, robot.inverse_dynamics(ready.position, ready.velocity, ready.velocity)
         )
-    assert starts == pytest.approx([0.0, 0.005, 0.01, 0.015])
+    assert starts == pytest.approx([0.0, 0.02])
 
 
 def test_a_search_that_checks_more_takes_longer_to_take_effect(
