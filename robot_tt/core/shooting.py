@@ -83,6 +83,8 @@ def outgoing_velocity(
     initial_velocity_mps: ArrayLike | None = None,
     net_clearance_m: float = 0.01,
     dt_s: float = 0.01,
+    *,
+    band_checked: bool = False,
 ) -> Shot:
     """The velocity off the racket that lands the ball at ``target_xy_m`` with ``bounce_speed_mps``.
 
@@ -93,13 +95,20 @@ def outgoing_velocity(
     the net, so that a small execution error does not put it into the net.
     ``dt_s`` is the flights' RK4 step: a planner in a hurry can take 40 ms
     and still land within a fraction of a millimetre (``tests/core/test_shooting.py``).
+    ``band_checked``: the caller knows the speed lies in the drag-free band of
+    this hitting point and target (a later pass of the same shot), so it is not
+    checked again.
 
     Raises:
         ShootingError: if no such shot is found (for example, it would hit the net).
     """
     hit = np.asarray(hit_point_m, dtype=float)
     target = np.asarray(target_xy_m, dtype=float)
-    slowest, fastest = direct_speed_band_mps(hit, target, net_clearance_m, model)
+    slowest, fastest = (
+        (0.0, np.inf)
+        if band_checked
+        else direct_speed_band_mps(hit, target, net_clearance_m, model)
+    )
     if not 0.9 * slowest <= bounce_speed_mps <= 1.02 * fastest:
         raise ShootingError(
             f"no shot from {np.round(hit, 3).tolist()} to {np.round(target, 3).tolist()} clears "
@@ -391,7 +400,7 @@ def spin_settled_shot(
     w_in = np.asarray(spin_in_world_radps, dtype=float)
     spin = np.asarray(spin_world_radps, dtype=float)
     guess = initial_velocity_mps
-    for _ in range(passes):
+    for k in range(passes):
         if serve:
             shot = serve_velocity(
                 hit_point_m,
@@ -410,6 +419,7 @@ def spin_settled_shot(
                 model=model,
                 initial_velocity_mps=guess,
                 dt_s=dt_s,
+                band_checked=k > 0,
             )
         state = (
             racket_for(v_in, shot.velocity_world_mps, w_in, model=model)
