@@ -94,19 +94,43 @@ def test_bad_configurations_and_descriptions_are_refused(robot: RobotModel, tmp_
 def test_batched_kinematics_and_dynamics_equal_one_at_a_time(
     robot: RobotModel, rng: np.random.Generator
 ) -> None:
-    q = np.array([random_q(robot, rng) for _ in range(12)])
-    v = robot.limits.velocity * rng.uniform(-0.5, 0.5, q.shape)
-    a = robot.limits.acceleration * rng.uniform(-0.5, 0.5, q.shape)
+    """The compiled loops over the chain (Newton-Euler, forward kinematics) against
+    pinocchio's own, one state at a time, at speeds up to the limits (Coriolis and
+    centrifugal terms) and accelerations beyond them."""
+    q = np.array([random_q(robot, rng) for _ in range(40)])
+    v = robot.limits.velocity * rng.uniform(-1.0, 1.0, q.shape)
+    a = robot.limits.acceleration * rng.uniform(-2.0, 2.0, q.shape)
     centres, rotations = robot.racket_poses(q)
     tau = robot.inverse_dynamics_many(q, v, a)
     for i in range(len(q)):
         p, rot = robot.racket_pose(q[i])
         p2, rot2, jac = robot.racket_pose_and_jacobian(q[i])
-        assert np.allclose(centres[i], p) and np.allclose(rotations[i], rot)
+        assert np.allclose(centres[i], p, rtol=0, atol=1e-12)
+        assert np.allclose(rotations[i], rot, rtol=0, atol=1e-12)
         assert np.allclose(p2, p) and np.allclose(rot2, rot)
         assert np.allclose(jac, robot.racket_jacobian(q[i]))
-        assert np.allclose(tau[i], robot.inverse_dynamics(q[i], v[i], a[i]))
+        assert np.allclose(tau[i], robot.inverse_dynamics(q[i], v[i], a[i]), rtol=0, atol=1e-10)
+    assert np.abs(tau).max() > 10.0  # loaded: the comparison means something
     with pytest.raises(KinematicsError):
         robot.inverse_dynamics_many(q, v[:3], a)
     with pytest.raises(KinematicsError):
         robot.racket_poses(np.full((2, robot.nq), np.nan))
+
+
+def test_a_chain_the_compiled_loops_cannot_follow_is_refused(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """A continuous (unbounded) joint is not one of the chain's one-axis joints: the
+    description is refused by name, not computed wrongly."""
+    (tmp_path / "robot.urdf").write_text(
+        """<robot name="odd">
+  <link name="base"/><link name="arm"/><link name="racket_blade"/>
+  <joint name="spin" type="continuous"><parent link="base"/><child link="arm"/>
+    <axis xyz="0 0 1"/><limit effort="1" velocity="1"/></joint>
+  <joint name="blade" type="fixed"><parent link="arm"/><child link="racket_blade"/></joint>
+</robot>""",
+        encoding="utf-8",
+    )
+    (tmp_path / "limits.json").write_text(
+        '{"joints": {"spin": {"acceleration": 1.0, "jerk": 10.0}}}', encoding="utf-8"
+    )
+    with pytest.raises(KinematicsError, match="not a one-axis joint"):
+        RobotModel(tmp_path / "robot.urdf")
