@@ -627,6 +627,8 @@ class TableWorld:
                     + LINK_ACCELERATION_BOUND_MPS2 * (horizon + dt)
                 )
                 r = travel + min(link * (horizon + dt), r - travel)
+                if self._rbound[i] > 0.0 and gap[i] - self._radius > r:
+                    continue  # beyond its bounding sphere, which the geom lies inside
             dist = mujoco.mj_geomDistance(m, d, self._ball_geom, c.geom_id, r + 1.0, self._fromto)
             if dist <= r:
                 return False
