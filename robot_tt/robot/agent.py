@@ -151,6 +151,12 @@ class AgentConfig:
             a position limit on the way): the other returns of the same ball ask
             the same move of it, and seldom fare better (in 8 points against the
             nice opponent, no search found a stroke after its first such refusal).
+        min_lead_s: A search of one hitting plane gives up (and the next plane is
+            tried) when its next check would plan a stroke less than this ahead of
+            the impact, s: no stroke that short was found (in 16 points against
+            each opponent, 60 drill balls and 40 short serves the shortest
+            first stroke planned 0.21 s ahead), and every such check only adds
+            to the decision's latency (a third to a half of all checks were).
         grid: The robot's candidate returns: two depths in each third of the
             court, and the bounce speeds it can give, slow ones included (from
             behind its end line a ball that drops into the short third bounces
@@ -195,6 +201,7 @@ class AgentConfig:
     control_period_s: float = 0.001
     max_checks: int = 40
     max_out_of_time: int = 5
+    min_lead_s: float = 0.15
     grid: CandidateGrid = field(
         default_factory=lambda: CandidateGrid(
             depth_fractions=(0.2, 0.3, 0.42, 0.58, 0.75, 0.9),
@@ -220,10 +227,11 @@ class AgentConfig:
             and self.shot_check_cost_s >= 0.0
             and self.search_cost_s >= 0.0
             and self.replan_tolerance_m >= 0.0
+            and self.min_lead_s >= 0.0
         ):
             raise AgentError(
-                "the decision latency, check and search costs and re-planning tolerance "
-                "must be >= 0"
+                "the decision latency, check and search costs, re-planning tolerance and "
+                "least lead must be >= 0"
             )
 
 
@@ -458,7 +466,8 @@ def _over_table(plane_x_m: float) -> bool:
 
 
 class _OutOfTimeError(Exception):
-    """A search stops: the arm cannot get to this ball in time (``max_out_of_time``)."""
+    """A search stops: the arm cannot get to this ball in time (``max_out_of_time``,
+    ``min_lead_s``)."""
 
 
 class _Checks:
@@ -838,6 +847,8 @@ class RobotAgent:
         for x, option, ok in ranked if stroke is None else ranked[:1]:
             if not ok or option.time_s - now > self._margins_s(x)[0]:
                 continue
+            if option.time_s - checks.next_s() - c.search_cost_s < c.min_lead_s:
+                continue  # its first check could not start in time
             new = self._decide(checks, reference, option, stroke, rng)
             if new is not None:
                 track.stroke, track.plane = new, x
@@ -960,6 +971,8 @@ class RobotAgent:
                 launch_velocity_mps=None if launch is None else launch[0],
             )
             at = checks.next_s()
+            if t_hit - at < self.config.min_lead_s:
+                raise _OutOfTimeError
             s = striker.plan_stroke(
                 reference.at(at), at, t_hit, hit, v_in, [target], ball_spin_radps=w_in
             )
