@@ -200,9 +200,10 @@ class DecisionLatency:
         modelled_latency_ms: The base latency of every decision (a re-plan's,
             ``AgentConfig.decision_latency_s``); ``p99_within_latency``: p99 <= it (a
             search may take longer: it is modelled to, see ``over_model_share``).
-        check_cost_ms, shot_check_cost_ms, search_cost_ms: What each further check
-            adds, or one that ends at the shot, and a search's scoring
-            (``AgentConfig.check_cost_s``, ``shot_check_cost_s``, ``search_cost_s``).
+        check_cost_ms, approach_check_cost_ms, shot_check_cost_ms, search_cost_ms: What
+            each further check adds, or one that ends before the follow-through or at
+            the shot, and a search's scoring (``AgentConfig.check_cost_s``,
+            ``approach_check_cost_s``, ``shot_check_cost_s``, ``search_cost_s``).
         modelled_p99: p99 of the decisions' modelled latencies.
         over_model_share: Share of the decisions whose wall time exceeded their own
             modelled latency (the model is honest on this machine where it is 0).
@@ -217,6 +218,7 @@ class DecisionLatency:
     modelled_latency_ms: float
     p99_within_latency: bool
     check_cost_ms: float
+    approach_check_cost_ms: float
     shot_check_cost_ms: float
     search_cost_ms: float
     modelled_p99: float
@@ -338,6 +340,7 @@ def run_bench(
             modelled_latency_ms=round(latency_ms, 3),
             p99_within_latency=bool(p99 <= latency_ms),
             check_cost_ms=round(1000.0 * agent.check_cost_s, 3),
+            approach_check_cost_ms=round(1000.0 * agent.approach_check_cost_s, 3),
             shot_check_cost_ms=round(1000.0 * agent.shot_check_cost_s, 3),
             search_cost_ms=round(1000.0 * agent.search_cost_s, 3),
             modelled_p99=round(float(np.percentile(modelled, 99)), 3),

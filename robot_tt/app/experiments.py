@@ -152,8 +152,9 @@ def bench_lines(report: BenchReport) -> Iterator[str]:
     )
     yield (
         f"  modelled latency: {dec.modelled_latency_ms} ms, plus {dec.search_cost_ms} ms for a "
-        f"search and {dec.check_cost_ms} ms per further check ({dec.shot_check_cost_ms} ms "
-        f"if it ends at the shot), p99 {dec.modelled_p99} ms; wall time over its "
+        f"search and {dec.check_cost_ms} ms per further check ({dec.approach_check_cost_ms} "
+        f"ms if it ends before the follow-through, {dec.shot_check_cost_ms} ms at the "
+        f"shot), p99 {dec.modelled_p99} ms; wall time over its "
         f"decision's modelled latency in {100 * dec.over_model_share:.2f} % of the decisions"
     )
     if report.match is not None:

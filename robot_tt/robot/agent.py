@@ -31,8 +31,9 @@ t + ``decision_latency_s``, planned from where the arm will be then; until
 then the arm follows what it followed before. A decision that searches for a
 new return (or serve) takes longer: scoring the candidates adds
 ``search_cost_s``, and each candidate checked after the first adds
-``check_cost_s`` (``shot_check_cost_s`` if no shot reaches its target), so the
-k-th candidate is planned from where the arm will be when its check is done;
+``check_cost_s`` (less if it ends early: ``approach_check_cost_s`` before the
+follow-through is planned, ``shot_check_cost_s`` if no shot reaches its
+target), so the k-th candidate is planned from where the arm will be when its check is done;
 no new decision starts before the last one took effect. The latency is a model
 of the work, counted, never timed, so that no result depends on the machine's
 speed; the wall time each decision really took is recorded beside its modelled
@@ -130,11 +131,16 @@ class AgentConfig:
             at t, it takes effect at t plus this, s (20 ms: the period of the fastest
             published robot players' strategy loops).
         check_cost_s: What each candidate return checked after the first adds to a
-            decision's latency, s (a check the quick screen turns away adds
-            nothing). ``robot-tt bench`` measures whether these costs cover the
-            wall time of the decisions on the machine at hand.
-        shot_check_cost_s: What such a check adds instead when it ends at its first
-            stage, the shot (no flight reaches the target), s.
+            decision's latency when its whole stroke is planned (a stroke, or one
+            refused at its follow-through, its torques or the table), s (a check
+            the quick screen turns away adds nothing). ``robot-tt bench``
+            measures whether these costs cover the wall time of the decisions on
+            the machine at hand.
+        approach_check_cost_s: What such a check adds instead when it ends before
+            the follow-through is planned: the impact posture out of reach or too
+            fast, or the move to it late, past a position limit or not planned, s.
+        shot_check_cost_s: What it adds when it ends at its first stage, the
+            shot (no flight reaches the target), s.
         search_cost_s: What scoring every candidate return adds to a decision that
             searches for a new one, s (the candidates' drag-free shots, features and
             expected rewards, before the first check).
@@ -194,7 +200,8 @@ class AgentConfig:
     replan_tolerance_m: float = 0.003
     decision_latency_s: float = 0.020
     check_cost_s: float = 0.005
-    shot_check_cost_s: float = 0.002
+    approach_check_cost_s: float = 0.003
+    shot_check_cost_s: float = 0.0015
     search_cost_s: float = 0.010
     search_backoff_max_s: float = 0.1
     freeze_before_s: float = 0.08
@@ -224,6 +231,7 @@ class AgentConfig:
         if not (
             self.decision_latency_s >= 0.0
             and self.check_cost_s >= 0.0
+            and self.approach_check_cost_s >= 0.0
             and self.shot_check_cost_s >= 0.0
             and self.search_cost_s >= 0.0
             and self.replan_tolerance_m >= 0.0
@@ -458,6 +466,14 @@ class _Track:
 
 
 _OUT_OF_TIME = (Reason.LATE, Reason.POSITION_LIMITS)
+_BEFORE_FOLLOW_THROUGH = (
+    Reason.UNREACHABLE,
+    Reason.TOO_FAST,
+    Reason.LATE,
+    Reason.POSITION_LIMITS,
+    Reason.PLANNER_ERROR,
+)
+"""The refusals of a check that ends before the stroke's follow-through is planned."""
 
 
 def _over_table(plane_x_m: float) -> bool:
@@ -473,14 +489,15 @@ class _OutOfTimeError(Exception):
 class _Checks:
     """The modelled time of one decision's work: it takes effect at ``start_s`` (its
     latency after it began) plus any other work charged (:meth:`add`) if it checks
-    at most one candidate, and later by the cost of each further check:
-    ``cost_s``, or ``shot_cost_s`` for one refused because no shot reaches its
-    target (one the quick screen turns away costs nothing)."""
+    at most one candidate, and later by the cost of each further check, by how far
+    it got (``config``'s ``check_cost_s``, ``approach_check_cost_s`` or
+    ``shot_check_cost_s``; one the quick screen turns away costs nothing)."""
 
-    def __init__(self, start_s: float, cost_s: float, shot_cost_s: float) -> None:
+    def __init__(self, start_s: float, config: AgentConfig) -> None:
         self.start_s = start_s
-        self._cost_s = cost_s
-        self._shot_cost_s = shot_cost_s
+        self._cost_s = config.check_cost_s
+        self._approach_cost_s = config.approach_check_cost_s
+        self._shot_cost_s = config.shot_check_cost_s
         self._full = 0
         self._spent_s = 0.0
         self._extra_s = 0.0
@@ -498,8 +515,14 @@ class _Checks:
         if isinstance(outcome, Refusal) and outcome.reason is Reason.SCREENED:
             return
         if self._full:
-            quick = isinstance(outcome, Refusal) and outcome.reason is Reason.NO_SHOT
-            self._spent_s += self._shot_cost_s if quick else self._cost_s
+            reason = outcome.reason if isinstance(outcome, Refusal) else None
+            self._spent_s += (
+                self._shot_cost_s
+                if reason is Reason.NO_SHOT
+                else self._approach_cost_s
+                if reason in _BEFORE_FOLLOW_THROUGH
+                else self._cost_s
+            )
         self._full += 1
 
     @property
@@ -677,7 +700,7 @@ class RobotAgent:
                 seen.add(key)
                 targets.append(StrokeTarget(xy.copy(), float(actions.speed_mps[i]), serve=True))
         targets.append(StrokeTarget(np.array([0.5, 0.0]), 0.0, serve=True))  # short, middle
-        checks = _Checks(effect, c.check_cost_s, c.shot_check_cost_s)
+        checks = _Checks(effect, c)
         checks.add(c.search_cost_s)
         stroke: Stroke | Refusal = Refusal(Reason.NO_CANDIDATES)
         for target in targets[: c.serve_candidates]:
@@ -791,7 +814,7 @@ class RobotAgent:
             return
         track.last_plan_s = now
         t0 = time.perf_counter()
-        checks = _Checks(now + c.decision_latency_s, c.check_cost_s, c.shot_check_cost_s)
+        checks = _Checks(now + c.decision_latency_s, c)
         searched = self._plan_ahead(now, track, checks, rng)
         track.busy_until_s = checks.done_s
         self._record(track, t0, checks.done_s - now, searched)

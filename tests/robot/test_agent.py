@@ -30,7 +30,7 @@ from robot_tt.robot.agent import (
 )
 from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState
-from robot_tt.robot.refusal import Reason
+from robot_tt.robot.refusal import Reason, Refusal
 from strategy.mdp import RallyState
 from strategy.selection import CandidateGrid
 from strategy.weights import resolve_weights
@@ -217,6 +217,39 @@ def test_the_servo_gets_one_set_point_per_millisecond_a_decision_latency_ahead(
     assert starts == pytest.approx([0.0, 0.02])
 
 
+def test_a_check_costs_the_work_it_got_to() -> None:
+    """The modelled latency counts each check after the first by where it ended: nothing
+    for the screen, the shot's cost, the approach's cost before the follow-through, the
+    whole cost for anything planned to the end (a refused follow-through, torque or
+    table, or a stroke)."""
+    from robot_tt.robot.agent import _Checks  # the decision's cost model itself
+
+    config = replace(
+        AgentConfig(), check_cost_s=0.005, approach_check_cost_s=0.003, shot_check_cost_s=0.001
+    )
+    checks = _Checks(1.0, config)
+    checks.add(0.01)
+    outcomes = [
+        (Reason.LATE, 0.0),  # the first check: inside the base latency
+        (Reason.SCREENED, 0.0),
+        (Reason.NO_SHOT, 0.001),
+        (Reason.UNREACHABLE, 0.003),
+        (Reason.TOO_FAST, 0.003),
+        (Reason.LATE, 0.003),
+        (Reason.POSITION_LIMITS, 0.003),
+        (Reason.NO_FOLLOW_THROUGH, 0.005),
+        (Reason.TORQUE, 0.005),
+        (Reason.TABLE, 0.005),
+    ]
+    expected = 1.01
+    for k, (reason, cost) in enumerate(outcomes):
+        # The next check plans from when it would be done in full.
+        assert checks.next_s() == pytest.approx(expected + (0.005 if k else 0.0))
+        checks.count(Refusal(reason))
+        expected += cost
+        assert checks.done_s == pytest.approx(expected)
+
+
 def test_a_search_that_checks_more_takes_longer_to_take_effect(
     robot: RobotModel, balls: BallState
 ) -> None:
@@ -227,7 +260,11 @@ def test_a_search_that_checks_more_takes_longer_to_take_effect(
     starts = []
     for cost in (0.0, 0.012):
         config = replace(
-            AgentConfig(), check_cost_s=cost, shot_check_cost_s=cost, search_cost_s=0.0107
+            AgentConfig(),
+            check_cost_s=cost,
+            approach_check_cost_s=cost,
+            shot_check_cost_s=cost,
+            search_cost_s=0.0107,
         )
         agent = RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.0, config)
         agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
