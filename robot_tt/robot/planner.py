@@ -3,12 +3,15 @@
 Ruckig gives jerk-limited trajectories that respect velocity, acceleration and
 jerk limits, but two of its behaviours must be guarded:
 
-- it ignores position limits: every plan is sampled every 2 ms and its
-  per-joint position extrema are taken as well, and both are checked against
-  the limits (less a margin). The sampling is not redundant: with a target
-  velocity and a stretched duration, the extrema Ruckig 0.19 reports were
-  seen to miss an overshoot by 7 mm (``tests/robot/test_planner.py`` samples
-  accepted plans at 0.5 ms);
+- it ignores position limits: every plan's per-joint position extrema are
+  checked against the limits (less a margin). They are found from the
+  profiles' closed form (each joint's jerk is constant between its knots, so
+  its position is a cubic there, extreme where its velocity's quadratic has a
+  root), not taken from Ruckig: with a target velocity and a stretched
+  duration, the extrema Ruckig 0.19 reports were seen to miss an overshoot by
+  7 mm (``tests/robot/test_planner.py`` samples accepted plans at 0.5 ms). A
+  plan not made of plain profiles is sampled every 2 ms instead, widening
+  Ruckig's extrema;
 - asked to arrive at a time it cannot make, it silently arrives later: every
   plan's duration is checked against the requested one.
 
@@ -30,6 +33,9 @@ from robot_tt.robot.kinematics import JointLimits
 from robot_tt.robot.refusal import Reason, Refusal
 
 FloatArray = NDArray[np.float64]
+
+_POSITION_TOLERANCE = 1e-5
+"""How far into its margin a plan's exact extremum may reach (m or rad): see JointPlanner.plan."""
 
 
 class PlanningError(RobotTTError):
@@ -122,9 +128,20 @@ class Plan:
     def position_extrema(self, sample_step_s: float | None = None) -> tuple[FloatArray, FloatArray]:
         """(lowest, highest) position of each joint over the whole plan.
 
-        Ruckig's own extrema, widened by samples every ``sample_step_s`` if given
-        (see the module's note on why).
+        Exact, from the profiles' closed form; for a plan not made of plain
+        profiles, Ruckig's own extrema, widened by samples every ``sample_step_s``
+        if given (see the module's note on why).
         """
+        pieces = self._pieces()
+        if pieces is not None:
+            return _extrema_kernel(
+                self.duration_s,
+                pieces.brake_s,
+                pieces.brake_t,
+                pieces.brake_pvaj,
+                pieces.t_sum,
+                pieces.pvaj,
+            )
         ext = self._trajectory.position_extrema
         low, high = np.array([e.min for e in ext]), np.array([e.max for e in ext])
         if sample_step_s is not None:
@@ -232,6 +249,76 @@ def _integrate_kernel(
     return q, v, a
 
 
+@njit(cache=True)
+def _extend(low, high, d, p0, v0, a0, j, duration):
+    """Widen joint ``d``'s (low, high) by one constant-jerk step of ``duration`` from
+    (p0, v0, a0): its end, and where its velocity turns inside it."""
+    if duration <= 0.0:
+        return
+    roots = np.empty(3)
+    roots[0] = duration
+    count = 1
+    if j != 0.0:  # j/2 x^2 + a0 x + v0 = 0
+        disc = a0 * a0 - 2.0 * j * v0
+        if disc >= 0.0:
+            r = np.sqrt(disc)
+            roots[1], roots[2] = (-a0 + r) / j, (-a0 - r) / j
+            count = 3
+    elif a0 != 0.0:
+        roots[1] = -v0 / a0
+        count = 2
+    for i in range(count):
+        x = roots[i]
+        if 0.0 < x <= duration:
+            p = p0 + x * (v0 + x * (a0 / 2 + x * j / 6))
+            low[d] = min(low[d], p)
+            high[d] = max(high[d], p)
+
+
+@njit(cache=True)
+def _extrema_kernel(
+    duration_s: float,
+    brake_s: FloatArray,
+    brake_t: FloatArray,
+    brake_pvaj: FloatArray,
+    t_sum: FloatArray,
+    pvaj: FloatArray,
+) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - compiled
+    """Each joint's lowest and highest position over [0, ``duration_s``], from the
+    steps :func:`_integrate_kernel` evaluates: the brake's two, the profile's seven,
+    and the end held (with its velocity) up to the duration."""
+    dofs = t_sum.shape[0]
+    low, high = np.empty(dofs), np.empty(dofs)
+    for d in range(dofs):
+        left = duration_s  # of the plan, from the step's start
+        if brake_s[d] > 0.0:
+            start = brake_pvaj[0, d, 0]
+            low[d], high[d] = start, start
+            for k in range(2):
+                span = min(brake_t[d, k], left)
+                _extend(
+                    low,
+                    high,
+                    d,
+                    brake_pvaj[0, d, k],
+                    brake_pvaj[1, d, k],
+                    brake_pvaj[2, d, k],
+                    brake_pvaj[3, d, k],
+                    span,
+                )
+                left -= brake_t[d, k]
+        else:
+            low[d], high[d] = pvaj[0, d, 0], pvaj[0, d, 0]
+        before = 0.0
+        for k in range(7):
+            span = min(t_sum[d, k] - before, left)
+            _extend(low, high, d, pvaj[0, d, k], pvaj[1, d, k], pvaj[2, d, k], pvaj[3, d, k], span)
+            left -= t_sum[d, k] - before
+            before = t_sum[d, k]
+        _extend(low, high, d, pvaj[0, d, 7], pvaj[1, d, 7], pvaj[2, d, 7], 0.0, left)
+    return low, high
+
+
 class JointPlanner:
     """Plans jerk-limited moves to a target position and velocity, on time or not at all.
 
@@ -242,7 +329,8 @@ class JointPlanner:
             (headroom for the feedback controller).
         acceleration_fraction: Share of the acceleration and jerk limits instead, if
             given (a gentle move that may still reach the same speeds).
-        check_step_s: Sampling step of the position check, s. Between samples a
+        check_step_s: Sampling step of the position check of a plan not made of
+            plain profiles, s (the others' extrema are exact). Between samples a
             joint can pass its sampled peak by at most ``a dt^2 / 8`` (10 um at
             the fastest joint's acceleration), far inside the margin.
         synchronize: Whether all joints arrive together (Ruckig's time
@@ -319,7 +407,11 @@ class JointPlanner:
             )
         low, high = plan.position_extrema(self.check_step_s)
         lo, hi = lim.lower + self.margin, lim.upper - self.margin
-        bad = np.nonzero((low < lo - 1e-9) | (high > hi + 1e-9))[0]
+        # 10 um into the margin is let pass: what the 2 ms sampling of the position check
+        # this exact one replaced could miss (a plan's target sits on the margin when the
+        # IK clipped it there).
+        tol = _POSITION_TOLERANCE
+        bad = np.nonzero((low < lo - tol) | (high > hi + tol))[0]
         if bad.size:
             j = int(bad[0])
             return Refusal(

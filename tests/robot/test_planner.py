@@ -148,3 +148,45 @@ def test_sampling_a_plan_at_once_equals_ruckig_at_every_time(
         checked += 1
         braked += k >= 30
     assert checked >= 15 and braked >= 3
+
+
+def test_position_extrema_are_exact_from_the_closed_form(
+    robot: RobotModel, rng: np.random.Generator
+) -> None:
+    """Each joint's extrema from the profiles' cubics against the plan sampled every
+    0.1 ms: never inside the samples, and beyond them by no more than a joint can move
+    between two samples; starts faster than the limits (Ruckig brakes first), target
+    velocities, unsynchronised moves and stretched durations included."""
+    lim = robot.limits
+    planners = (JointPlanner(lim), JointPlanner(lim, synchronize=False))
+    checked = braked = 0
+    for k in range(60):
+        fast = 1.4 if k % 3 == 0 else 0.5
+        start = JointState(
+            lim.lower + (lim.upper - lim.lower) * rng.uniform(0.3, 0.7, robot.nq),
+            lim.velocity * rng.uniform(-fast, fast, robot.nq),
+            lim.acceleration * rng.uniform(-0.3, 0.3, robot.nq),
+        )
+        target = lim.lower + (lim.upper - lim.lower) * rng.uniform(0.1, 0.9, robot.nq)
+        moving = k % 2 == 0
+        velocity = lim.velocity * rng.uniform(-0.5, 0.5, robot.nq) if moving else None
+        planner = planners[k % 4 == 1]
+        stretch = 1.5 if k % 5 == 0 else None
+        free = planner.plan(start, target, velocity)
+        if isinstance(free, Refusal) or not isinstance(free, Plan):
+            continue
+        plan = free
+        if stretch is not None and planner.synchronize:
+            late = planner.plan(start, target, velocity, arrive_in_s=stretch * free.duration_s)
+            if not isinstance(late, Plan):
+                continue
+            plan = late
+        low, high = plan.position_extrema()
+        times = np.append(np.arange(0.0, plan.duration_s, 1e-4), plan.duration_s)
+        q = plan.sample(plan.start_time_s + times)[0]
+        slack = lim.velocity * 1e-4  # the most a joint moves between two samples
+        assert np.all(low <= q.min(axis=0) + 1e-12) and np.all(high >= q.max(axis=0) - 1e-12)
+        assert np.all(low >= q.min(axis=0) - slack) and np.all(high <= q.max(axis=0) + slack)
+        checked += 1
+        braked += k % 3 == 0
+    assert checked >= 30 and braked >= 5
