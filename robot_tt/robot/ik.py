@@ -14,7 +14,9 @@ posture term (one was tried: a posture term in the objective ruined
 convergence). The objective is strictly convex, so where its unconstrained
 minimiser (one 9 x 9 solve) keeps within the bounds it is the QP's solution
 and OSQP is not asked; otherwise OSQP solves the QP, warm-started from its
-last solution.
+last solution. The iterations that need no QP run compiled (numba, on the
+kinematics' compiled chain), handing back to OSQP when a step would cross a
+bound.
 """
 
 from __future__ import annotations
@@ -25,9 +27,10 @@ from dataclasses import dataclass
 import numpy as np
 import osqp
 import scipy.sparse as sparse
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from robot_tt.robot.kinematics import RobotModel
+from robot_tt.robot.kinematics import RobotModel, racket_pose_jacobian_kernel
 from robot_tt.robot.refusal import Reason, Refusal
 
 FloatArray = NDArray[np.float64]
@@ -151,44 +154,46 @@ class RacketIK:
         lo = robot.limits.lower + c.limit_margin
         hi = robot.limits.upper - c.limit_margin
         q = np.clip(np.asarray(q_start, dtype=float), lo, hi)
-        n_joints = robot.nq
-        eye = np.eye(n_joints)
+        held = np.zeros(robot.nq, dtype=np.bool_)
+        held[list(hold)] = True
+        chain = robot.chain
+        task = np.array(
+            [
+                c.position_weight,
+                c.normal_weight,
+                c.damping,
+                c.max_step,
+                c.position_tolerance_m,
+                c.normal_tolerance_rad,
+            ]
+        )
         it = 0
-        for it in range(1, c.max_iterations + 1):
-            p, rot, jac = robot.racket_pose_and_jacobian(q)
-            n = rot[:, 2]
-            e_p = target_p - p
-            e_n = rotation_onto(n, target_n)
-            if _norm(e_p) < c.position_tolerance_m and _norm(e_n) < c.normal_tolerance_rad:
-                it -= 1
-                break
-            j_p = jac[:3]
-            j_n = (np.eye(3) - np.outer(n, n)) @ jac[3:]
-            hessian = 2.0 * (
-                c.position_weight * j_p.T @ j_p + c.normal_weight * j_n.T @ j_n + c.damping * eye
+        while True:
+            q, it, status, hessian, gradient, lower, upper = _iterate(
+                q,
+                it,
+                c.max_iterations,
+                target_p,
+                target_n,
+                lo,
+                hi,
+                held,
+                task,
+                chain.kind,
+                chain.axis,
+                chain.rotation,
+                chain.translation,
+                chain.frame_rotation,
+                chain.frame_translation,
             )
-            gradient = -2.0 * (c.position_weight * j_p.T @ e_p + c.normal_weight * j_n.T @ e_n)
-            lower = np.maximum(lo - q, -c.max_step)
-            upper = np.minimum(hi - q, c.max_step)
-            step = None
-            if hold:
-                lower[list(hold)] = upper[list(hold)] = 0.0
-            else:
-                # The QP's objective is strictly convex: where its unconstrained minimiser
-                # keeps within the bounds, that is the QP's solution, without OSQP.
-                free = np.linalg.solve(hessian, -gradient)
-                if np.all(free >= lower) and np.all(free <= upper):
-                    step = free
-            if step is None:
-                self._solver.update(
-                    Px=hessian.reshape(-1)[self._order], q=gradient, l=lower, u=upper
-                )
-                result = self._solver.solve(raise_error=False)
-                status = str(result.info.status)
-                if result.x is None or not np.all(np.isfinite(result.x)) or "solved" not in status:
-                    return Refusal(Reason.UNREACHABLE, f"OSQP did not solve an IK step ({status})")
-                step = np.asarray(result.x, dtype=float)
-            q = np.clip(q + step, lo, hi)
+            if status != _NEEDS_QP:
+                break
+            self._solver.update(Px=hessian.reshape(-1)[self._order], q=gradient, l=lower, u=upper)
+            result = self._solver.solve(raise_error=False)
+            status_text = str(result.info.status)
+            if result.x is None or not np.all(np.isfinite(result.x)) or "solved" not in status_text:
+                return Refusal(Reason.UNREACHABLE, f"OSQP did not solve an IK step ({status_text})")
+            q = np.clip(q + np.asarray(result.x, dtype=float), lo, hi)
         p, rot = robot.racket_pose(q)
         pos_err = float(np.linalg.norm(target_p - p))
         n_err = float(np.arccos(np.clip(rot[:, 2] @ target_n, -1.0, 1.0)))
@@ -199,3 +204,89 @@ class RacketIK:
             f"the blade centre stays {pos_err:.4f} m from the target and its normal "
             f"{n_err:.4f} rad off after {it} QPs",
         )
+
+
+_CONVERGED, _NEEDS_QP, _OUT_OF_ITERATIONS = 0, 1, 2
+
+
+@njit(cache=True)
+def _rotation_onto(n, target):
+    """:func:`rotation_onto`, compiled."""
+    axis = np.array(
+        [
+            n[1] * target[2] - n[2] * target[1],
+            n[2] * target[0] - n[0] * target[2],
+            n[0] * target[1] - n[1] * target[0],
+        ]
+    )
+    s = np.sqrt(axis @ axis)
+    c = n @ target
+    if s < 1e-12:
+        if c > 0.0:
+            return np.zeros(3)
+        helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        axis = np.array(
+            [
+                n[1] * helper[2] - n[2] * helper[1],
+                n[2] * helper[0] - n[0] * helper[2],
+                n[0] * helper[1] - n[1] * helper[0],
+            ]
+        )
+        return np.pi * axis / np.sqrt(axis @ axis)
+    return axis / s * np.arctan2(s, c)
+
+
+@njit(cache=True)
+def _iterate(
+    q,
+    it,
+    max_iterations,
+    target_p,
+    target_n,
+    lo,
+    hi,
+    held,
+    task,
+    kind,
+    axis,
+    rotation,
+    translation,
+    frame_rotation,
+    frame_translation,
+):
+    """IK iterations from ``q`` (``it`` QPs solved so far) while each step's QP is its
+    unconstrained minimiser: until converged, out of iterations, or a QP needs OSQP
+    (then its Hessian, gradient and bounds are handed back, ``it`` counting it)."""
+    w_p, w_n, damping, max_step, tol_p, tol_n = task
+    dofs = q.shape[0]
+    eye = np.eye(dofs)
+    empty = np.empty(0)
+    while True:
+        p, rot, jac = racket_pose_jacobian_kernel(
+            q, kind, axis, rotation, translation, frame_rotation, frame_translation
+        )
+        n = rot[:, 2].copy()
+        e_p = target_p - p
+        e_n = _rotation_onto(n, target_n)
+        if np.sqrt(e_p @ e_p) < tol_p and np.sqrt(e_n @ e_n) < tol_n:
+            return q, it, _CONVERGED, np.empty((0, 0)), empty, empty, empty
+        if it >= max_iterations:
+            return q, it, _OUT_OF_ITERATIONS, np.empty((0, 0)), empty, empty, empty
+        it += 1
+        j_p = jac[:3].copy()
+        j_n = (np.eye(3) - np.outer(n, n)) @ jac[3:]
+        hessian = 2.0 * (w_p * j_p.T @ j_p + w_n * j_n.T @ j_n + damping * eye)
+        gradient = -2.0 * (w_p * j_p.T @ e_p + w_n * j_n.T @ e_n)
+        lower = np.maximum(lo - q, -max_step)
+        upper = np.minimum(hi - q, max_step)
+        if held.any():
+            for k in range(dofs):
+                if held[k]:
+                    lower[k] = upper[k] = 0.0
+            return q, it, _NEEDS_QP, hessian, gradient, lower, upper
+        # The QP's objective is strictly convex: where its unconstrained minimiser keeps
+        # within the bounds, that is the QP's solution, without OSQP.
+        free = np.linalg.solve(hessian, -gradient)
+        if not (np.all(free >= lower) and np.all(free <= upper)):
+            return q, it, _NEEDS_QP, hessian, gradient, lower, upper
+        q = np.minimum(np.maximum(q + free, lo), hi)

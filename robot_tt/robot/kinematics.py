@@ -94,6 +94,11 @@ class RobotModel:
         )
 
     @property
+    def chain(self) -> Chain:
+        """The chain as arrays, for compiled code (:func:`racket_pose_jacobian_kernel`)."""
+        return self._chain
+
+    @property
     def nq(self) -> int:
         """Number of joints (9)."""
         return int(self._model.nq)
@@ -189,8 +194,9 @@ class RobotModel:
 
 
 @dataclass(frozen=True, eq=False)
-class _Chain:
-    """The serial chain as arrays for the compiled loops (joint k moves link k).
+class Chain:
+    """The serial chain as arrays for the compiled loops (joint k moves link k), built
+    from pinocchio's model of the description.
 
     Attributes:
         kind: (n,) 0 for a prismatic joint, 1 for a revolute one.
@@ -217,7 +223,7 @@ class _Chain:
 _JOINT_KINDS = {"P": 0, "R": 1}
 
 
-def _chain_of(model: pin.Model, frame_id: int, path: Path) -> _Chain:
+def _chain_of(model: pin.Model, frame_id: int, path: Path) -> Chain:
     """The arrays of a serial chain of one-axis joints ending at the racket frame."""
     n = int(model.njoints) - 1
     kinds, axes = [], []
@@ -240,7 +246,7 @@ def _chain_of(model: pin.Model, frame_id: int, path: Path) -> _Chain:
         raise KinematicsError(f"{path}: the frame {RACKET_FRAME!r} is not on the last joint")
     placements = [model.jointPlacements[k] for k in range(1, n + 1)]
     inertias = [model.inertias[k] for k in range(1, n + 1)]
-    return _Chain(
+    return Chain(
         kind=np.array(kinds, dtype=np.int64),
         axis=np.array(axes, dtype=np.int64),
         rotation=np.array([p.rotation for p in placements]),
@@ -418,3 +424,51 @@ def _racket_poses_kernel(q, kind, axis, rotation, translation, frame_rotation, f
                     + R_world[i, 2] * frame_rotation[2, j]
                 )
     return centres, rotations
+
+
+@njit(cache=True)
+def racket_pose_jacobian_kernel(
+    q, kind, axis, rotation, translation, frame_rotation, frame_translation
+):
+    """At ``q`` (n,): the blade centre (3,), ``R_world_racket`` (3, 3) and the (6, n)
+    Jacobian of the blade centre (linear then angular velocity, world axes), as
+    :meth:`RobotModel.racket_pose_and_jacobian` gives them (compiled, for the IK; the
+    arrays are those of :attr:`RobotModel.chain`)."""
+    n = q.shape[0]
+    origins, axes = np.empty((n, 3)), np.empty((n, 3))
+    R, p = np.empty((3, 3)), np.empty(3)
+    R_world, R_next = np.eye(3), np.empty((3, 3))
+    p_world = (0.0, 0.0, 0.0)
+    for k in range(n):
+        _joint_transform(kind[k], axis[k], q[k], rotation[k], translation[k], R, p)
+        p_world = _add(p_world, _mul(R_world, (p[0], p[1], p[2])))
+        for i in range(3):
+            for j in range(3):
+                R_next[i, j] = (
+                    R_world[i, 0] * R[0, j] + R_world[i, 1] * R[1, j] + R_world[i, 2] * R[2, j]
+                )
+        R_world[:, :] = R_next
+        for i in range(3):
+            origins[k, i] = p_world[i]
+            axes[k, i] = R_world[i, axis[k]]  # the joint's axis: its motion leaves it be
+    ft = (frame_translation[0], frame_translation[1], frame_translation[2])
+    centre = _add(p_world, _mul(R_world, ft))
+    rot = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            rot[i, j] = (
+                R_world[i, 0] * frame_rotation[0, j]
+                + R_world[i, 1] * frame_rotation[1, j]
+                + R_world[i, 2] * frame_rotation[2, j]
+            )
+    jac = np.zeros((6, n))
+    for k in range(n):
+        z = (axes[k, 0], axes[k, 1], axes[k, 2])
+        if kind[k] == 0:
+            for i in range(3):
+                jac[i, k] = z[i]
+        else:
+            lever = _cross3(z, _sub(centre, (origins[k, 0], origins[k, 1], origins[k, 2])))
+            for i in range(3):
+                jac[i, k], jac[3 + i, k] = lever[i], z[i]
+    return np.array([centre[0], centre[1], centre[2]]), rot, jac

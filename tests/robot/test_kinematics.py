@@ -134,3 +134,20 @@ def test_a_chain_the_compiled_loops_cannot_follow_is_refused(tmp_path) -> None: 
     )
     with pytest.raises(KinematicsError, match="not a one-axis joint"):
         RobotModel(tmp_path / "robot.urdf")
+
+
+def test_compiled_pose_and_jacobian_equal_pinocchio(
+    robot: RobotModel, rng: np.random.Generator
+) -> None:
+    """The IK's compiled kinematics against pinocchio's frame placement and Jacobian."""
+    from robot_tt.robot.kinematics import racket_pose_jacobian_kernel
+
+    c = robot.chain
+    for _ in range(30):
+        q = random_q(robot, rng)
+        p, rot, jac = robot.racket_pose_and_jacobian(q)
+        p2, rot2, jac2 = racket_pose_jacobian_kernel(
+            q, c.kind, c.axis, c.rotation, c.translation, c.frame_rotation, c.frame_translation
+        )
+        assert np.allclose(p2, p, rtol=0, atol=1e-12) and np.allclose(rot2, rot, rtol=0, atol=1e-12)
+        assert np.allclose(jac2, jac, rtol=0, atol=1e-12)
