@@ -718,6 +718,28 @@ def _racket_contact(model: BallModel) -> tuple[float, float, float, float]:
     )
 
 
+def racket_impact_one(
+    velocity_in_world_mps: FloatArray,
+    spin_in_world_radps: FloatArray,
+    normal_world: FloatArray,
+    racket_velocity_world_mps: FloatArray,
+    model: BallModel = DEFAULT_BALL_MODEL,
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`robot_tt.core.ball.racket_impact` of one ball, compiled (the same bits):
+    its velocity and spin after the racket."""
+    restitution, friction, r, alpha = _racket_contact(model)
+    return _impact(
+        np.asarray(velocity_in_world_mps, dtype=float),
+        np.asarray(spin_in_world_radps, dtype=float),
+        np.asarray(normal_world, dtype=float),
+        np.asarray(racket_velocity_world_mps, dtype=float),
+        restitution,
+        friction,
+        r,
+        alpha,
+    )
+
+
 def racket_inversion(
     velocity_in_world_mps: FloatArray,
     velocity_out_world_mps: FloatArray,

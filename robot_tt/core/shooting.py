@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, impact
+from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel
 from robot_tt.core.ballistics import (
     ShootingError,
     direct_flight_time,
@@ -35,6 +35,7 @@ from robot_tt.core.flight import (
     Launch,
     brush_residuals,
     launch,
+    racket_impact_one,
     racket_inversion,
 )
 
@@ -426,8 +427,8 @@ def spin_settled_shot(
             if racket is None
             else racket(shot.velocity_world_mps)
         )
-        _, spin_now = impact(
-            v_in, w_in, state.normal_world, model.racket, model.ball, state.velocity_world_mps
+        _, spin_now = racket_impact_one(
+            v_in, w_in, state.normal_world, state.velocity_world_mps, model
         )
         settled = float(np.linalg.norm(spin_now - spin)) < tolerance_radps
         spin, guess = spin_now, shot.velocity_world_mps

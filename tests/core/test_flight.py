@@ -196,3 +196,20 @@ def test_transition_jacobian_matches_central_differences(
         assert np.all(np.abs(jac - numeric) / scale < 1e-4), np.abs(jac - numeric).max()
     if duration_s > 0.2:
         assert bounced >= 3  # the bounce's derivative was exercised
+
+
+def test_the_compiled_racket_impact_is_the_reference_one(rng: np.random.Generator) -> None:
+    """racket_impact_one (the shot solver's) against ball.racket_impact, every case of the
+    friction law: sliding throughout, slip stopped, grazing, and a ball leaving."""
+    from robot_tt.core.ball import racket_impact
+    from robot_tt.core.flight import racket_impact_one
+
+    for _ in range(200):
+        v = rng.normal(0.0, 6.0, 3)
+        w = rng.normal(0.0, 150.0, 3)
+        n = rng.normal(0.0, 1.0, 3)
+        vr = rng.normal(0.0, 3.0, 3)
+        want = racket_impact(v, w, n / np.linalg.norm(n), vr)
+        got = racket_impact_one(v, w, n / np.linalg.norm(n), vr)
+        assert np.allclose(got[0], want[0], rtol=0, atol=1e-12)
+        assert np.allclose(got[1], want[1], rtol=0, atol=1e-9)
