@@ -608,25 +608,40 @@ def _nudge(outcome, x, goal_x):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _launch_kernel(
-    hit, spin, v0, goal, tolerances, mode, side, net_clearance, max_iterations, physics, stop
+    hit,
+    spin,
+    v0,
+    goal,
+    tolerances,
+    mode,
+    side,
+    net_clearance,
+    max_iterations,
+    physics,
+    stop,
+    jac0,
 ):  # pragma: no cover - compiled
     """Newton's method on the launch velocity (see :func:`launch`).
 
-    Returns whether it converged, the velocity, and probe 0's bounces of the
-    last batch (positions, velocities in, times, count).
+    Returns whether it converged, the velocity, probe 0's bounces of the last
+    batch (positions, velocities in, times, count) and the last Jacobian.
     """
     eps = 1e-3
     max_bounces = int(stop[0])
     v = v0.copy()
     nudges = 0
     values = np.empty((7, 3))
+    jac = jac0.copy()
+    reuse = _all_finite(jac)  # fly the velocity alone and step with the given Jacobian
+    last_miss = np.inf
     for _ in range(max_iterations):
         if nudges > 3:
             break  # it keeps falling back into the net or out: no such shot
-        p_all = np.empty((7, 3))
-        v_all = np.empty((7, 3))
-        w_all = np.empty((7, 3))
-        for k in range(7):
+        probes = 1 if reuse else 7
+        p_all = np.empty((probes, 3))
+        v_all = np.empty((probes, 3))
+        w_all = np.empty((probes, 3))
+        for k in range(probes):
             for j in range(3):
                 p_all[k, j] = hit[j]
                 w_all[k, j] = spin[j]
@@ -634,10 +649,10 @@ def _launch_kernel(
             if k >= 1:
                 j = (k - 1) % 3
                 v_all[k, j] = v[j] + eps if k <= 3 else v[j] - eps
-        out = np.full((7, 3), np.nan)
-        bounce = np.full((5, 7, max_bounces, 3), np.nan)
-        count = np.zeros(7, dtype=np.int64)
-        b_time = np.full((7, max_bounces), np.nan)
+        out = np.full((probes, 3), np.nan)
+        bounce = np.full((5, probes, max_bounces, 3), np.nan)
+        count = np.zeros(probes, dtype=np.int64)
+        b_time = np.full((probes, max_bounces), np.nan)
         _fly_kernel(
             p_all,
             v_all,
@@ -650,18 +665,38 @@ def _launch_kernel(
             b_time,
             np.empty((0, 10, 9)),
             np.empty(0),
-            np.empty((7, 0, 11)),
+            np.empty((probes, 0, 11)),
         )
-        for k in range(7):
+        for k in range(probes):
             _measured(mode, side, net_clearance, out, bounce[0], bounce[1], k, values[k])
         f0 = values[0]
         if not _all_finite(f0):
             v[2] += _nudge(out[0, 0], p_all[0, 0], goal[0])
             nudges += 1
+            reuse = False
             continue
         error = f0 - goal
-        if np.all(np.abs(error) < tolerances):
-            return True, v, bounce[0, 0].copy(), bounce[1, 0].copy(), b_time[0].copy(), count[0]
+        # With a borrowed Jacobian the steps converge only linearly, each stopping short:
+        # they go on to half the tolerance, about where a Newton step would land.
+        if np.all(np.abs(error) < (0.5 * tolerances if reuse else tolerances)):
+            return (
+                True,
+                v,
+                bounce[0, 0].copy(),
+                bounce[1, 0].copy(),
+                b_time[0].copy(),
+                count[0],
+                jac,
+            )
+        miss = np.sqrt(np.dot(error, error))
+        if reuse:
+            if miss > 0.5 * last_miss:  # converging too slowly: a fresh Jacobian next
+                reuse = False
+            last_miss = miss
+            step = np.linalg.lstsq(jac, -error, rcond=3.0 * 2.220446049250313e-16)[0]
+            size = np.sqrt(np.dot(step, step))
+            v = v + min(1.0, 3.0 / max(size, 1e-12)) * step
+            continue
         jac = np.empty((3, 3))
         for j in range(3):
             plus, minus = values[1 + j], values[4 + j]
@@ -681,7 +716,7 @@ def _launch_kernel(
         size = np.sqrt(np.dot(step, step))  # as numpy's norm does it: same bits
         v = v + min(1.0, 3.0 / max(size, 1e-12)) * step
     empty = np.full((max_bounces, 3), np.nan)
-    return False, v, empty, empty.copy(), np.full(max_bounces, np.nan), 0
+    return False, v, empty, empty.copy(), np.full(max_bounces, np.nan), 0, jac
 
 
 @njit(cache=True)
@@ -821,6 +856,8 @@ class Launch:
         bounce_velocity_in_world_mps: (B, 3) velocity just before each bounce, m/s.
         bounce_time_s: (B,) time of each bounce from the launch, s.
         bounces: Bounces made (B).
+        jacobian: (3, 3) the last Jacobian Newton stepped with (of the goal's components
+            with respect to the launch velocity), to start a solve nearby.
     """
 
     velocity_world_mps: FloatArray
@@ -828,6 +865,7 @@ class Launch:
     bounce_velocity_in_world_mps: FloatArray
     bounce_time_s: FloatArray
     bounces: int
+    jacobian: FloatArray
 
 
 def launch(
@@ -842,6 +880,7 @@ def launch(
     model: BallModel = DEFAULT_BALL_MODEL,
     dt_s: float = 0.01,
     table: TableGeometry = ITTF_TABLE,
+    jacobian: FloatArray | None = None,
 ) -> Launch | None:
     """The launch velocity whose flight reaches ``goal``, by Newton's method; None if not found.
 
@@ -849,7 +888,10 @@ def launch(
     way along each axis (a finite-difference Jacobian; near the net or an
     edge one side of a difference may fail and the other not). A flight that
     fails (into the net, off the table, out of time) is nudged up, or down if
-    it flew long; more than three nudges give up.
+    it flew long; more than three nudges give up. Given a ``jacobian`` (a
+    solve nearby: the same shot with a little more spin), the first iterations
+    fly the velocity alone and step with it, to half the tolerances, while each
+    halves the miss; then they go on with fresh ones.
 
     Args:
         hit_point_m: (3,) where the ball leaves, m.
@@ -865,12 +907,13 @@ def launch(
         net_clearance_m: The ball's centre must pass at least this far above
             the net top (plus a radius) where it crosses the net line, m.
         model, dt_s, table: As for :func:`fly`.
+        jacobian: (3, 3) a Jacobian to start from (:attr:`Launch.jacobian`), or None.
     """
     hit = np.asarray(hit_point_m, dtype=float)
     goal = np.asarray(goal, dtype=float)
     side = float(np.sign(goal[0]) if mode == DIRECT else np.sign(hit[0]))
     bounces = 1 if mode == DIRECT else 2
-    ok, v, b_pos, b_vin, b_time, count = _launch_kernel(
+    ok, v, b_pos, b_vin, b_time, count, jac = _launch_kernel(
         hit,
         np.asarray(spin_world_radps, dtype=float),
         np.asarray(initial_velocity_mps, dtype=float),
@@ -882,10 +925,11 @@ def launch(
         int(max_iterations),
         kernel_physics(model, table),
         _stop(bounces, None, True, False, 3.0, dt_s),
+        np.full((3, 3), np.nan) if jacobian is None else np.asarray(jacobian, dtype=float),
     )
     if not ok:
         return None
-    return Launch(v, b_pos, b_vin, b_time, int(count))
+    return Launch(v, b_pos, b_vin, b_time, int(count), jac)
 
 
 def kernel_physics(model: BallModel, table: TableGeometry = ITTF_TABLE) -> tuple[float, ...]:

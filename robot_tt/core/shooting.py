@@ -52,6 +52,8 @@ class Shot:
         bounce_speed_mps: Its speed there.
         flight_time_s: Time from the racket to the bounce.
         bounce_velocity_world_mps: Velocity just before the bounce.
+        jacobian: The Newton Jacobian it ended with (:attr:`robot_tt.core.flight.Launch.jacobian`),
+            to start a solve of nearly the same shot.
     """
 
     velocity_world_mps: FloatArray
@@ -59,6 +61,7 @@ class Shot:
     bounce_speed_mps: float
     flight_time_s: float
     bounce_velocity_world_mps: FloatArray
+    jacobian: FloatArray | None = None
 
 
 def _vacuum_guess(
@@ -86,6 +89,7 @@ def outgoing_velocity(
     dt_s: float = 0.01,
     *,
     band_checked: bool = False,
+    initial_jacobian: ArrayLike | None = None,
 ) -> Shot:
     """The velocity off the racket that lands the ball at ``target_xy_m`` with ``bounce_speed_mps``.
 
@@ -98,7 +102,8 @@ def outgoing_velocity(
     and still land within a fraction of a millimetre (``tests/core/test_shooting.py``).
     ``band_checked``: the caller knows the speed lies in the drag-free band of
     this hitting point and target (a later pass of the same shot), so it is not
-    checked again.
+    checked again. ``initial_jacobian``: Newton's first Jacobian, from a solve of
+    nearly the same shot (:attr:`Shot.jacobian`; see :func:`robot_tt.core.flight.launch`).
 
     Raises:
         ShootingError: if no such shot is found (for example, it would hit the net).
@@ -132,6 +137,7 @@ def outgoing_velocity(
         net_clearance_m,
         model,
         dt_s,
+        jacobian=None if initial_jacobian is None else np.asarray(initial_jacobian, dtype=float),
     )
     if solved is None:
         raise ShootingError(
@@ -196,6 +202,7 @@ def _shot(solved: Launch) -> Shot:
         bounce_speed_mps=float(np.linalg.norm(v_in)),
         flight_time_s=float(solved.bounce_time_s[k]),
         bounce_velocity_world_mps=v_in.copy(),
+        jacobian=solved.jacobian,
     )
 
 
@@ -401,6 +408,7 @@ def spin_settled_shot(
     w_in = np.asarray(spin_in_world_radps, dtype=float)
     spin = np.asarray(spin_world_radps, dtype=float)
     guess = initial_velocity_mps
+    jacobian: FloatArray | None = None
     for k in range(passes):
         if serve:
             shot = serve_velocity(
@@ -421,7 +429,9 @@ def spin_settled_shot(
                 initial_velocity_mps=guess,
                 dt_s=dt_s,
                 band_checked=k > 0,
+                initial_jacobian=jacobian,  # each pass starts from the last one's
             )
+            jacobian = shot.jacobian
         state = (
             racket_for(v_in, shot.velocity_world_mps, w_in, model=model)
             if racket is None
