@@ -142,13 +142,18 @@ class Plan:
                 pieces.t_sum,
                 pieces.pvaj,
             )
-        ext = self._trajectory.position_extrema
-        low, high = np.array([e.min for e in ext]), np.array([e.max for e in ext])
+        low, high = self.reported_extrema()
         if sample_step_s is not None:
             times = np.append(np.arange(0.0, self.duration_s, sample_step_s), self.duration_s)
             q = self.sample(self.start_time_s + times)[0]
             low, high = np.minimum(low, q.min(axis=0)), np.maximum(high, q.max(axis=0))
         return low, high
+
+    def reported_extrema(self) -> tuple[FloatArray, FloatArray]:
+        """(lowest, highest) position of each joint as Ruckig reports them: positions the
+        plan reaches, but it may miss an overshoot (see the module)."""
+        ext = self._trajectory.position_extrema
+        return np.array([e.min for e in ext]), np.array([e.max for e in ext])
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,23 +177,32 @@ def _pieces_of(trajectory: Trajectory) -> _Pieces | tuple[()]:
     section = trajectory.profiles[0]
     if any(float(p.accel.duration) != 0.0 for p in section):
         return ()
-    brakes = [p.brake for p in section]
-    t = np.array([p.t for p in section], dtype=float)
+    # Every joint's numbers in one row, one conversion: the profile's step durations
+    # (7), jerks (7), start states (3 x 8: p, v, a), the brake's durations (2), start
+    # states and jerks (4 x 2) and its total duration.
+    rows = np.array(
+        [
+            [*p.t, *p.j, *p.p, *p.v, *p.a, *b.t, *b.p, *b.v, *b.a, *b.j, b.duration]
+            for p in section
+            for b in (p.brake,)
+        ],
+        dtype=float,
+    )
+    t = rows[:, 0:7]
     t_sum = np.empty_like(t)
     t_sum[:, 0] = t[:, 0]
     for i in range(1, 7):  # Ruckig's sums, in its order
         t_sum[:, i] = t_sum[:, i - 1] + t[:, i]
-    jerk = np.zeros((len(section), 8))
-    jerk[:, :7] = [p.j for p in section]
+    pvaj = np.zeros((4, len(section), 8))
+    pvaj[3, :, :7] = rows[:, 7:14]
+    for k in range(3):
+        pvaj[k] = rows[:, 14 + 8 * k : 22 + 8 * k]
     return _Pieces(
-        brake_s=np.array([b.duration for b in brakes], dtype=float),
-        brake_t=np.array([b.t for b in brakes], dtype=float),
-        brake_pvaj=np.array([[getattr(b, k) for b in brakes] for k in "pvaj"], dtype=float),
+        brake_s=rows[:, 48].copy(),
+        brake_t=np.ascontiguousarray(rows[:, 38:40]),
+        brake_pvaj=np.ascontiguousarray(rows[:, 40:48].reshape(-1, 4, 2).transpose(1, 0, 2)),
         t_sum=t_sum,
-        pvaj=np.array(
-            [[p.p for p in section], [p.v for p in section], [p.a for p in section], jerk],
-            dtype=float,
-        ),
+        pvaj=pvaj,
     )
 
 
@@ -405,13 +419,18 @@ class JointPlanner:
             return Refusal(
                 Reason.LATE, f"needs {plan.duration_s:.3f} s, {arrive_in_s:.3f} s available"
             )
-        low, high = plan.position_extrema(self.check_step_s)
         lo, hi = lim.lower + self.margin, lim.upper - self.margin
         # 10 um into the margin is let pass: what the 2 ms sampling of the position check
         # this exact one replaced could miss (a plan's target sits on the margin when the
         # IK clipped it there).
         tol = _POSITION_TOLERANCE
+        # What Ruckig reports the plan reaches refuses it at once, if it is out; else the
+        # exact extrema (their arrays cost more) decide.
+        low, high = plan.reported_extrema()
         bad = np.nonzero((low < lo - tol) | (high > hi + tol))[0]
+        if not bad.size:
+            low, high = plan.position_extrema(self.check_step_s)
+            bad = np.nonzero((low < lo - tol) | (high > hi + tol))[0]
         if bad.size:
             j = int(bad[0])
             return Refusal(
