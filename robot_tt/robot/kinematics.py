@@ -392,37 +392,60 @@ def _rnea_kernel(q, v, a, kind, axis, rotation, translation, mass, com, inertia,
 
 
 @njit(cache=True)
+def _forward(
+    q, kind, axis, rotation, translation, frame_rotation, frame_translation, origins, axes
+):
+    """Forward kinematics of one configuration ``q`` (n,): the racket frame's position
+    (3,) and rotation (3, 3) in the world; each joint's origin and axis in the world
+    into ``origins`` and ``axes`` (n, 3) (its motion leaves its own axis be)."""
+    R, p = np.empty((3, 3)), np.empty(3)
+    R_world, R_next = np.eye(3), np.empty((3, 3))
+    p_world = (0.0, 0.0, 0.0)
+    for k in range(q.shape[0]):
+        _joint_transform(kind[k], axis[k], q[k], rotation[k], translation[k], R, p)
+        p_world = _add(p_world, _mul(R_world, (p[0], p[1], p[2])))
+        _matmul3(R_world, R, R_next)
+        R_world[:, :] = R_next
+        for i in range(3):
+            origins[k, i] = p_world[i]
+            axes[k, i] = R_world[i, axis[k]]
+    ft = (frame_translation[0], frame_translation[1], frame_translation[2])
+    centre = _add(p_world, _mul(R_world, ft))
+    rot = np.empty((3, 3))
+    _matmul3(R_world, frame_rotation, rot)
+    return centre, rot
+
+
+@njit(cache=True, inline="always")
+def _matmul3(A, B, out):
+    """``out = A B`` for (3, 3) arrays."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+
+
+@njit(cache=True)
 def _racket_poses_kernel(q, kind, axis, rotation, translation, frame_rotation, frame_translation):
     """The racket frame's position (rows, 3) and rotation (rows, 3, 3) in the world."""
     rows, n = q.shape
     centres = np.empty((rows, 3))
     rotations = np.empty((rows, 3, 3))
-    R, p = np.empty((3, 3)), np.empty(3)
-    R_world, R_next = np.empty((3, 3)), np.empty((3, 3))
+    origins, axes = np.empty((n, 3)), np.empty((n, 3))
     for r in range(rows):
-        p_world = (0.0, 0.0, 0.0)
-        for i in range(3):
-            for j in range(3):
-                R_world[i, j] = 1.0 if i == j else 0.0
-        for k in range(n):
-            _joint_transform(kind[k], axis[k], q[r, k], rotation[k], translation[k], R, p)
-            p_world = _add(p_world, _mul(R_world, (p[0], p[1], p[2])))
-            for i in range(3):
-                for j in range(3):
-                    R_next[i, j] = (
-                        R_world[i, 0] * R[0, j] + R_world[i, 1] * R[1, j] + R_world[i, 2] * R[2, j]
-                    )
-            R_world[:, :] = R_next
-        ft = (frame_translation[0], frame_translation[1], frame_translation[2])
-        centre = _add(p_world, _mul(R_world, ft))
+        centre, rot = _forward(
+            q[r],
+            kind,
+            axis,
+            rotation,
+            translation,
+            frame_rotation,
+            frame_translation,
+            origins,
+            axes,
+        )
         for i in range(3):
             centres[r, i] = centre[i]
-            for j in range(3):
-                rotations[r, i, j] = (
-                    R_world[i, 0] * frame_rotation[0, j]
-                    + R_world[i, 1] * frame_rotation[1, j]
-                    + R_world[i, 2] * frame_rotation[2, j]
-                )
+        rotations[r] = rot
     return centres, rotations
 
 
@@ -436,31 +459,9 @@ def racket_pose_jacobian_kernel(
     arrays are those of :attr:`RobotModel.chain`)."""
     n = q.shape[0]
     origins, axes = np.empty((n, 3)), np.empty((n, 3))
-    R, p = np.empty((3, 3)), np.empty(3)
-    R_world, R_next = np.eye(3), np.empty((3, 3))
-    p_world = (0.0, 0.0, 0.0)
-    for k in range(n):
-        _joint_transform(kind[k], axis[k], q[k], rotation[k], translation[k], R, p)
-        p_world = _add(p_world, _mul(R_world, (p[0], p[1], p[2])))
-        for i in range(3):
-            for j in range(3):
-                R_next[i, j] = (
-                    R_world[i, 0] * R[0, j] + R_world[i, 1] * R[1, j] + R_world[i, 2] * R[2, j]
-                )
-        R_world[:, :] = R_next
-        for i in range(3):
-            origins[k, i] = p_world[i]
-            axes[k, i] = R_world[i, axis[k]]  # the joint's axis: its motion leaves it be
-    ft = (frame_translation[0], frame_translation[1], frame_translation[2])
-    centre = _add(p_world, _mul(R_world, ft))
-    rot = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            rot[i, j] = (
-                R_world[i, 0] * frame_rotation[0, j]
-                + R_world[i, 1] * frame_rotation[1, j]
-                + R_world[i, 2] * frame_rotation[2, j]
-            )
+    centre, rot = _forward(
+        q, kind, axis, rotation, translation, frame_rotation, frame_translation, origins, axes
+    )
     jac = np.zeros((6, n))
     for k in range(n):
         z = (axes[k, 0], axes[k, 1], axes[k, 2])
