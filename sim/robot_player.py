@@ -23,8 +23,9 @@ What the robot knows comes from what a real robot could observe:
   leaves it, with its error (:mod:`sim.stroke_reading`).
 
 The agent is asked every ``sync_period_s`` of the world (5 ms) and answers
-with its joint servo's set-points up to the next look, which the arm's
-interface hands to MuJoCo's actuators.
+with its joint servo's set-points up to the next look or a decision
+latency ahead, whichever is later (or none, when those it sent reach the
+next look), which the arm's interface hands to MuJoCo's actuators.
 
 A serve: the robot's ball launcher tosses the ball up in front of the blade
 (:meth:`robot_tt.robot.agent.RobotAgent.serve_toss`) and the agent strikes it

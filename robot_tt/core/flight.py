@@ -690,8 +690,9 @@ def _launch_kernel(
             )
         miss = np.sqrt(np.dot(error, error))
         if reuse:
-            if miss > 0.5 * last_miss:  # converging too slowly: a fresh Jacobian next
+            if miss > 0.5 * last_miss:  # converging too slowly: a fresh Jacobian, from here
                 reuse = False
+                continue
             last_miss = miss
             step = np.linalg.lstsq(jac, -error, rcond=3.0 * 2.220446049250313e-16)[0]
             size = np.sqrt(np.dot(step, step))
@@ -857,7 +858,8 @@ class Launch:
         bounce_time_s: (B,) time of each bounce from the launch, s.
         bounces: Bounces made (B).
         jacobian: (3, 3) the last Jacobian Newton stepped with (of the goal's components
-            with respect to the launch velocity), to start a solve nearby.
+            with respect to the launch velocity), to start a solve nearby; NaN if it
+            took no step (the start was already within tolerance).
     """
 
     velocity_world_mps: FloatArray

@@ -53,7 +53,8 @@ class Shot:
         flight_time_s: Time from the racket to the bounce.
         bounce_velocity_world_mps: Velocity just before the bounce.
         jacobian: The Newton Jacobian it ended with (:attr:`robot_tt.core.flight.Launch.jacobian`),
-            to start a solve of nearly the same shot.
+            to start a solve of nearly the same shot (NaN if it took no step; None
+            where it was not solved by Newton).
     """
 
     velocity_world_mps: FloatArray

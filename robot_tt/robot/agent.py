@@ -425,6 +425,8 @@ class _StrokePlayback:
         """:meth:`at` at every time (N,): positions, velocities and accelerations (each
         (N, joints)), each run of times on one plan in one evaluation."""
         times = np.asarray(times_s, dtype=float)
+        if not len(times):
+            return self._plan_at(-np.inf).sample(times)
         plans = [self._plan_at(float(t)) for t in times]
         cuts = [0, *(k for k in range(1, len(times)) if plans[k] is not plans[k - 1]), len(times)]
         runs = [plans[a].sample(times[a:b]) for a, b in pairwise(cuts)]
@@ -435,10 +437,7 @@ class _StrokePlayback:
 
     def released(self, time_s: float) -> _StrokePlayback:
         """What the arm is following at ``time_s``, without the stroke (for a new ball)."""
-        part = self._active(time_s)
-        if isinstance(part, Stroke):
-            part = part.follow_through if time_s >= part.impact_time_s else part.plan
-        return _StrokePlayback(part)
+        return _StrokePlayback(self._plan_at(time_s))
 
 
 @dataclass
@@ -731,8 +730,9 @@ class RobotAgent:
         until_s: float | None = None,
     ) -> Command:
         """One tick: hear the contacts, track, decide or re-plan, and give the servo its
-        set-points from now until ``until_s``, when the agent will be asked next
-        (None: one servo tick).
+        set-points (None if those already sent reach ``until_s``, when the agent will
+        be asked next): from now until ``until_s`` or a decision latency ahead,
+        whichever is later (``until_s`` None: a decision latency, at least one tick).
 
         ``rng`` breaks ties between equally rewarded returns (None: the grid's order).
         """
@@ -870,8 +870,8 @@ class RobotAgent:
         for x, option, ok in ranked if stroke is None else ranked[:1]:
             if not ok or option.time_s - now > self._margins_s(x)[0]:
                 continue
-            if option.time_s - checks.next_s() - c.search_cost_s < c.min_lead_s:
-                continue  # its first check could not start in time
+            if stroke is None and option.time_s - checks.next_s() - c.search_cost_s < c.min_lead_s:
+                continue  # a search whose first check could not start in time (a re-plan may)
             new = self._decide(checks, reference, option, stroke, rng)
             if new is not None:
                 track.stroke, track.plane = new, x
@@ -906,8 +906,10 @@ class RobotAgent:
         self._violations["position"] += bool(((q < lim.lower) | (q > lim.upper)).any())
         self._violations["velocity"] += bool((np.abs(qd) > lim.velocity).any())
         period = self.config.control_period_s
-        if now < self._next_tick_s - 1e-9:
-            return None
+        if now < self._next_tick_s - 1e-9 and (
+            until_s is None or until_s <= self._next_tick_s + 1e-9
+        ):
+            return None  # the last set-points reach the next ask
         end = max(now + period, now + self.config.decision_latency_s)
         if until_s is not None:
             end = max(end, until_s)

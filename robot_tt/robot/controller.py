@@ -114,7 +114,8 @@ class JointServo:
         self.damping = gains.kd * inertia
         self.saturated = 0
         """Windows in which some tick's torque, as the encoders at the window's start
-        give it, exceeds an effort limit (the arm clips it)."""
+        give it, exceeds an effort limit (the arm clips it). The agent's windows reach
+        a decision latency ahead (20 ms), so the count is per 20 ms of control."""
 
     def setpoints(
         self,

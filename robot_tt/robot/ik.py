@@ -16,12 +16,11 @@ minimiser (one 9 x 9 solve) keeps within the bounds it is the QP's solution
 and OSQP is not asked; otherwise OSQP solves the QP, warm-started from its
 last solution. The iterations that need no QP run compiled (numba, on the
 kinematics' compiled chain), handing back to OSQP when a step would cross a
-bound.
+bound (or always, with joints held).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,30 +75,9 @@ class IKResult:
     normal_error_rad: float
 
 
-def rotation_onto(n: FloatArray, target: FloatArray) -> FloatArray:
+def rotation_onto(n: ArrayLike, target: ArrayLike) -> FloatArray:
     """The rotation vector (axis times angle, rad) that turns unit vector ``n`` onto ``target``."""
-    axis = _cross(n, target)
-    s, c = _norm(axis), float(n @ target)
-    if s < 1e-12:
-        if c > 0.0:
-            return np.zeros(3)
-        helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        axis, s = _cross(n, helper), 1.0
-        axis /= _norm(axis)
-        return np.pi * axis
-    return axis / s * np.arctan2(s, c)
-
-
-def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """``np.cross`` of two 3-vectors, in its arithmetic, without its overhead."""
-    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
-    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-
-
-def _norm(v: FloatArray) -> float:
-    """``np.linalg.norm`` of a vector (the square root of its dot product), without its overhead."""
-    return math.sqrt(float(v @ v))
+    return _rotation_onto(np.asarray(n, dtype=float), np.asarray(target, dtype=float))
 
 
 class RacketIK:
@@ -148,12 +126,15 @@ class RacketIK:
         cannot solve, is refused as ``unreachable`` (the detail says which).
         """
         c, robot = self.config, self.robot
+        start = robot.checked(q_start)  # KinematicsError for a malformed configuration
         target_p = np.asarray(position_m, dtype=float)
         target_n = np.asarray(normal, dtype=float)
+        if not (np.isfinite(target_p).all() and np.isfinite(target_n).all()):
+            return Refusal(Reason.UNREACHABLE, "the target is not finite")
         target_n = target_n / np.linalg.norm(target_n)
         lo = robot.limits.lower + c.limit_margin
         hi = robot.limits.upper - c.limit_margin
-        q = np.clip(np.asarray(q_start, dtype=float), lo, hi)
+        q = np.clip(start, lo, hi)
         held = np.zeros(robot.nq, dtype=np.bool_)
         held[list(hold)] = True
         chain = robot.chain
@@ -211,7 +192,7 @@ _CONVERGED, _NEEDS_QP, _OUT_OF_ITERATIONS = 0, 1, 2
 
 @njit(cache=True)
 def _rotation_onto(n, target):
-    """:func:`rotation_onto`, compiled."""
+    """:func:`rotation_onto` (compiled: the IK's iterations call it)."""
     axis = np.array(
         [
             n[1] * target[2] - n[2] * target[1],

@@ -103,6 +103,10 @@ class RobotModel:
         """Number of joints (9)."""
         return int(self._model.nq)
 
+    def checked(self, q: ArrayLike) -> FloatArray:
+        """``q`` as a (9,) array of floats; KinematicsError if it is not 9 finite values."""
+        return self._q(q)
+
     def _q(self, q: ArrayLike) -> FloatArray:
         a = np.asarray(q, dtype=float).reshape(-1)
         if a.shape != (self._nq,) or not np.isfinite(a).all():
@@ -241,12 +245,14 @@ def _chain_of(model: pin.Model, frame_id: int, path: Path) -> Chain:
             )
         kinds.append(_JOINT_KINDS[kind])
         axes.append("XYZ".index(axis))
+    if np.any(np.asarray(model.armature) != 0.0):
+        raise KinematicsError(f"{path}: joint armature is not modelled by the compiled loops")
     frame = model.frames[frame_id]
     if int(frame.parentJoint) != n:
         raise KinematicsError(f"{path}: the frame {RACKET_FRAME!r} is not on the last joint")
     placements = [model.jointPlacements[k] for k in range(1, n + 1)]
     inertias = [model.inertias[k] for k in range(1, n + 1)]
-    return Chain(
+    chain = Chain(
         kind=np.array(kinds, dtype=np.int64),
         axis=np.array(axes, dtype=np.int64),
         rotation=np.array([p.rotation for p in placements]),
@@ -258,6 +264,9 @@ def _chain_of(model: pin.Model, frame_id: int, path: Path) -> Chain:
         frame_rotation=np.array(frame.placement.rotation),
         frame_translation=np.array(frame.placement.translation),
     )
+    for array in vars(chain).values():  # shared by every caller: read only
+        array.flags.writeable = False
+    return chain
 
 
 @njit(cache=True, inline="always")
@@ -451,8 +460,14 @@ def _racket_poses_kernel(q, kind, axis, rotation, translation, frame_rotation, f
 
 @njit(cache=True)
 def racket_pose_jacobian_kernel(
-    q, kind, axis, rotation, translation, frame_rotation, frame_translation
-):
+    q: FloatArray,
+    kind: NDArray[np.int64],
+    axis: NDArray[np.int64],
+    rotation: FloatArray,
+    translation: FloatArray,
+    frame_rotation: FloatArray,
+    frame_translation: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """At ``q`` (n,): the blade centre (3,), ``R_world_racket`` (3, 3) and the (6, n)
     Jacobian of the blade centre (linear then angular velocity, world axes), as
     :meth:`RobotModel.racket_pose_and_jacobian` gives them (compiled, for the IK; the

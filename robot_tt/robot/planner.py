@@ -34,8 +34,10 @@ from robot_tt.robot.refusal import Reason, Refusal
 
 FloatArray = NDArray[np.float64]
 
-_POSITION_TOLERANCE = 1e-5
-"""How far into its margin a plan's exact extremum may reach (m or rad): see JointPlanner.plan."""
+POSITION_SLACK = 1e-5
+"""How far into its margin a plan's exact extremum may reach, m or rad: 10 um, about what
+a position check sampled every 2 ms can miss (``a dt^2 / 8`` at the fastest joint's
+acceleration); see :meth:`JointPlanner.plan`."""
 
 
 class PlanningError(RobotTTError):
@@ -423,7 +425,7 @@ class JointPlanner:
         # 10 um into the margin is let pass: what the 2 ms sampling of the position check
         # this exact one replaced could miss (a plan's target sits on the margin when the
         # IK clipped it there).
-        tol = _POSITION_TOLERANCE
+        tol = POSITION_SLACK
         # What Ruckig reports the plan reaches refuses it at once, if it is out; else the
         # exact extrema (their arrays cost more) decide.
         low, high = plan.reported_extrema()

@@ -199,8 +199,7 @@ def test_transition_jacobian_matches_central_differences(
 
 
 def test_the_compiled_racket_impact_is_the_reference_one(rng: np.random.Generator) -> None:
-    """racket_impact_one (the shot solver's) against ball.racket_impact, every case of the
-    friction law: sliding throughout, slip stopped, grazing, and a ball leaving."""
+    """racket_impact_one (the shot solver's) is ball.racket_impact to the bit."""
     from robot_tt.core.ball import racket_impact
     from robot_tt.core.flight import racket_impact_one
 
@@ -211,5 +210,4 @@ def test_the_compiled_racket_impact_is_the_reference_one(rng: np.random.Generato
         vr = rng.normal(0.0, 3.0, 3)
         want = racket_impact(v, w, n / np.linalg.norm(n), vr)
         got = racket_impact_one(v, w, n / np.linalg.norm(n), vr)
-        assert np.allclose(got[0], want[0], rtol=0, atol=1e-12)
-        assert np.allclose(got[1], want[1], rtol=0, atol=1e-9)
+        assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])

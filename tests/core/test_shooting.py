@@ -288,3 +288,32 @@ def test_the_shot_is_solved_again_until_the_spin_its_racket_gives_settles() -> N
     assert not once.settled  # from no spin, one pass does not settle
     with pytest.raises(ShootingError, match="one pass"):
         spin_settled_shot(hit, v_in, w_in, target, 6.0, passes=0, **how)
+
+
+def test_a_borrowed_jacobian_solves_a_nearby_shot_and_a_bad_one_is_dropped() -> None:
+    """Newton started from a nearby shot's Jacobian (the same target with 20 rad/s more
+    topspin) lands as well as one started afresh; a Jacobian that says nothing right
+    (steps a hundred times too short) is dropped for fresh ones and still lands."""
+    target, speed = (1.0, -0.4), 7.0
+    first = outgoing_velocity(HIT, target, speed, np.array([0.0, 30.0, 0.0]))
+    assert first.jacobian is not None and np.isfinite(first.jacobian).all()
+    spin = np.array([0.0, 50.0, 0.0])
+    fresh = outgoing_velocity(
+        HIT, target, speed, spin, initial_velocity_mps=first.velocity_world_mps
+    )
+    for jacobian in (first.jacobian, 100.0 * first.jacobian):
+        shot = outgoing_velocity(
+            HIT,
+            target,
+            speed,
+            spin,
+            initial_velocity_mps=first.velocity_world_mps,
+            initial_jacobian=jacobian,
+        )
+        r = fly_to_first_contact(BallState(HIT, shot.velocity_world_mps, spin), M)
+        bounce = r.events[-1]
+        assert bounce.surface.value == "opponent_court"
+        assert np.allclose(bounce.position_world_m[:2], target, atol=0.006)
+        assert np.linalg.norm(bounce.velocity_in_world_mps) == pytest.approx(speed, abs=0.06)
+        # The same shot, not the other branch of the same bounce (a lob).
+        assert np.allclose(shot.velocity_world_mps, fresh.velocity_world_mps, atol=0.05)

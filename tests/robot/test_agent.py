@@ -215,6 +215,28 @@ def test_the_servo_gets_one_set_point_per_millisecond_a_decision_latency_ahead(
             tau, robot.inverse_dynamics(ready.position, ready.velocity, ready.velocity)
         )
     assert starts == pytest.approx([0.0, 0.02])
+    # A new ball (the opponent strikes) lets go of what was planned: set-points anew.
+    hit = ContactEvent(
+        0.045,
+        Surface.OPPONENT_RACKET,
+        np.array([1.4, 0.0, 0.2]),
+        np.array([-1.0, 0.0, 0.0]),
+        np.zeros(3),
+        np.zeros(3),
+        np.zeros(3),
+        np.zeros(3),
+    )
+    sp = agent.step(Sensed(0.045, ready, events=[hit]), until_s=0.05).setpoints
+    assert sp is not None and sp.start_time_s == pytest.approx(0.045)
+    # Asked at a period that does not divide the latency, no tick goes without one.
+    ticks: list[float] = []
+    for k in range(12):
+        now = 0.1 + 0.007 * k
+        sp = agent.step(Sensed(now, ready), until_s=now + 0.007).setpoints
+        if sp is not None:
+            ticks = [t for t in ticks if t < sp.start_time_s - 1e-9]
+            ticks += list(sp.start_time_s + sp.period_s * np.arange(sp.ticks))
+    assert np.allclose(np.diff(ticks), c.control_period_s) and ticks[-1] >= 0.1 + 0.007 * 12 - 1e-9
 
 
 def test_a_check_costs_the_work_it_got_to() -> None:
@@ -237,6 +259,7 @@ def test_a_check_costs_the_work_it_got_to() -> None:
         (Reason.TOO_FAST, 0.003),
         (Reason.LATE, 0.003),
         (Reason.POSITION_LIMITS, 0.003),
+        (Reason.PLANNER_ERROR, 0.003),
         (Reason.NO_FOLLOW_THROUGH, 0.005),
         (Reason.TORQUE, 0.005),
         (Reason.TABLE, 0.005),

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from robot_tt.robot.kinematics import RobotModel
-from robot_tt.robot.planner import JointPlanner, JointState, Plan, PlanningError
+from robot_tt.robot.planner import POSITION_SLACK, JointPlanner, JointState, Plan, PlanningError
 from robot_tt.robot.refusal import Reason, Refusal
 
 pytestmark = pytest.mark.unit
@@ -48,8 +48,8 @@ def test_every_accepted_plan_respects_every_limit(
         assert np.allclose(end.position, target, atol=1e-8)
         assert np.allclose(end.velocity, velocity, atol=1e-8)
         q, v, a = sample(plan)
-        assert np.all(q >= lim.lower + planner.margin - 1e-9)
-        assert np.all(q <= lim.upper - planner.margin + 1e-9)
+        assert np.all(q >= lim.lower + planner.margin - POSITION_SLACK)
+        assert np.all(q <= lim.upper - planner.margin + POSITION_SLACK)
         assert np.all(np.abs(v) <= lim.velocity + 1e-9)
         assert np.all(np.abs(a) <= lim.acceleration + 1e-9)
         jerk = np.diff(a, axis=0) / 5e-4
