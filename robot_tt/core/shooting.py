@@ -379,6 +379,7 @@ def spin_settled_shot(
     spin_world_radps: ArrayLike = (0.0, 0.0, 0.0),
     initial_velocity_mps: ArrayLike | None = None,
     model: BallModel = DEFAULT_BALL_MODEL,
+    borrow_jacobian: bool = False,
 ) -> SpinSettledShot:
     """The shot to ``target_xy_m`` with the spin the racket that plays it gives the ball.
 
@@ -399,6 +400,9 @@ def spin_settled_shot(
             a player who brushes the ball for topspin passes its own).
         spin_world_radps: The spin the first pass flies with.
         initial_velocity_mps: The first pass's Newton start (None: the shot's own).
+        borrow_jacobian: Start each pass's Newton from the last pass's Jacobian
+            (:func:`robot_tt.core.flight.launch`): about half the cost, and a shot
+            that differs from the one found afresh within the tolerances.
 
     Raises:
         ShootingError: if a pass finds no shot.
@@ -430,9 +434,10 @@ def spin_settled_shot(
                 initial_velocity_mps=guess,
                 dt_s=dt_s,
                 band_checked=k > 0,
-                initial_jacobian=jacobian,  # each pass starts from the last one's
+                initial_jacobian=jacobian,
             )
-            jacobian = shot.jacobian
+            if borrow_jacobian:  # the next pass starts from this one's
+                jacobian = shot.jacobian
         state = (
             racket_for(v_in, shot.velocity_world_mps, w_in, model=model)
             if racket is None

@@ -628,6 +628,7 @@ class Striker:
             spin_world_radps=spin,
             initial_velocity_mps=guess,
             model=self.model,
+            borrow_jacobian=True,
         )
         if not solved.settled:
             raise ShootingError("the shot and the spin the racket gives it do not settle")
