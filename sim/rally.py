@@ -45,12 +45,15 @@ def play_rally(
     max_time_s: float = 60.0,
     settle_s: float = 1.5,
     on_step: Callable[[], None] | None = None,
+    max_contacts: int = 1000,
 ) -> RallyRecord:
     """Play one rally from the serve until the ball is dead; the referee decides it.
 
     The ball is dead once it touches the floor, or nothing has touched it for
-    ``settle_s`` seconds. A rally still going after ``max_time_s`` has no
-    winner: its reason is :data:`UNFINISHED` (a match replays it).
+    ``settle_s`` seconds. A rally still going after ``max_time_s``, or whose ball
+    has made ``max_contacts`` contacts (a ball trapped between the net and the
+    table, bouncing on for ever), has no winner: its reason is :data:`UNFINISHED`
+    (a match replays it).
     The players see the world every ``world.config.sync_period_s``; ``on_step``
     is called after each of those looks (to film the rally).
     """
@@ -61,8 +64,10 @@ def play_rally(
     players[server].serve(world, players[server.other], rng)
     start = world.time_s
     last_event = start
-    while world.time_s - start < max_time_s:
+    contacts = 0
+    while world.time_s - start < max_time_s and contacts < max_contacts:
         new = world.step(world.sync_steps)
+        contacts += len(new)
         for side, player in players.items():
             player.observe(world, new, players[side.other], rng)
         if on_step is not None:

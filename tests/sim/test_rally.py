@@ -114,3 +114,15 @@ def test_a_mujoco_warning_fails_the_rally() -> None:
     world.data.warning[mujoco.mjtWarning.mjWARN_CONTACTFULL].number = 1
     with pytest.raises(SimError, match="MuJoCo warned"):
         play_rally(world, ps, Side.ROBOT, np.random.default_rng(0))
+
+
+@pytest.mark.sim
+def test_a_rally_whose_ball_keeps_touching_ends_unfinished() -> None:
+    """A ball that makes too many contacts (one trapped between the net and the table
+    bounces on for ever) ends the rally without a winner, at once, not after a minute."""
+    from sim.rally import UNFINISHED
+
+    world, ps = rally_world(), players()
+    record = play_rally(world, ps, Side.ROBOT, np.random.default_rng(0), max_contacts=3)
+    assert record.result.winner is None and record.result.reason == UNFINISHED
+    assert len(record.events) == 3 and record.duration_s < 3.0
