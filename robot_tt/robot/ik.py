@@ -77,7 +77,9 @@ class IKResult:
 
 def rotation_onto(n: ArrayLike, target: ArrayLike) -> FloatArray:
     """The rotation vector (axis times angle, rad) that turns unit vector ``n`` onto ``target``."""
-    return _rotation_onto(np.asarray(n, dtype=float), np.asarray(target, dtype=float))
+    return _rotation_onto(
+        np.ascontiguousarray(n, dtype=float), np.ascontiguousarray(target, dtype=float)
+    )
 
 
 class RacketIK:
