@@ -688,31 +688,28 @@ def _launch_kernel(
                 count[0],
                 jac,
             )
-        miss = np.sqrt(np.dot(error, error))
-        if reuse:
+        if reuse:  # step with the borrowed Jacobian while it halves the miss
+            miss = np.sqrt(np.dot(error, error))
             if miss > 0.5 * last_miss:  # converging too slowly: a fresh Jacobian, from here
                 reuse = False
                 continue
             last_miss = miss
-            step = np.linalg.lstsq(jac, -error, rcond=3.0 * 2.220446049250313e-16)[0]
-            size = np.sqrt(np.dot(step, step))
-            v = v + min(1.0, 3.0 / max(size, 1e-12)) * step
-            continue
-        jac = np.empty((3, 3))
-        for j in range(3):
-            plus, minus = values[1 + j], values[4 + j]
-            if _all_finite(plus) and _all_finite(minus):
-                jac[:, j] = (plus - minus) / (2 * eps)
-            elif _all_finite(plus):
-                jac[:, j] = (plus - f0) / eps
-            elif _all_finite(minus):
-                jac[:, j] = (f0 - minus) / eps
-            else:
-                jac[:, j] = np.nan
-        if not _all_finite(jac):
-            v[2] += _nudge(out[0, 0], p_all[0, 0], goal[0])
-            nudges += 1
-            continue
+        else:
+            jac = np.empty((3, 3))
+            for j in range(3):
+                plus, minus = values[1 + j], values[4 + j]
+                if _all_finite(plus) and _all_finite(minus):
+                    jac[:, j] = (plus - minus) / (2 * eps)
+                elif _all_finite(plus):
+                    jac[:, j] = (plus - f0) / eps
+                elif _all_finite(minus):
+                    jac[:, j] = (f0 - minus) / eps
+                else:
+                    jac[:, j] = np.nan
+            if not _all_finite(jac):
+                v[2] += _nudge(out[0, 0], p_all[0, 0], goal[0])
+                nudges += 1
+                continue
         step = np.linalg.lstsq(jac, -error, rcond=3.0 * 2.220446049250313e-16)[0]
         size = np.sqrt(np.dot(step, step))  # as numpy's norm does it: same bits
         v = v + min(1.0, 3.0 / max(size, 1e-12)) * step
