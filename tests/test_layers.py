@@ -27,6 +27,7 @@ LIBRARY_HOMES = {
     "osqp": ("robot_tt.robot.ik",),
     "ruckig": ("robot_tt.robot.planner",),
     "filterpy": ("robot_tt.robot.tracking",),
+    "numba": ("robot_tt.core.compiled",),
     "matplotlib": ("robot_tt.app.plots",),
     "example_robot_data": (),
 }

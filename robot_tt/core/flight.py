@@ -39,10 +39,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallModelError, BallState
+from robot_tt.core.compiled import kernel, kernel_array
 from robot_tt.core.geometry import ITTF_TABLE, TableGeometry
 
 FloatArray = NDArray[np.float64]
@@ -131,7 +131,7 @@ class PlaneCrossings:
 # order of the vectorised reference it replaced, so that results stay bit for bit.
 
 
-@njit(cache=True)
+@kernel
 def _accel(vx, vy, vz, wx, wy, wz, kd, km, g):  # pragma: no cover - compiled
     speed = np.sqrt(vx**2 + vy**2 + vz**2)
     ax = km * (wy * vz - wz * vy) - kd * speed * vx
@@ -140,7 +140,7 @@ def _accel(vx, vy, vz, wx, wy, wz, kd, km, g):  # pragma: no cover - compiled
     return ax, ay, az
 
 
-@njit(cache=True)
+@kernel
 def _rk4(p, v, w, h, kd, km, g):  # pragma: no cover - compiled
     """One RK4 step of the flight ODE for one ball: new (position, velocity).
 
@@ -160,7 +160,7 @@ def _rk4(p, v, w, h, kd, km, g):  # pragma: no cover - compiled
     return p1, v1
 
 
-@njit(cache=True)
+@kernel
 def _hermite(y0, d0, y1, d1, s):  # pragma: no cover - compiled
     """Cubic Hermite interpolant at fraction ``s`` (``d`` are derivatives times the step)."""
     s2, s3 = s * s, s * s * s
@@ -172,7 +172,7 @@ def _hermite(y0, d0, y1, d1, s):  # pragma: no cover - compiled
     )
 
 
-@njit(cache=True)
+@kernel
 def _crossing(y0, d0, y1, d1):  # pragma: no cover - compiled
     """Fraction of the step where the interpolant goes from y0 > 0 to y1 <= 0 (bisection)."""
     lo, hi = 0.0, 1.0
@@ -185,12 +185,12 @@ def _crossing(y0, d0, y1, d1):  # pragma: no cover - compiled
     return 0.5 * (lo + hi)
 
 
-@njit(cache=True)
+@kernel
 def _sign(x):  # pragma: no cover - compiled
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
-@njit(cache=True)
+@kernel
 def _impact(v, w, n_in, vs, restitution, friction, r, alpha):  # pragma: no cover - compiled
     """:func:`robot_tt.core.ball.impact` for one ball, in the same order of operations."""
     norm_n = np.sqrt(n_in[0] * n_in[0] + n_in[1] * n_in[1] + n_in[2] * n_in[2])
@@ -224,7 +224,7 @@ def _impact(v, w, n_in, vs, restitution, friction, r, alpha):  # pragma: no cove
     return v_out, w_out
 
 
-@njit(cache=True)
+@kernel
 def _table_bounce(v, w, restitution, friction, r, alpha):  # pragma: no cover - compiled
     """:func:`robot_tt.core.ball.impact` on the table (normal +z, at rest), for one ball."""
     up, still = np.array([0.0, 0.0, 1.0]), np.zeros(3)
@@ -237,7 +237,7 @@ def _table_bounce(v, w, restitution, friction, r, alpha):  # pragma: no cover - 
 # the function it is named after, line by line (the tests hold them to finite differences).
 
 
-@njit(cache=True)
+@kernel
 def _accel_tangent(v, w, dv, dw, kd, km, da):  # pragma: no cover - compiled
     """Derivative of :func:`_accel` at (v, w) along tangents ``dv``, ``dw`` (3, m), into
     ``da`` (3, m)."""
@@ -254,7 +254,7 @@ def _accel_tangent(v, w, dv, dw, kd, km, da):  # pragma: no cover - compiled
             da[i, j] -= kd * (ds * v[i] + speed * dv[i, j])
 
 
-@njit(cache=True)
+@kernel
 def _rk4_tangent(p, v, w, h, dp, dv, dw, dh, kd, km, g):  # pragma: no cover - compiled
     """Derivative of :func:`_rk4` along tangents ``dp``, ``dv``, ``dw`` (3, m) of the state
     and ``dh`` (m,) of the step: the tangents (dp1, dv1) of the new position and velocity."""
@@ -284,7 +284,7 @@ def _rk4_tangent(p, v, w, h, dp, dv, dw, dh, kd, km, g):  # pragma: no cover - c
     return dp1, dv1
 
 
-@njit(cache=True)
+@kernel
 def _crossing_tangent(s, y0, d0, y1, d1, ty0, td0, ty1, td1):  # pragma: no cover - compiled
     """Derivative of :func:`_crossing`'s root ``s`` along the tangents (m,) of its
     arguments (the implicit function theorem on :func:`_hermite`)."""
@@ -302,7 +302,7 @@ def _crossing_tangent(s, y0, d0, y1, d1, ty0, td0, ty1, td1):  # pragma: no cove
     return -shift / slope
 
 
-@njit(cache=True)
+@kernel
 def _impact_tangent(
     v, w, n_in, vs, dv, dw, restitution, friction, r, alpha
 ):  # pragma: no cover - compiled
@@ -359,7 +359,7 @@ def _impact_tangent(
     return dv_out, dw_out
 
 
-@njit(cache=True)
+@kernel
 def _partial_tangent(p, v, w, h, s, ds, dh, dp, dv, dw, dt, kd, km, g):  # pragma: no cover
     """Tangents of a partial step ``_rk4(p, v, w, s * h)`` to an event at fraction ``s``
     (tangent ``ds``) of a step ``h`` (tangent ``dh``), and of the clock ``dt`` after it."""
@@ -368,7 +368,7 @@ def _partial_tangent(p, v, w, h, s, ds, dh, dp, dv, dw, dt, kd, km, g):  # pragm
     return dp1, dv1, dt + d_step
 
 
-@njit(cache=True)
+@kernel
 def _fly_kernel(
     p_all, v_all, w_all, physics, stop, out, bounce, b_count, b_time, jac, marks, marked
 ):  # pragma: no cover
@@ -574,7 +574,7 @@ DIRECT, SERVE = 0, 1
 ``SERVE``, the first bounce's (x, y) on the own court and the second's x."""
 
 
-@njit(cache=True)
+@kernel
 def _measured(mode, side, net_clearance, out, b_pos, b_vin, i, row):  # pragma: no cover
     """What ball ``i`` of a flown batch reached (see :data:`DIRECT`), NaN if it failed."""
     c = out[i, 2]
@@ -591,7 +591,7 @@ def _measured(mode, side, net_clearance, out, b_pos, b_vin, i, row):  # pragma: 
         row[0], row[1], row[2] = np.nan, np.nan, np.nan
 
 
-@njit(cache=True)
+@kernel
 def _all_finite(x):  # pragma: no cover - compiled
     for value in x.ravel():
         if not np.isfinite(value):
@@ -599,14 +599,14 @@ def _all_finite(x):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True)
+@kernel
 def _nudge(outcome, x, goal_x):  # pragma: no cover - compiled
     """The launch's vertical step for a failed flight: down if it flew long, else up."""
     flew_past = abs(x) > abs(goal_x) and _sign(x) == _sign(goal_x)
     return -0.3 if int(outcome) == TIME or (int(outcome) == OFF_TABLE and flew_past) else 0.3
 
 
-@njit(cache=True)
+@kernel
 def _launch_kernel(
     hit,
     spin,
@@ -717,7 +717,7 @@ def _launch_kernel(
     return False, v, empty, empty.copy(), np.full(max_bounces, np.nan), 0, jac
 
 
-@njit(cache=True)
+@kernel
 def _racket_kernel(v_in, v_want, w_in, contact, iterations):  # pragma: no cover - compiled
     """The fixed-point racket inversion of :func:`racket_inversion`."""
     restitution, friction, r, alpha = contact
@@ -762,10 +762,10 @@ def racket_impact_one(
     its velocity and spin after the racket."""
     restitution, friction, r, alpha = _racket_contact(model)
     return _impact(
-        np.asarray(velocity_in_world_mps, dtype=float),
-        np.asarray(spin_in_world_radps, dtype=float),
-        np.asarray(normal_world, dtype=float),
-        np.asarray(racket_velocity_world_mps, dtype=float),
+        kernel_array(velocity_in_world_mps),
+        kernel_array(spin_in_world_radps),
+        kernel_array(normal_world),
+        kernel_array(racket_velocity_world_mps),
         restitution,
         friction,
         r,
@@ -791,16 +791,16 @@ def racket_inversion(
     """
     contact = _racket_contact(model)
     ok, n, velocity = _racket_kernel(
-        np.asarray(velocity_in_world_mps, dtype=float),
-        np.asarray(velocity_out_world_mps, dtype=float),
-        np.asarray(spin_in_world_radps, dtype=float),
+        kernel_array(velocity_in_world_mps),
+        kernel_array(velocity_out_world_mps),
+        kernel_array(spin_in_world_radps),
         contact,
         int(iterations),
     )
     return (n, velocity) if ok else None
 
 
-@njit(cache=True)
+@kernel
 def _brush_kernel(xs, frame, balls, contact):  # pragma: no cover - compiled
     """The residuals of :func:`brush_residuals` at every row of ``xs`` (K, 5)."""
     restitution, friction, r, alpha = contact
@@ -837,9 +837,9 @@ def brush_residuals(
     """
     contact = _racket_contact(model)
     return _brush_kernel(
-        np.ascontiguousarray(xs, dtype=float),
-        np.ascontiguousarray(frame, dtype=float),
-        np.ascontiguousarray(balls, dtype=float),
+        kernel_array(xs),
+        kernel_array(frame),
+        kernel_array(balls),
         contact,
     )
 
@@ -908,23 +908,23 @@ def launch(
         model, dt_s, table: As for :func:`fly`.
         jacobian: (3, 3) a Jacobian to start from (:attr:`Launch.jacobian`), or None.
     """
-    hit = np.asarray(hit_point_m, dtype=float)
-    goal = np.asarray(goal, dtype=float)
+    hit = kernel_array(hit_point_m)
+    goal = kernel_array(goal)
     side = float(np.sign(goal[0]) if mode == DIRECT else np.sign(hit[0]))
     bounces = 1 if mode == DIRECT else 2
     ok, v, b_pos, b_vin, b_time, count, jac = _launch_kernel(
         hit,
-        np.asarray(spin_world_radps, dtype=float),
-        np.asarray(initial_velocity_mps, dtype=float),
+        kernel_array(spin_world_radps),
+        kernel_array(initial_velocity_mps),
         goal,
-        np.asarray(tolerances, dtype=float),
+        kernel_array(tolerances),
         mode,
         side,
         float(net_clearance_m),
         int(max_iterations),
         kernel_physics(model, table),
         _stop(bounces, None, True, False, 3.0, dt_s),
-        np.full((3, 3), np.nan) if jacobian is None else np.asarray(jacobian, dtype=float),
+        np.full((3, 3), np.nan) if jacobian is None else kernel_array(jacobian),
     )
     if not ok:
         return None
@@ -1059,7 +1059,7 @@ def fly(
 # --- a filter's state transition ------------------------------------------------------------
 
 
-@njit(cache=True)
+@kernel
 def transition_kernel(x, duration, physics, max_bounces, dt, jac):  # pragma: no cover
     """:func:`transition` in place, for other compiled code: ``x`` (9,) is flown for
     ``duration`` s, ``jac`` (9, 9) receives the Jacobian, and the bounces are returned.
@@ -1131,7 +1131,7 @@ def transition(
     return x, jac, int(bounces)
 
 
-@njit(cache=True)
+@kernel
 def _free_kernel(p, v, w, h, n, kd, km, g):  # pragma: no cover - compiled
     for _ in range(n):
         p, v = _rk4(p, v, w, h, kd, km, g)
@@ -1151,9 +1151,9 @@ def free_flight(
     flight). The caller guarantees no impact; nothing is checked here."""
     n = max(1, int(np.ceil(duration_s / max_step_s - 1e-9)))
     return _free_kernel(
-        np.asarray(position_world_m, dtype=float),
-        np.asarray(velocity_world_mps, dtype=float),
-        np.asarray(spin_world_radps, dtype=float),
+        kernel_array(position_world_m),
+        kernel_array(velocity_world_mps),
+        kernel_array(spin_world_radps),
         float(duration_s) / n,
         n,
         float(model.drag_k_per_m),

@@ -26,9 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 import osqp
 import scipy.sparse as sparse
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from robot_tt.core.compiled import kernel, kernel_array
 from robot_tt.robot.kinematics import RobotModel, racket_pose_jacobian_kernel
 from robot_tt.robot.refusal import Reason, Refusal
 
@@ -77,9 +77,7 @@ class IKResult:
 
 def rotation_onto(n: ArrayLike, target: ArrayLike) -> FloatArray:
     """The rotation vector (axis times angle, rad) that turns unit vector ``n`` onto ``target``."""
-    return _rotation_onto(
-        np.ascontiguousarray(n, dtype=float), np.ascontiguousarray(target, dtype=float)
-    )
+    return _rotation_onto(kernel_array(n), kernel_array(target))
 
 
 class RacketIK:
@@ -129,7 +127,7 @@ class RacketIK:
         """
         c, robot = self.config, self.robot
         start = robot.checked(q_start)  # KinematicsError for a malformed configuration
-        target_p = np.asarray(position_m, dtype=float)
+        target_p = kernel_array(position_m)
         target_n = np.asarray(normal, dtype=float)
         if not (np.isfinite(target_p).all() and np.isfinite(target_n).all()):
             return Refusal(Reason.UNREACHABLE, "the target is not finite")
@@ -192,7 +190,7 @@ class RacketIK:
 _CONVERGED, _NEEDS_QP, _OUT_OF_ITERATIONS = 0, 1, 2
 
 
-@njit(cache=True)
+@kernel
 def _rotation_onto(n, target):
     """:func:`rotation_onto` (compiled: the IK's iterations call it)."""
     axis = np.array(
@@ -219,7 +217,7 @@ def _rotation_onto(n, target):
     return axis / s * np.arctan2(s, c)
 
 
-@njit(cache=True)
+@kernel
 def _iterate(
     q,
     it,

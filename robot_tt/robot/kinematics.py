@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
+from robot_tt.core.compiled import inline_kernel, kernel, kernel_array
 from robot_tt.robot.description import URDF_PATH
 
 FloatArray = NDArray[np.float64]
@@ -185,7 +185,7 @@ class RobotModel:
         )
 
     def _rows(self, q: ArrayLike) -> FloatArray:
-        a = np.ascontiguousarray(q, dtype=float)
+        a = kernel_array(q)
         if a.ndim != 2 or a.shape[1] != self._nq or not np.isfinite(a).all():
             raise KinematicsError(
                 f"configurations are rows of {self.nq} finite values, got {a.shape}"
@@ -269,12 +269,12 @@ def _chain_of(model: pin.Model, frame_id: int, path: Path) -> Chain:
     return chain
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _cross3(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _mul(R, x):
     """R x for a (3, 3) array and a 3-tuple."""
     return (
@@ -284,7 +284,7 @@ def _mul(R, x):
     )
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _mul_t(R, x):
     """R^T x for a (3, 3) array and a 3-tuple."""
     return (
@@ -294,22 +294,22 @@ def _mul_t(R, x):
     )
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _add(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _sub(a, b):
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _scale(s, a):
     return (s * a[0], s * a[1], s * a[2])
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _unit(axis, value):
     """``value`` along one axis (0, 1, 2) as a 3-tuple."""
     return (
@@ -319,7 +319,7 @@ def _unit(axis, value):
     )
 
 
-@njit(cache=True)
+@kernel
 def _joint_transform(kind, axis, qk, rotation, translation, R, p):
     """Into ``R`` (3, 3) and ``p`` (3,): the pose of a joint's frame in its parent's,
     its placement and then its motion (along or about its axis by ``qk``)."""
@@ -338,7 +338,7 @@ def _joint_transform(kind, axis, qk, rotation, translation, R, p):
         R[i, w] = -rotation[i, u] * s + rotation[i, w] * c
 
 
-@njit(cache=True)
+@kernel
 def _rnea_kernel(q, v, a, kind, axis, rotation, translation, mass, com, inertia, gravity):
     """Recursive Newton-Euler at every row: joint forces and torques (rows, n).
 
@@ -400,7 +400,7 @@ def _rnea_kernel(q, v, a, kind, axis, rotation, translation, mass, com, inertia,
     return tau
 
 
-@njit(cache=True)
+@kernel
 def _forward(
     q, kind, axis, rotation, translation, frame_rotation, frame_translation, origins, axes
 ):
@@ -425,7 +425,7 @@ def _forward(
     return centre, rot
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _matmul3(A, B, out):
     """``out = A B`` for (3, 3) arrays."""
     for i in range(3):
@@ -433,7 +433,7 @@ def _matmul3(A, B, out):
             out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
 
 
-@njit(cache=True)
+@kernel
 def _racket_poses_kernel(q, kind, axis, rotation, translation, frame_rotation, frame_translation):
     """The racket frame's position (rows, 3) and rotation (rows, 3, 3) in the world."""
     rows, n = q.shape
@@ -458,7 +458,7 @@ def _racket_poses_kernel(q, kind, axis, rotation, translation, frame_rotation, f
     return centres, rotations
 
 
-@njit(cache=True)
+@kernel
 def racket_pose_jacobian_kernel(
     q: FloatArray,
     kind: NDArray[np.int64],

@@ -24,11 +24,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
 
 from robot_tt import RobotTTError
+from robot_tt.core.compiled import kernel, kernel_array
 from robot_tt.robot.kinematics import JointLimits
 from robot_tt.robot.refusal import Reason, Refusal
 
@@ -214,7 +214,7 @@ def _integrate(
     """Ruckig's ``Trajectory.at_time`` at the plan times ``t`` (N,), all at once, with
     its arithmetic in its order (compiled: :func:`_integrate_kernel`)."""
     return _integrate_kernel(
-        np.ascontiguousarray(t, dtype=float),
+        kernel_array(t),
         float(duration_s),
         pieces.brake_s,
         pieces.brake_t,
@@ -224,7 +224,7 @@ def _integrate(
     )
 
 
-@njit(cache=True)
+@kernel
 def _integrate_kernel(
     t: FloatArray,
     duration_s: float,
@@ -265,7 +265,7 @@ def _integrate_kernel(
     return q, v, a
 
 
-@njit(cache=True)
+@kernel
 def _extend(low, high, d, p0, v0, a0, j, duration):
     """Widen joint ``d``'s (low, high) by one constant-jerk step of ``duration`` from
     (p0, v0, a0): its end, and where its velocity turns inside it."""
@@ -291,7 +291,7 @@ def _extend(low, high, d, p0, v0, a0, j, duration):
             high[d] = max(high[d], p)
 
 
-@njit(cache=True)
+@kernel
 def _extrema_kernel(
     duration_s: float,
     brake_s: FloatArray,

@@ -40,11 +40,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from filterpy.kalman import JulierSigmaPoints
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from robot_tt import RobotTTError
 from robot_tt.core.ball import DEFAULT_BALL_MODEL, BallModel, BallState
+from robot_tt.core.compiled import kernel
 from robot_tt.core.flight import fly, kernel_physics, transition_kernel
 from robot_tt.core.geometry import ITTF_TABLE
 
@@ -158,7 +158,7 @@ _MAX_BOUNCES = 2  # table bounces a transition flies through (two: within 100 ms
 _STEP_S = 0.01  # the flight's integration step (fly's)
 
 
-@njit(cache=True)
+@kernel
 def _sandwich(a, p, q):  # pragma: no cover - compiled
     """``a @ p @ a.T + q`` into ``p`` (9, 9), symmetric by construction; loops, which beat
     BLAS calls at this size."""
@@ -177,7 +177,7 @@ def _sandwich(a, p, q):  # pragma: no cover - compiled
             p[i, j] = p[j, i] = acc
 
 
-@njit(cache=True)
+@kernel
 def _predict_kernel(x, p, dt, physics, surface, noise):  # pragma: no cover - compiled
     """Fly the mean ``x`` (9,) and covariance ``p`` (9, 9) in place for ``dt`` > 0 s;
     returns whether the mean bounced on the table.
@@ -209,7 +209,7 @@ def _predict_kernel(x, p, dt, physics, surface, noise):  # pragma: no cover - co
     return bounced
 
 
-@njit(cache=True)
+@kernel
 def _update_kernel(x, p, z, variance, gate):  # pragma: no cover - compiled
     """Gate the detection ``z`` (3,) of the position (noise ``variance`` per axis) and,
     if it passes, fuse it into ``x``, ``p`` in place (Joseph form). Returns the squared
@@ -238,7 +238,7 @@ def _update_kernel(x, p, z, variance, gate):  # pragma: no cover - compiled
     return d2, True
 
 
-@njit(cache=True)
+@kernel
 def _step_kernel(x, p, z, dt, physics, surface, noise, variance, gate):  # pragma: no cover
     """One detection: predict to it (:func:`_predict_kernel`), then gate and fuse it
     (:func:`_update_kernel`). Returns whether the mean bounced, the predicted x, and
