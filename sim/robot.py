@@ -128,6 +128,7 @@ class RobotInterface:
         d.qpos[self._qpos] = np.asarray(q, dtype=float)
         d.qvel[self._qvel] = 0.0 if qd is None else np.asarray(qd, dtype=float)
         mujoco.mj_forward(self.world.model, d)
+        self.world.moved_by_hand()
 
     def racket_pose(self) -> tuple[FloatArray, FloatArray]:
         """Blade centre and R_world_racket in the simulator (for checks, not for control)."""

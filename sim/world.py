@@ -31,17 +31,26 @@ How the ball is simulated:
 
 How the world steps in chunks (``WorldConfig.chunked``, the default): the
 players see the world every few milliseconds (a *sync period*), so
-:meth:`TableWorld.step` is asked for many steps at once. When a conservative
-bound says the ball cannot touch anything in them (its distance to each
-surface, from ``mj_geomDistance``, exceeds what the ball and the surface can
-travel: the ball at its speed plus gravity and the largest aerodynamic
-acceleration, a mocap racket at its commanded twist, a robot link at its
-present speed plus ``LINK_ACCELERATION_BOUND_MPS2``), MuJoCo advances the arm
-in C (``mj_step`` with ``nstep``, the joint servo's set-points changing every
-control tick) and the ball is moved by the shared flight model
-(:func:`robot_tt.core.flight.free_flight`, exact to the model); otherwise the
-steps run one by one as above. ``chunked=False`` runs every step one by one
-(the reference the chunked world is tested against).
+:meth:`TableWorld.step` is asked for many steps at once. A conservative bound
+says for how many of the coming steps the ball cannot touch anything: for each
+surface near enough to matter, its distance from the ball (``mj_geomDistance``,
+MuJoCo's own collision geometry) must exceed what the ball and the surface can
+close of it. The ball closes at most its speed towards the surface times the
+time (every geom is convex to MuJoCo, so the distance from the ball's straight
+line never falls faster than it starts to) plus half its largest acceleration
+(gravity and the aerodynamics at the largest speed it can reach) times the time
+squared; a mocap racket moves at its commanded twist, a robot link at its
+present speed plus ``LINK_ACCELERATION_BOUND_MPS2``. The steps it clears run at
+once: MuJoCo advances the arm in C (``mj_step`` with ``nstep``, the joint
+servo's set-points changing every control tick) and the ball is moved by the
+shared flight model (:func:`robot_tt.core.flight.free_flight`, exact to the
+model); the rest run one by one as above, and after an impact the bound is
+taken again. When the whole request is clear, the bound looks up to
+``FREE_LOOKAHEAD_PERIODS`` sync periods ahead, and the stretch it clears is not
+looked at again until it ends, or until a launch, a racket set or a body placed
+by hand (:meth:`TableWorld.moved_by_hand`) changes what it assumed.
+``chunked=False`` runs every step one by one (the reference the chunked world is
+tested against).
 
 Actuation: a caller (the robot's interface) gives the world a schedule of
 ``ctrl`` rows, each held for a fixed number of physics steps
@@ -92,6 +101,10 @@ world's test that no impact can happen in a chunk: ten times what the arm's join
 acceleration limits (at most 20 rad/s^2 at a lever under 1.2 m) and the gantry's allow."""
 _CHUNK_MARGIN_M = 0.005
 """Extra distance the chunked world keeps between the ball and any surface, m."""
+FREE_LOOKAHEAD_PERIODS = 16
+"""How many sync periods ahead the chunked world's test looks when the coming one is free:
+the longest free stretch it finds is not looked at again (until an impact, a launch, a
+racket set or a body :meth:`TableWorld.moved_by_hand`)."""
 
 
 @dataclass(frozen=True)
@@ -287,6 +300,7 @@ class _Racket:
     mocap_id: int
     velocity_world_mps: FloatArray
     angular_velocity_world_radps: FloatArray
+    moving: bool = False
 
 
 @dataclass(frozen=True)
@@ -350,6 +364,14 @@ class TableWorld:
         jnt = m.joint(BALL_BODY)
         self._qpos = int(jnt.qposadr[0])
         self._qvel = int(jnt.dofadr[0])
+        # Views of the ball's part of MuJoCo's state (they live as long as the data).
+        d = self.data
+        self._ball_p = d.qpos[self._qpos : self._qpos + 3]
+        self._ball_quat = d.qpos[self._qpos + 3 : self._qpos + 7]
+        self._ball_v = d.qvel[self._qvel : self._qvel + 3]
+        self._ball_w_body = d.qvel[self._qvel + 3 : self._qvel + 6]
+        self._ball_force = d.xfrc_applied[self._ball_body, :3]
+        self._spin_w = np.zeros(3)
         self._rackets: dict[Surface, _Racket] = {}
         racket_list: list[_Racket] = []
         colliders = [
@@ -390,6 +412,7 @@ class TableWorld:
         self._far_m = np.where(rbound > 0.0, reach, np.inf)
         # Ball centre in each blade's frame after the previous step (None: unknown).
         self._blade_previous: list[FloatArray | None] = [None] * blades
+        self._blades_stale = False  # True: they are to be measured at the present poses
         self._racket_list = tuple(racket_list)
         self._fromto = np.zeros(6)
         self._twist = np.zeros(6)
@@ -411,6 +434,8 @@ class TableWorld:
         self._ctrl_start = 0
         self._ctrl_row = -1
         self.steps_taken = 0
+        self._free_until = 0  # the ball surely touches nothing before this step
+        self._horizons: dict[int, NDArray[np.int64]] = {}
         self.chunked_steps = 0
         """Steps advanced in chunks (the rest ran one by one), for the benchmark."""
         mujoco.mj_forward(m, self.data)
@@ -457,22 +482,20 @@ class TableWorld:
         return self.data.qpos[self._qpos : self._qpos + 3].copy()
 
     def _spin_world(self) -> FloatArray:
-        # The free joint's angular velocity is expressed in the body frame.
-        q = self.data.qpos[self._qpos + 3 : self._qpos + 7]
-        rot = np.zeros(9)
-        mujoco.mju_quat2Mat(rot, q)
-        return rot.reshape(3, 3) @ self.data.qvel[self._qvel + 3 : self._qvel + 6]
+        """The ball's spin in world axes, rad/s (a copy): as it was last set, since in
+        flight it does not change (the ball's inertia is isotropic and nothing turns it:
+        MuJoCo keeps the free joint's body-frame angular velocity to the bit, and the
+        body turns about that very axis)."""
+        return self._spin_w.copy()
 
     def _set_ball(self, position: ArrayLike, velocity: ArrayLike, spin_world: ArrayLike) -> None:
-        d = self.data
-        d.qpos[self._qpos : self._qpos + 3] = position
-        d.qvel[self._qvel : self._qvel + 3] = velocity
-        q = d.qpos[self._qpos + 3 : self._qpos + 7]
-        rot = np.zeros(9)
-        mujoco.mju_quat2Mat(rot, q)
-        d.qvel[self._qvel + 3 : self._qvel + 6] = rot.reshape(3, 3).T @ np.asarray(
-            spin_world, float
-        )
+        self._ball_p[:] = position
+        self._ball_v[:] = velocity
+        self._spin_w[:] = spin_world
+        # The free joint's angular velocity is expressed in the body frame.
+        inverse = np.empty(4)
+        mujoco.mju_negQuat(inverse, self._ball_quat)
+        mujoco.mju_rotVecQuat(self._ball_w_body, self._spin_w, inverse)
 
     def launch_ball(self, state: BallState) -> None:
         """Put the ball at ``state`` (one ball) and forget earlier events."""
@@ -483,7 +506,8 @@ class TableWorld:
         self._set_ball(state.position_world_m, state.velocity_world_mps, state.spin_world_radps)
         self._events.clear()
         mujoco.mj_forward(self.model, d)
-        self._blade_previous = [None] * len(self._blade_previous)
+        self._forget_blades()
+        self.moved_by_hand()
 
     def set_racket(
         self,
@@ -512,6 +536,9 @@ class TableWorld:
         self.data.mocap_quat[racket.mocap_id] = quat
         racket.velocity_world_mps = np.array(velocity_world_mps, dtype=float)
         racket.angular_velocity_world_radps = np.array(angular_velocity_world_radps, dtype=float)
+        racket.moving = bool(
+            racket.velocity_world_mps.any() or racket.angular_velocity_world_radps.any()
+        )
         for i, c in enumerate(self._colliders):
             if c.mocap >= 0 and self._racket_list[c.mocap] is racket:
                 self._speed_bound_mps[i] = float(
@@ -519,7 +546,8 @@ class TableWorld:
                     + np.linalg.norm(racket.angular_velocity_world_radps) * self._rbound[i]
                 )
         mujoco.mj_kinematics(self.model, self.data)
-        self._blade_previous = [None] * len(self._blade_previous)  # a jump is not a sweep
+        self._forget_blades()  # a jump is not a sweep
+        self.moved_by_hand()
 
     # --- stepping ----------------------------------------------------------------------------
 
@@ -528,6 +556,7 @@ class TableWorld:
         (only to measure MuJoCo's own step rate of the scene; play uses :meth:`step`)."""
         for _ in range(n):
             mujoco.mj_step(self.model, self.data)
+        self.moved_by_hand()
 
     def schedule_ctrl(self, rows: ArrayLike, steps_per_row: int) -> None:
         """From the present step on, hold ``rows[k]`` in ``data.ctrl`` during the
@@ -558,36 +587,57 @@ class TableWorld:
     def step(self, n: int = 1) -> list[ContactEvent]:
         """Advance ``n`` physics steps; return the impacts that happened during them.
 
-        In a chunked world, the ``n`` steps run at once in C when no impact is
-        possible in them (see the module), else one by one.
+        In a chunked world, the steps in which no impact is possible run at once in
+        C, the others one by one (see the module).
         """
-        if self.config.chunked and n > 1 and self._free_for(n):
-            self._free_steps(n)
-            return []
         new: list[ContactEvent] = []
-        m, d = self.model, self.data
-        dt = m.opt.timestep
-        for _ in range(n):
-            self._apply_ctrl(self.steps_taken)
-            mujoco.mj_step1(m, d)
-            d.xfrc_applied[self._ball_body, :3] = self._aerodynamic_force()
-            mujoco.mj_step2(m, d)
-            # Semi-implicit Euler puts a free body dt^2 a / 2 too far along its acceleration
-            # each step (2.5 mm per second of flight under gravity at 0.5 ms); take it back,
-            # which makes the ball's position update exact for a constant acceleration.
-            d.qpos[self._qpos : self._qpos + 3] -= (
-                self._half_dt2 * d.qacc[self._qvel : self._qvel + 3]
-            )
-            for racket in self._racket_list:
-                self._advance_mocap(racket, dt)
-            # Poses at the new time, so that contacts are found and resolved before anyone
-            # (a controller, a renderer) sees the ball inside a surface.
-            mujoco.mj_kinematics(m, d)
-            self._resolve_contacts(new)
-            self._check_stable()
-            self.steps_taken += 1
+        end = self.steps_taken + n
+        look = self.config.chunked
+        while self.steps_taken < end:
+            left = end - self.steps_taken
+            if look and self._free_until <= self.steps_taken:
+                self._free_until = self.steps_taken + self._free_steps_ahead(left)
+                look = False  # looked: step one by one to the end, or to an impact
+            free = min(left, self._free_until - self.steps_taken)
+            if free >= 2:
+                self._free_steps(free)
+                continue
+            impacts = len(new)
+            self._one_step(new)
+            if len(new) > impacts and self.config.chunked:
+                look = True  # after an impact, the ball may be free again
         self._events.extend(new)
         return new
+
+    def _one_step(self, new: list[ContactEvent]) -> None:
+        """One physics step with the aerodynamic force, and its impacts resolved."""
+        m, d = self.model, self.data
+        if self._blades_stale:  # after a chunk: where the ball is in each blade's frame
+            self._blades_stale = False
+            for c in self._blades:
+                self._blade_previous[c.blade] = self._ball_in_blade_frame(c, self._ball_p)
+        self._apply_ctrl(self.steps_taken)
+        mujoco.mj_step1(m, d)
+        d.xfrc_applied[self._ball_body, :3] = self._aerodynamic_force()
+        mujoco.mj_step2(m, d)
+        # Semi-implicit Euler puts a free body dt^2 a / 2 too far along its acceleration
+        # each step (2.5 mm per second of flight under gravity at 0.5 ms); take it back,
+        # which makes the ball's position update exact for a constant acceleration.
+        d.qpos[self._qpos : self._qpos + 3] -= self._half_dt2 * d.qacc[self._qvel : self._qvel + 3]
+        dt = m.opt.timestep
+        for racket in self._racket_list:
+            self._advance_mocap(racket, dt)
+        # Poses at the new time, so that contacts are found and resolved before anyone
+        # (a controller, a renderer) sees the ball inside a surface.
+        mujoco.mj_kinematics(m, d)
+        self._resolve_contacts(new)
+        self._check_stable()
+        self.steps_taken += 1
+
+    def moved_by_hand(self) -> None:
+        """Note that a body was placed by hand (not by stepping): what the world knew of
+        the coming steps (how long the ball surely touches nothing) no longer holds."""
+        self._free_until = self.steps_taken
 
     def _check_stable(self) -> None:
         if self._bad_qacc.number:
@@ -596,28 +646,36 @@ class TableWorld:
                 "reduce the timestep or check the robot's gains"
             )
 
-    def _free_for(self, n: int) -> bool:
-        """Whether the ball surely touches nothing in the coming ``n`` steps (see the module)."""
+    def _free_steps_ahead(self, n: int) -> int:
+        """How many of the coming steps the ball surely touches nothing in (see the module):
+        the longest of 1 to ``n`` steps, or of ``FREE_LOOKAHEAD_PERIODS`` sync periods
+        when all ``n`` are free, for which the bound holds; 0 if none."""
         m, d = self.model, self.data
         dt = m.opt.timestep
-        horizon = n * dt
+        steps = self._lookahead_steps(n, self.sync_steps)
+        horizon = steps * dt
         model = self.config.ball_model
         v = d.qvel[self._qvel : self._qvel + 3]
         speed = math.sqrt(float(v @ v))
         w = d.qvel[self._qvel + 3 : self._qvel + 6]
-        top = speed + model.gravity_mps2 * horizon
+        # The ball's speed can grow by gravity alone (drag slows it, lift is across it);
+        # its acceleration is at most gravity plus the aerodynamics at that speed.
+        top = speed + model.gravity_mps2 * horizon[-1]
         accel = (
             model.gravity_mps2
             + (model.drag_k_per_m * top + model.magnus_k_per_rad * math.sqrt(float(w @ w))) * top
         )
-        travel = (speed + accel * horizon) * horizon + _CHUNK_MARGIN_M
+        bend = 0.5 * accel * horizon**2 + _CHUNK_MARGIN_M  # off the straight line, at most
         p = d.qpos[self._qpos : self._qpos + 3]
         gap = np.linalg.norm(d.geom_xpos[self._collider_geoms] - p, axis=1) - self._rbound
-        reach = travel + horizon * self._speed_bound_mps
+        # A first, coarse test on the bounding spheres: the ball at its full speed.
+        longest = float(horizon[-1])
+        reach = speed * longest + float(bend[-1]) + longest * self._speed_bound_mps
         near = np.flatnonzero((self._rbound <= 0.0) | (gap - self._radius <= reach))
+        free = len(steps)  # how many of the horizons are free, shortest first
         for i in near.tolist():
             c = self._colliders[i]
-            r = float(reach[i])
+            other = horizon * self._speed_bound_mps[i]  # how far the surface can come
             if self._moving[i]:  # a robot link: its speed now, and what it can gain
                 mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, c.geom_id, self._twist, 0)
                 t = self._twist
@@ -626,35 +684,54 @@ class TableWorld:
                     + math.sqrt(float(t[:3] @ t[:3])) * self._rbound[i]
                     + LINK_ACCELERATION_BOUND_MPS2 * (horizon + dt)
                 )
-                r = travel + min(link * (horizon + dt), r - travel)
-                if self._rbound[i] > 0.0 and gap[i] - self._radius > r:
+                other = np.minimum(link * (horizon + dt), other)
+                r = speed * horizon + bend + other
+                if self._rbound[i] > 0.0 and gap[i] - self._radius > r[free - 1]:
                     continue  # beyond its bounding sphere, which the geom lies inside
-            dist = mujoco.mj_geomDistance(m, d, self._ball_geom, c.geom_id, r + 1.0, self._fromto)
-            if dist <= r:
-                return False
-        return True
+            far = float(speed * horizon[free - 1] + bend[free - 1] + other[free - 1])
+            dist = mujoco.mj_geomDistance(m, d, self._ball_geom, c.geom_id, far + 1.0, self._fromto)
+            if dist > far:
+                continue
+            # Every geom is convex to MuJoCo, so the distance from the ball's straight
+            # line to it never falls faster than it starts to: at the speed towards it.
+            away = self._fromto[:3] - self._fromto[3:]
+            length = math.sqrt(float(away @ away))
+            closing = speed if length < 1e-9 else max(0.0, -float(away @ v) / length)
+            r = closing * horizon[:free] + bend[:free] + other[:free]
+            free = int(np.searchsorted(r, dist))  # r rises with the horizon
+            if free == 0:
+                return 0
+        return int(steps[free - 1])
+
+    def _lookahead_steps(self, n: int, sync: int) -> NDArray[np.int64]:
+        """The horizons a free check weighs, steps: 1 to ``n``, then whole sync periods up
+        to ``FREE_LOOKAHEAD_PERIODS`` of them (cached per ``n``)."""
+        got = self._horizons.get(n)
+        if got is None:
+            periods = np.arange(2, FREE_LOOKAHEAD_PERIODS + 1) * sync
+            got = np.concatenate([np.arange(1, n + 1), periods[periods > n]])
+            self._horizons[n] = got
+        return got
 
     def _free_steps(self, n: int) -> None:
         """``n`` steps with no impact possible: the arm in C, the ball by the flight model."""
         m, d = self.model, self.data
-        dt = m.opt.timestep
-        p0 = d.qpos[self._qpos : self._qpos + 3].copy()
-        v0 = d.qvel[self._qvel : self._qvel + 3].copy()
-        w0 = self._spin_world()
-        d.xfrc_applied[self._ball_body, :3] = 0.0
+        duration = n * m.opt.timestep
+        p0, v0 = self._ball_p.copy(), self._ball_v.copy()
+        self._ball_force[:] = 0.0
         done = 0
         while done < n:
             k = min(n - done, self._apply_ctrl(self.steps_taken + done))
             mujoco.mj_step(m, d, k)
             done += k
-        p1, v1 = free_flight(p0, v0, w0, n * dt, self.config.ball_model)
-        self._set_ball(p1, v1, w0)
+        model = self.config.ball_model
+        # The spin is left as MuJoCo keeps it: the same (see _spin_world).
+        self._ball_p[:], self._ball_v[:] = free_flight(p0, v0, self._spin_w, duration, model)
         for racket in self._racket_list:
-            self._advance_mocap(racket, n * dt)
+            self._advance_mocap(racket, duration)
         mujoco.mj_kinematics(m, d)
         self._check_stable()
-        for c in self._blades:
-            self._blade_previous[c.blade] = self._ball_in_blade_frame(c, p1)
+        self._blades_stale = True
         self.steps_taken += n
         self.chunked_steps += n
 
@@ -685,7 +762,14 @@ class TableWorld:
         fx, fy, fz = aero(vx + h * ax, vy + h * ay, vz + h * (az - model.gravity_mps2))
         return np.array([self._mass * fx, self._mass * fy, self._mass * fz])
 
+    def _forget_blades(self) -> None:
+        """Where the ball was in each blade's frame is unknown (no swept test next step)."""
+        self._blade_previous = [None] * len(self._blade_previous)
+        self._blades_stale = False
+
     def _advance_mocap(self, racket: _Racket, dt: float) -> None:
+        if not racket.moving:
+            return
         d = self.data
         d.mocap_pos[racket.mocap_id] += dt * racket.velocity_world_mps
         w = racket.angular_velocity_world_radps

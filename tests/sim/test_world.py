@@ -310,3 +310,17 @@ def test_the_chunked_world_gives_the_step_by_step_worlds_events_on_200_real_stat
             assert abs(ta - tb) < 0.001 and np.linalg.norm(pa - pb) < 0.002, i
     in_c = chunked.chunked_steps / chunked.steps_taken
     assert exact.chunked_steps == 0 and in_c > 0.8  # most of the flight ran in C
+
+
+def test_a_racket_set_in_the_way_of_a_free_stretch_is_hit() -> None:
+    """The chunked world looks ahead once for many periods of free flight; a racket
+    placed in the ball's way meanwhile must end that stretch, not be flown through."""
+    world = TableWorld()
+    world.set_racket(Surface.OPPONENT_RACKET, [3.0, 0.0, 0.3], np.eye(3))  # parked away
+    world.launch_ball(BallState([0.5, 0.0, 1.5], [0.0, 0.0, -3.0], [0.0, 0.0, 0.0]))
+    world.step(world.sync_steps)  # free for a long while: 0.7 m above the table
+    assert world.chunked_steps == world.sync_steps and not world.events
+    world.set_racket(Surface.OPPONENT_RACKET, [0.5, 0.0, 1.4], np.eye(3))  # face up, below
+    for _ in range(10):
+        world.step(world.sync_steps)
+    assert [e.surface for e in world.events][:1] == [Surface.OPPONENT_RACKET]
