@@ -689,8 +689,14 @@ class VirtualPlayer:
             self._pending_since = None
             self._plan_return(world, opponent, rng)
         dt = world.timestep_s
-        for _ in range(steps):
-            self._advance_body(dt)
+        b = self.body
+        if b.y_m == b.goal_y_m and b.v_mps == 0.0:  # standing at its goal: it stays there
+            b.v_mps = 0.0
+            if self.trace is not None:
+                self.trace.extend([(b.y_m, 0.0)] * steps)
+        else:
+            for _ in range(steps):
+                self._advance_body(dt)
         plan = self._plan
         if plan is not None and not plan.placed and now >= plan.start_time_s - 1e-9:
             late = now - plan.start_time_s

@@ -429,6 +429,8 @@ class TableWorld:
         # How fast each collider's points can move, m/s: still, a mocap racket's commanded
         # twist (set with it), or for a robot link a bound refined from its twist when near.
         self._speed_bound_mps = np.where(self._moving, LINK_SPEED_BOUND_MPS, 0.0)
+        self._link_body = m.geom_bodyid[self._collider_geoms[self._moving]]
+        self._link_root = m.body_rootid[self._link_body]
         self._ctrl_rows = np.zeros((0, m.nu))
         self._ctrl_steps = 1
         self._ctrl_start = 0
@@ -655,9 +657,8 @@ class TableWorld:
         steps = self._lookahead_steps(n, self.sync_steps)
         horizon = steps * dt
         model = self.config.ball_model
-        v = d.qvel[self._qvel : self._qvel + 3]
+        v, w = self._ball_v, self._ball_w_body  # |w| is the same in any frame
         speed = math.sqrt(float(v @ v))
-        w = d.qvel[self._qvel + 3 : self._qvel + 6]
         # The ball's speed can grow by gravity alone (drag slows it, lift is across it);
         # its acceleration is at most gravity plus the aerodynamics at that speed.
         top = speed + model.gravity_mps2 * horizon[-1]
@@ -666,39 +667,46 @@ class TableWorld:
             + (model.drag_k_per_m * top + model.magnus_k_per_rad * math.sqrt(float(w @ w))) * top
         )
         bend = 0.5 * accel * horizon**2 + _CHUNK_MARGIN_M  # off the straight line, at most
-        p = d.qpos[self._qpos : self._qpos + 3]
-        gap = np.linalg.norm(d.geom_xpos[self._collider_geoms] - p, axis=1) - self._rbound
-        # A first, coarse test on the bounding spheres: the ball at its full speed.
-        longest = float(horizon[-1])
-        reach = speed * longest + float(bend[-1]) + longest * self._speed_bound_mps
-        near = np.flatnonzero((self._rbound <= 0.0) | (gap - self._radius <= reach))
-        free = len(steps)  # how many of the horizons are free, shortest first
-        for i in near.tolist():
-            c = self._colliders[i]
-            other = horizon * self._speed_bound_mps[i]  # how far the surface can come
-            if self._moving[i]:  # a robot link: its speed now, and what it can gain
-                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, c.geom_id, self._twist, 0)
-                t = self._twist
-                link = (
-                    math.sqrt(float(t[3:] @ t[3:]))
-                    + math.sqrt(float(t[:3] @ t[:3])) * self._rbound[i]
-                    + LINK_ACCELERATION_BOUND_MPS2 * (horizon + dt)
-                )
-                other = np.minimum(link * (horizon + dt), other)
-                r = speed * horizon + bend + other
-                if self._rbound[i] > 0.0 and gap[i] - self._radius > r[free - 1]:
-                    continue  # beyond its bounding sphere, which the geom lies inside
-            far = float(speed * horizon[free - 1] + bend[free - 1] + other[free - 1])
-            dist = mujoco.mj_geomDistance(m, d, self._ball_geom, c.geom_id, far + 1.0, self._fromto)
+        p = self._ball_p
+        centres = d.geom_xpos[self._collider_geoms]
+        gap = np.linalg.norm(centres - p, axis=1) - self._rbound - self._radius
+        # How far each surface can come: a mocap racket at its commanded twist; a robot
+        # link at most at its speed (of the last step: MuJoCo's com-based body twists,
+        # one step old, hence the step added) plus what it can gain.
+        other = self._speed_bound_mps[:, None] * horizon
+        moving = self._moving
+        if moving.any():
+            twist = d.cvel[self._link_body]
+            lever = np.linalg.norm(centres[moving] - d.subtree_com[self._link_root], axis=1)
+            link = np.linalg.norm(twist[:, 3:], axis=1) + np.linalg.norm(twist[:, :3], axis=1) * (
+                lever + self._rbound[moving]
+            )
+            lead = horizon + dt
+            gained = link[:, None] * lead + 0.5 * LINK_ACCELERATION_BOUND_MPS2 * lead**2
+            other[moving] = np.minimum(gained, other[moving])
+        # A first, coarse count of the free horizons of each surface, from its bounding
+        # sphere (0 for a plane: MuJoCo gives it none) and the ball at its full speed.
+        coarse = speed * horizon + bend + other
+        counts = np.where(self._rbound > 0.0, (coarse < gap[:, None]).sum(axis=1), 0)
+        free = len(steps)
+        fromto = self._fromto
+        # Then the exact distance, and the ball's speed towards the surface, for each that
+        # may end the free stretch sooner than the others, the tightest first.
+        for i in np.argsort(counts, kind="stable").tolist():
+            if counts[i] >= free:
+                break
+            far = float(coarse[i, free - 1])
+            gid = self._colliders[i].geom_id
+            dist = mujoco.mj_geomDistance(m, d, self._ball_geom, gid, far + 1.0, fromto)
             if dist > far:
                 continue
             # Every geom is convex to MuJoCo, so the distance from the ball's straight
             # line to it never falls faster than it starts to: at the speed towards it.
-            away = self._fromto[:3] - self._fromto[3:]
+            away = fromto[:3] - fromto[3:]
             length = math.sqrt(float(away @ away))
-            closing = speed if length < 1e-9 else max(0.0, -float(away @ v) / length)
-            r = closing * horizon[:free] + bend[:free] + other[:free]
-            free = int(np.searchsorted(r, dist))  # r rises with the horizon
+            closing = max(0.0, -float(away @ v) / length) if length > 1e-9 else speed
+            r = closing * horizon[:free] + bend[:free] + other[i, :free]  # rises with it
+            free = int(np.searchsorted(r, dist))
             if free == 0:
                 return 0
         return int(steps[free - 1])
