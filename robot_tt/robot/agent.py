@@ -930,7 +930,10 @@ class RobotAgent:
         tracker = track.tracker
         planes = c.hitting_planes_x_m if plane_x_m is None else (plane_x_m,)
         ranked: list[tuple[float, float, Crossing, bool]] = []
-        for x, crossing in zip(planes, tracker.predict_crossings(planes), strict=True):
+        # A re-plan (one plane) needs no spread: a stroke's crossing counts as sharp.
+        spread = plane_x_m is None
+        predicted = tracker.predict_crossings(planes, spread=spread)
+        for x, crossing in zip(planes, predicted, strict=True):
             if crossing is None:
                 continue
             miss = abs(float(crossing.position_world_m[2]) - c.hitting_height_m)

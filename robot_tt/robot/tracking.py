@@ -134,8 +134,9 @@ class Crossing:
     Attributes:
         time_s: Predicted crossing time, s (absolute).
         position_world_m, velocity_world_mps: Predicted ball state there.
-        position_covariance: (3, 3) covariance of the crossing point, m^2.
-        time_sigma_s: Standard deviation of the crossing time, s.
+        position_covariance: (3, 3) covariance of the crossing point, m^2 (NaN for
+            a prediction of the mean alone, ``spread=False``).
+        time_sigma_s: Standard deviation of the crossing time, s (NaN likewise).
         bounces: Table bounces predicted before the plane.
         bounce_x_m: Where along x each of them is predicted, m (the sign says whose court).
         spin_world_radps: The spin the ball is predicted to have there (rad/s),
@@ -492,13 +493,23 @@ class BallTracker:
         planes_x_m: Sequence[float],
         towards_negative_x: bool = True,
         max_time_s: float = 2.0,
+        *,
+        spread: bool = True,
     ) -> list[Crossing | None]:
         """:meth:`predict_crossing` of each plane, from one flight of the sigma points
-        through them all (each crossing the same to the bit as its own prediction)."""
+        through them all (each crossing the same to the bit as its own prediction).
+
+        ``spread=False`` flies the mean alone (the first sigma point is the mean, and each
+        ball flies on its own, so it is the same to the bit) for a nineteenth of the
+        cost: the crossings' covariances and time sigmas are then NaN.
+        """
         if self._time is None or not len(planes_x_m):
             return [None] * len(planes_x_m)
-        points = self._sigma.sigma_points(self._x, self._p)
-        weights = self._sigma.Wm
+        if spread:
+            points = self._sigma.sigma_points(self._x, self._p)
+            weights = self._sigma.Wm
+        else:
+            points, weights = self._x[None, :].copy(), np.ones(1)
         ball = BallState(points[:, :3], points[:, 3:6], points[:, 6:])
         planes = [float(x) for x in planes_x_m]
         # The flight stops at the last plane on the way (in the ball's direction).
@@ -521,13 +532,17 @@ class BallTracker:
             if not ok[0]:  # the mean does not reach the plane
                 out.append(None)
                 continue
-            w = np.where(ok, weights, 0.0)
-            w = w / w.sum() if w.sum() > 0 else weights
             pos = c.position_world_m[:, k]
             mean_p, mean_t = pos[0], float(t[0])  # the mean's own flight: sigma points can miss
-            dp = np.where(ok[:, None], pos - mean_p, 0.0)
-            cov = (w[:, None] * dp).T @ dp
-            dt = np.where(ok, t - mean_t, 0.0)
+            if spread:
+                w = np.where(ok, weights, 0.0)
+                w = w / w.sum() if w.sum() > 0 else weights
+                dp = np.where(ok[:, None], pos - mean_p, 0.0)
+                cov = (w[:, None] * dp).T @ dp
+                dt = np.where(ok, t - mean_t, 0.0)
+                time_sigma = float(np.sqrt(max(float(w @ dt**2), 0.0)))
+            else:
+                cov, time_sigma = np.full((3, 3), np.nan), float("nan")
             bounces = int(c.bounces[0, k])
             out.append(
                 Crossing(
@@ -535,7 +550,7 @@ class BallTracker:
                     position_world_m=mean_p.copy(),
                     velocity_world_mps=c.velocity_world_mps[0, k].copy(),
                     position_covariance=cov,
-                    time_sigma_s=float(np.sqrt(max(float(w @ dt**2), 0.0))),
+                    time_sigma_s=time_sigma,
                     bounces=bounces,
                     spin_world_radps=c.spin_world_radps[0, k].copy(),
                     bounce_x_m=tuple(float(b) for b in f.bounce_position_world_m[0, :bounces, 0]),

@@ -136,6 +136,32 @@ def test_one_prediction_for_several_planes_is_each_planes_own(
     assert tracker.predict_crossings(()) == []
 
 
+def test_the_mean_alone_is_predicted_to_the_bit_without_its_spread(
+    rng: np.random.Generator,
+) -> None:
+    # A re-plan flies only the mean (spread=False): its crossings must be the full
+    # prediction's, bounces included, with no covariance claimed.
+    planes = (-1.35, -1.55, 0.5)
+    for _ in range(3):
+        ball, t_bounce = spun_incoming(rng)
+        tracker = track(ball, CameraConfig(), rng, t_bounce - 0.05)
+        full = tracker.predict_crossings(planes)
+        mean = tracker.predict_crossings(planes, spread=False)
+        for a, b in zip(full, mean, strict=True):
+            assert (a is None) == (b is None)
+            if a is None or b is None:
+                continue
+            assert (a.time_s, a.bounces, a.bounce_x_m) == (b.time_s, b.bounces, b.bounce_x_m)
+            for x, y in (
+                (a.position_world_m, b.position_world_m),
+                (a.velocity_world_mps, b.velocity_world_mps),
+                (a.spin_world_radps, b.spin_world_radps),
+            ):
+                assert np.array_equal(x, y)
+            assert np.isnan(b.position_covariance).all() and np.isnan(b.time_sigma_s)
+            assert np.all(np.isfinite(a.position_covariance))
+
+
 def test_the_spin_is_estimated_from_the_flight(rng: np.random.Generator) -> None:
     # A camera sees no spin, but the Magnus force bends the flight and the table's
     # friction turns the bounce: with the default camera the spin predicted at the
