@@ -766,8 +766,12 @@ class VirtualPlayer:
         )
         if path.outcome[0] == NET:  # it touches the net: follow it through with the full model
             t_net = float(path.end_time_s[0])
-            through = propagate(ball, t_net + 0.03, self.model)
-            if any(e.surface is not Surface.NET for e in through.events):
+            # The fast flight to 50 ms before the net, the full model (which knows the net
+            # as a box, and is slow) from there on.
+            near = fly(ball, self.model, max_bounces=3, max_time_s=max(t_net - 0.05, 1e-3))
+            lead = float(near.end_time_s[0])
+            through = propagate(near.end[0], t_net + 0.03 - lead, self.model)
+            if near.bounces[0] or any(e.surface is not Surface.NET for e in through.events):
                 return None
             if net_touches >= 5:
                 return None  # it stays at the net (rolling on the cord, or dropping beside it)
