@@ -427,9 +427,18 @@ class _StrokePlayback:
         times = np.asarray(times_s, dtype=float)
         if not len(times):
             return self._plan_at(-np.inf).sample(times)
-        plans = [self._plan_at(float(t)) for t in times]
-        cuts = [0, *(k for k in range(1, len(times)) if plans[k] is not plans[k - 1]), len(times)]
-        runs = [plans[a].sample(times[a:b]) for a, b in pairwise(cuts)]
+        # Which part each time falls in (as _active: the last one begun by then, else the
+        # first), and whether past its stroke's impact: a run of times with the same key
+        # is on one plan.
+        starts = np.array([from_s for from_s, _ in self._parts])
+        part = np.maximum(np.searchsorted(starts, times, side="right") - 1, 0)
+        key = 2 * part
+        for i in np.unique(part).tolist():
+            stroke = self._parts[i][1]
+            if isinstance(stroke, Stroke):
+                key[part == i] += times[part == i] >= stroke.impact_time_s
+        cuts = [0, *(np.flatnonzero(np.diff(key)) + 1).tolist(), len(times)]
+        runs = [self._plan_at(float(times[a])).sample(times[a:b]) for a, b in pairwise(cuts)]
         if len(runs) == 1:
             return runs[0]
         q, v, a = (np.concatenate([r[i] for r in runs]) for i in range(3))

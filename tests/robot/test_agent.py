@@ -315,3 +315,46 @@ def test_a_search_that_checks_more_takes_longer_to_take_effect(
         assert start == pytest.approx(decided_s + summary.search_latency_ms[-1] / 1000.0)
         starts.append(start - decided_s)
     assert starts[1] >= starts[0] - 1e-9
+
+
+def test_the_servo_reference_samples_each_time_on_the_plan_followed_then(
+    robot: RobotModel,
+) -> None:
+    """A rest, a stroke switched in (its follow-through from the impact on), another
+    plan after it: sampled at once over all three, each time as ``at`` gives it."""
+    from robot_tt.core.flight import PLANE, fly
+    from robot_tt.robot.agent import _StrokePlayback
+    from robot_tt.robot.striking import StrokeTarget
+
+    agent = RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.0)
+    striker = agent.striker
+    data = load_real_ball_states().mirrored_towards_robot()
+    f = fly(data.sample(10, np.random.default_rng(1)).states, max_bounces=2, stop_x_m=-1.45)
+    strokes = []
+    for i in np.flatnonzero((f.outcome == PLANE) & (f.bounces == 1)).tolist():
+        ready = JointState.at_rest(agent.ready_posture(float(f.end.position_world_m[i, 1])))
+        s = striker.plan_stroke(
+            ready,
+            0.0,
+            0.5,
+            f.end.position_world_m[i],
+            f.end.velocity_world_mps[i],
+            [StrokeTarget(np.array([0.8, 0.2]), speed) for speed in (5.0, 7.0)],
+            ball_spin_radps=f.end.spin_world_radps[i],
+        )
+        if not isinstance(s, Refusal):
+            strokes.append((ready, s))
+    assert strokes
+    ready, stroke = strokes[0]
+    rest = striker.planner.plan(ready, ready.position, start_time_s=-0.1)
+    later = striker.planner.plan(stroke.follow_through.at(0.7), ready.position, start_time_s=0.7)
+    playback = _StrokePlayback(rest)
+    playback.switch(0.0, stroke)
+    playback.switch(0.7, later)
+    times = np.concatenate([np.arange(-0.05, 1.2, 0.0125), [0.0, 0.5, 0.7]])
+    times.sort()
+    q, v, a = playback.sample(times)
+    for k, t in enumerate(times.tolist()):
+        at = playback.at(t)
+        assert np.array_equal(q[k], at.position) and np.array_equal(v[k], at.velocity)
+        assert np.array_equal(a[k], at.acceleration)
