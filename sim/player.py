@@ -691,7 +691,6 @@ class VirtualPlayer:
         dt = world.timestep_s
         b = self.body
         if b.y_m == b.goal_y_m and b.v_mps == 0.0:  # standing at its goal: it stays there
-            b.v_mps = 0.0
             if self.trace is not None:
                 self.trace.extend([(b.y_m, 0.0)] * steps)
         else:
@@ -768,10 +767,13 @@ class VirtualPlayer:
             t_net = float(path.end_time_s[0])
             # The fast flight to 50 ms before the net, the full model (which knows the net
             # as a box, and is slow) from there on.
-            near = fly(ball, self.model, max_bounces=3, max_time_s=max(t_net - 0.05, 1e-3))
-            lead = float(near.end_time_s[0])
-            through = propagate(near.end[0], t_net + 0.03 - lead, self.model)
-            if near.bounces[0] or any(e.surface is not Surface.NET for e in through.events):
+            lead, start, bounced = 0.0, ball, False
+            if t_net > 0.05:
+                near = fly(ball, self.model, max_bounces=3, max_time_s=t_net - 0.05)
+                lead, start = float(near.end_time_s[0]), near.end[0]
+                bounced = bool(near.bounces[0])
+            through = propagate(start, t_net + 0.03 - lead, self.model)
+            if bounced or any(e.surface is not Surface.NET for e in through.events):
                 return None
             if net_touches >= 5:
                 return None  # it stays at the net (rolling on the cord, or dropping beside it)

@@ -45,7 +45,9 @@ once: MuJoCo advances the arm in C (``mj_step`` with ``nstep``, the joint
 servo's set-points changing every control tick) and the ball is moved by the
 shared flight model (:func:`robot_tt.core.flight.free_flight`, exact to the
 model); the rest run one by one as above, and after an impact the bound is
-taken again. When the whole request is clear, the bound looks up to
+taken again. When the whole request is clear and no robot link is near
+enough to matter (a link's bounds are what the arm's drive allows, not physics,
+so they are trusted for the steps asked for only), the bound looks up to
 ``FREE_LOOKAHEAD_PERIODS`` sync periods ahead, and the stretch it clears is not
 looked at again until it ends, or until a launch, a racket set or a body placed
 by hand (:meth:`TableWorld.moved_by_hand`) changes what it assumed.
@@ -101,6 +103,20 @@ world's test that no impact can happen in a chunk: ten times what the arm's join
 acceleration limits (at most 20 rad/s^2 at a lever under 1.2 m) and the gantry's allow."""
 _CHUNK_MARGIN_M = 0.005
 """Extra distance the chunked world keeps between the ball and any surface, m."""
+_CONVEX_GEOMS = frozenset(
+    int(g)
+    for g in (
+        mujoco.mjtGeom.mjGEOM_PLANE,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        mujoco.mjtGeom.mjGEOM_CAPSULE,
+        mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+        mujoco.mjtGeom.mjGEOM_CYLINDER,
+        mujoco.mjtGeom.mjGEOM_BOX,
+        mujoco.mjtGeom.mjGEOM_MESH,  # collided as its convex hull
+    )
+)
+"""The geoms the ball may collide with: convex to MuJoCo's distance query, which the
+chunked world's bound relies on (a height field, an SDF is not)."""
 FREE_LOOKAHEAD_PERIODS = 16
 """How many sync periods ahead the chunked world's test looks when the coming one is free:
 the longest free stretch it finds is not looked at again (until an impact, a launch, a
@@ -366,12 +382,12 @@ class TableWorld:
         self._qvel = int(jnt.dofadr[0])
         # Views of the ball's part of MuJoCo's state (they live as long as the data).
         d = self.data
-        self._ball_p = d.qpos[self._qpos : self._qpos + 3]
+        self._ball_position_m = d.qpos[self._qpos : self._qpos + 3]
         self._ball_quat = d.qpos[self._qpos + 3 : self._qpos + 7]
-        self._ball_v = d.qvel[self._qvel : self._qvel + 3]
-        self._ball_w_body = d.qvel[self._qvel + 3 : self._qvel + 6]
-        self._ball_force = d.xfrc_applied[self._ball_body, :3]
-        self._spin_w = np.zeros(3)
+        self._ball_velocity_mps = d.qvel[self._qvel : self._qvel + 3]
+        self._ball_spin_body_radps = d.qvel[self._qvel + 3 : self._qvel + 6]
+        self._ball_force_n = d.xfrc_applied[self._ball_body, :3]
+        self._spin_world_radps = np.zeros(3)
         self._rackets: dict[Surface, _Racket] = {}
         racket_list: list[_Racket] = []
         colliders = [
@@ -402,6 +418,13 @@ class TableWorld:
             is_blade = surface.is_racket and m.geom_type[gid] == mujoco.mjtGeom.mjGEOM_CYLINDER
             colliders.append(_Collider(gid, surface, -1, blades if is_blade else -1))
             blades += int(is_blade)
+        for c in colliders:
+            if m.geom_type[c.geom_id] not in _CONVEX_GEOMS:
+                raise SimError(
+                    f"the ball cannot collide with geom {m.geom(c.geom_id).name!r}: the "
+                    "chunked world's bound needs a plane, sphere, capsule, ellipsoid, "
+                    f"cylinder, box or mesh, not {mujoco.mjtGeom(m.geom_type[c.geom_id]).name}"
+                )
         self._colliders = tuple(colliders)
         self._blades = tuple(c for c in colliders if c.blade >= 0)
         # Each collider's bounding sphere, for a quick test that the ball is far from it
@@ -486,18 +509,18 @@ class TableWorld:
     def _spin_world(self) -> FloatArray:
         """The ball's spin in world axes, rad/s (a copy): as it was last set, since in
         flight it does not change (the ball's inertia is isotropic and nothing turns it:
-        MuJoCo keeps the free joint's body-frame angular velocity to the bit, and the
-        body turns about that very axis)."""
-        return self._spin_w.copy()
+        MuJoCo keeps the free joint's body-frame angular velocity to its rounding, and
+        the body turns about that very axis)."""
+        return self._spin_world_radps.copy()
 
     def _set_ball(self, position: ArrayLike, velocity: ArrayLike, spin_world: ArrayLike) -> None:
-        self._ball_p[:] = position
-        self._ball_v[:] = velocity
-        self._spin_w[:] = spin_world
+        self._ball_position_m[:] = position
+        self._ball_velocity_mps[:] = velocity
+        self._spin_world_radps[:] = spin_world
         # The free joint's angular velocity is expressed in the body frame.
         inverse = np.empty(4)
         mujoco.mju_negQuat(inverse, self._ball_quat)
-        mujoco.mju_rotVecQuat(self._ball_w_body, self._spin_w, inverse)
+        mujoco.mju_rotVecQuat(self._ball_spin_body_radps, self._spin_world_radps, inverse)
 
     def launch_ball(self, state: BallState) -> None:
         """Put the ball at ``state`` (one ball) and forget earlier events."""
@@ -508,7 +531,6 @@ class TableWorld:
         self._set_ball(state.position_world_m, state.velocity_world_mps, state.spin_world_radps)
         self._events.clear()
         mujoco.mj_forward(self.model, d)
-        self._forget_blades()
         self.moved_by_hand()
 
     def set_racket(
@@ -548,8 +570,7 @@ class TableWorld:
                     + np.linalg.norm(racket.angular_velocity_world_radps) * self._rbound[i]
                 )
         mujoco.mj_kinematics(self.model, self.data)
-        self._forget_blades()  # a jump is not a sweep
-        self.moved_by_hand()
+        self.moved_by_hand()  # a jump is not a sweep
 
     # --- stepping ----------------------------------------------------------------------------
 
@@ -617,7 +638,7 @@ class TableWorld:
         if self._blades_stale:  # after a chunk: where the ball is in each blade's frame
             self._blades_stale = False
             for c in self._blades:
-                self._blade_previous[c.blade] = self._ball_in_blade_frame(c, self._ball_p)
+                self._blade_previous[c.blade] = self._ball_in_blade_frame(c, self._ball_position_m)
         self._apply_ctrl(self.steps_taken)
         mujoco.mj_step1(m, d)
         d.xfrc_applied[self._ball_body, :3] = self._aerodynamic_force()
@@ -638,8 +659,10 @@ class TableWorld:
 
     def moved_by_hand(self) -> None:
         """Note that a body was placed by hand (not by stepping): what the world knew of
-        the coming steps (how long the ball surely touches nothing) no longer holds."""
+        the coming steps (how long the ball surely touches nothing) and where the ball
+        was in each blade's frame (a jump is not a sweep) no longer hold."""
         self._free_until = self.steps_taken
+        self._forget_blades()
 
     def _check_stable(self) -> None:
         if self._bad_qacc.number:
@@ -654,10 +677,10 @@ class TableWorld:
         when all ``n`` are free, for which the bound holds; 0 if none."""
         m, d = self.model, self.data
         dt = m.opt.timestep
-        steps = self._lookahead_steps(n, self.sync_steps)
+        steps = self._lookahead_steps(n)
         horizon = steps * dt
         model = self.config.ball_model
-        v, w = self._ball_v, self._ball_w_body  # |w| is the same in any frame
+        v, w = self._ball_velocity_mps, self._ball_spin_body_radps  # |w| is the same in any frame
         speed = math.sqrt(float(v @ v))
         # The ball's speed can grow by gravity alone (drag slows it, lift is across it);
         # its acceleration is at most gravity plus the aerodynamics at that speed.
@@ -667,7 +690,7 @@ class TableWorld:
             + (model.drag_k_per_m * top + model.magnus_k_per_rad * math.sqrt(float(w @ w))) * top
         )
         bend = 0.5 * accel * horizon**2 + _CHUNK_MARGIN_M  # off the straight line, at most
-        p = self._ball_p
+        p = self._ball_position_m
         centres = d.geom_xpos[self._collider_geoms]
         gap = np.linalg.norm(centres - p, axis=1) - self._rbound - self._radius
         # How far each surface can come: a mocap racket at its commanded twist; a robot
@@ -689,6 +712,10 @@ class TableWorld:
         coarse = speed * horizon + bend + other
         counts = np.where(self._rbound > 0.0, (coarse < gap[:, None]).sum(axis=1), 0)
         free = len(steps)
+        if (counts[moving] < free).any():
+            # A link near enough to matter: its bounds are what the arm's drive allows,
+            # not physics, so they are not leant on beyond the steps asked for.
+            free = n
         fromto = self._fromto
         # Then the exact distance, and the ball's speed towards the surface, for each that
         # may end the free stretch sooner than the others, the tightest first.
@@ -711,12 +738,12 @@ class TableWorld:
                 return 0
         return int(steps[free - 1])
 
-    def _lookahead_steps(self, n: int, sync: int) -> NDArray[np.int64]:
+    def _lookahead_steps(self, n: int) -> NDArray[np.int64]:
         """The horizons a free check weighs, steps: 1 to ``n``, then whole sync periods up
         to ``FREE_LOOKAHEAD_PERIODS`` of them (cached per ``n``)."""
         got = self._horizons.get(n)
         if got is None:
-            periods = np.arange(2, FREE_LOOKAHEAD_PERIODS + 1) * sync
+            periods = np.arange(2, FREE_LOOKAHEAD_PERIODS + 1) * self.sync_steps
             got = np.concatenate([np.arange(1, n + 1), periods[periods > n]])
             self._horizons[n] = got
         return got
@@ -725,8 +752,8 @@ class TableWorld:
         """``n`` steps with no impact possible: the arm in C, the ball by the flight model."""
         m, d = self.model, self.data
         duration = n * m.opt.timestep
-        p0, v0 = self._ball_p.copy(), self._ball_v.copy()
-        self._ball_force[:] = 0.0
+        p0, v0 = self._ball_position_m.copy(), self._ball_velocity_mps.copy()
+        self._ball_force_n[:] = 0.0
         done = 0
         while done < n:
             k = min(n - done, self._apply_ctrl(self.steps_taken + done))
@@ -734,7 +761,9 @@ class TableWorld:
             done += k
         model = self.config.ball_model
         # The spin is left as MuJoCo keeps it: the same (see _spin_world).
-        self._ball_p[:], self._ball_v[:] = free_flight(p0, v0, self._spin_w, duration, model)
+        self._ball_position_m[:], self._ball_velocity_mps[:] = free_flight(
+            p0, v0, self._spin_world_radps, duration, model
+        )
         for racket in self._racket_list:
             self._advance_mocap(racket, duration)
         mujoco.mj_kinematics(m, d)
@@ -913,6 +942,8 @@ class TableWorld:
             leaving = [h for h in hits if h.approach_speed_mps <= 0.0]
             for h in leaving:  # only undo the overlap
                 d.qpos[qp] += h.depth_m * h.normal
+            if leaving:  # keep the next distance queries current
+                d.geom_xpos[self._ball_geom] = d.qpos[qp]
             hits = [h for h in hits if h.approach_speed_mps > 0.0]
             if not hits:
                 break

@@ -939,7 +939,9 @@ class RobotAgent:
         tracker = track.tracker
         planes = c.hitting_planes_x_m if plane_x_m is None else (plane_x_m,)
         ranked: list[tuple[float, float, Crossing, bool]] = []
-        # A re-plan (one plane) needs no spread: a stroke's crossing counts as sharp.
+        # A re-plan (one plane: _plan_ahead asks for all of them while it has no stroke)
+        # needs no spread, as a stroke's crossing counts as sharp; a NaN covariance would
+        # never count as sharp.
         spread = plane_x_m is None
         predicted = tracker.predict_crossings(planes, spread=spread)
         for x, crossing in zip(planes, predicted, strict=True):

@@ -505,11 +505,7 @@ class BallTracker:
         """
         if self._time is None or not len(planes_x_m):
             return [None] * len(planes_x_m)
-        if spread:
-            points = self._sigma.sigma_points(self._x, self._p)
-            weights = self._sigma.Wm
-        else:
-            points, weights = self._x[None, :].copy(), np.ones(1)
+        points = self._sigma.sigma_points(self._x, self._p) if spread else self._x[None, :].copy()
         ball = BallState(points[:, :3], points[:, 3:6], points[:, 6:])
         planes = [float(x) for x in planes_x_m]
         # The flight stops at the last plane on the way (in the ball's direction).
@@ -535,6 +531,7 @@ class BallTracker:
             pos = c.position_world_m[:, k]
             mean_p, mean_t = pos[0], float(t[0])  # the mean's own flight: sigma points can miss
             if spread:
+                weights = self._sigma.Wm
                 w = np.where(ok, weights, 0.0)
                 w = w / w.sum() if w.sum() > 0 else weights
                 dp = np.where(ok[:, None], pos - mean_p, 0.0)

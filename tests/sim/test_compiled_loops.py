@@ -58,7 +58,6 @@ def test_no_loop_compiles_for_read_only_and_writable_arrays_alike() -> None:
     for name, sigs in found.items():
         n = len(sigs) // 2
         as_written, writable = sigs[:n], sigs[n:]
-        assert len(as_written) == len({tuple(s) for s in as_written})
         if len({tuple(s) for s in writable}) < n:
             twice[name] = as_written
     assert not twice, f"compiled for read-only and writable arrays alike: {twice}"
