@@ -79,6 +79,7 @@ from robot_tt.core.ball import (
     BallState,
     impact,
 )
+from robot_tt.core.compiled import kernel
 from robot_tt.core.contact import ContactEvent, Surface, classify_table_contact
 from robot_tt.core.flight import free_flight
 from robot_tt.core.geometry import DEFAULT_RACKET, ITTF_TABLE, RacketGeometry, TableGeometry
@@ -309,6 +310,53 @@ def build_spec(config: WorldConfig) -> mujoco.MjSpec:
     return spec
 
 
+@kernel
+def _coarse_counts(
+    centres, p, rbound, radius, speed_bound, links, twists, coms, horizon, bend, speed, dt, a_max
+):  # pragma: no cover - compiled
+    """The free check's coarse part (see TableWorld._free_steps_ahead), in one loop: how
+    far each collider can come in each horizon, the ball's coarse reach towards it, and
+    how many horizons its bounding sphere keeps clear (0 for a plane)."""
+    k, h = centres.shape[0], horizon.shape[0]
+    other = np.empty((k, h))
+    for i in range(k):
+        for j in range(h):
+            other[i, j] = speed_bound[i] * horizon[j]
+    half = 0.5 * a_max
+    for m in range(links.shape[0]):
+        i = links[m]
+        lever = np.sqrt(
+            (centres[i, 0] - coms[m, 0]) ** 2
+            + (centres[i, 1] - coms[m, 1]) ** 2
+            + (centres[i, 2] - coms[m, 2]) ** 2
+        )
+        turn = np.sqrt(twists[m, 0] ** 2 + twists[m, 1] ** 2 + twists[m, 2] ** 2)
+        move = np.sqrt(twists[m, 3] ** 2 + twists[m, 4] ** 2 + twists[m, 5] ** 2)
+        link = move + turn * (lever + rbound[i])
+        for j in range(h):
+            lead = horizon[j] + dt
+            gained = link * lead + half * lead**2
+            if gained < other[i, j]:
+                other[i, j] = gained
+    coarse = np.empty((k, h))
+    counts = np.zeros(k, dtype=np.int64)
+    for i in range(k):
+        gap = (
+            np.sqrt(
+                (centres[i, 0] - p[0]) ** 2
+                + (centres[i, 1] - p[1]) ** 2
+                + (centres[i, 2] - p[2]) ** 2
+            )
+            - rbound[i]
+            - radius
+        )
+        for j in range(h):
+            coarse[i, j] = speed * horizon[j] + bend[j] + other[i, j]
+            if rbound[i] > 0.0 and coarse[i, j] < gap:
+                counts[i] += 1
+    return coarse, counts, other
+
+
 @dataclass
 class _Racket:
     """Commanded twist of a mocap racket, integrated each step."""
@@ -452,6 +500,7 @@ class TableWorld:
         # How fast each collider's points can move, m/s: still, a mocap racket's commanded
         # twist (set with it), or for a robot link a bound refined from its twist when near.
         self._speed_bound_mps = np.where(self._moving, LINK_SPEED_BOUND_MPS, 0.0)
+        self._link_index = np.flatnonzero(self._moving)
         self._link_body = m.geom_bodyid[self._collider_geoms[self._moving]]
         self._link_root = m.body_rootid[self._link_body]
         self._ctrl_rows = np.zeros((0, m.nu))
@@ -690,27 +739,27 @@ class TableWorld:
             + (model.drag_k_per_m * top + model.magnus_k_per_rad * math.sqrt(float(w @ w))) * top
         )
         bend = 0.5 * accel * horizon**2 + _CHUNK_MARGIN_M  # off the straight line, at most
-        p = self._ball_position_m
-        centres = d.geom_xpos[self._collider_geoms]
-        gap = np.linalg.norm(centres - p, axis=1) - self._rbound - self._radius
         # How far each surface can come: a mocap racket at its commanded twist; a robot
         # link at most at its speed (of the last step: MuJoCo's com-based body twists,
-        # one step old, hence the step added) plus what it can gain.
-        other = self._speed_bound_mps[:, None] * horizon
+        # one step old, hence the step added) plus what it can gain. Then a first, coarse
+        # count of each surface's free horizons, from its bounding sphere (none for a
+        # plane: MuJoCo gives it no bound) and the ball at its full speed.
+        coarse, counts, other = _coarse_counts(
+            d.geom_xpos[self._collider_geoms],
+            self._ball_position_m,
+            self._rbound,
+            self._radius,
+            self._speed_bound_mps,
+            self._link_index,
+            d.cvel[self._link_body],
+            d.subtree_com[self._link_root],
+            horizon,
+            bend,
+            speed,
+            dt,
+            LINK_ACCELERATION_BOUND_MPS2,
+        )
         moving = self._moving
-        if moving.any():
-            twist = d.cvel[self._link_body]
-            lever = np.linalg.norm(centres[moving] - d.subtree_com[self._link_root], axis=1)
-            link = np.linalg.norm(twist[:, 3:], axis=1) + np.linalg.norm(twist[:, :3], axis=1) * (
-                lever + self._rbound[moving]
-            )
-            lead = horizon + dt
-            gained = link[:, None] * lead + 0.5 * LINK_ACCELERATION_BOUND_MPS2 * lead**2
-            other[moving] = np.minimum(gained, other[moving])
-        # A first, coarse count of the free horizons of each surface, from its bounding
-        # sphere (0 for a plane: MuJoCo gives it none) and the ball at its full speed.
-        coarse = speed * horizon + bend + other
-        counts = np.where(self._rbound > 0.0, (coarse < gap[:, None]).sum(axis=1), 0)
         free = len(steps)
         if (counts[moving] < free).any():
             # A link near enough to matter: its bounds are what the arm's drive allows,
