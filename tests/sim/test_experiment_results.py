@@ -2,7 +2,7 @@
 
 The folder ``sim/data/sim_experiment`` is that command's output. Its claims about
 the scoreboard (the Expert alone wins, and by its strategy) are checked on the
-command's output, run again in the slow tier (about 25 minutes on two cores),
+command's output, run again in the slow tier (about 3 minutes on two cores),
 which must also be the shipped folder bit for bit; in the default tier a tiny
 run of the same command (tests/sim/conftest.py) writes every game those claims
 read. The learned rewards are checked on the shipped folder in the slow tier
