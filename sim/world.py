@@ -119,9 +119,9 @@ _CONVEX_GEOMS = frozenset(
 """The geoms the ball may collide with: convex to MuJoCo's distance query, which the
 chunked world's bound relies on (a height field, an SDF is not)."""
 FREE_LOOKAHEAD_PERIODS = 16
-"""How many sync periods ahead the chunked world's test looks when the coming one is free:
-the longest free stretch it finds is not looked at again (until an impact, a launch, a
-racket set or a body :meth:`TableWorld.moved_by_hand`)."""
+"""How many sync periods ahead the chunked world's test looks when the coming one is free
+and no robot link is near: the longest free stretch it finds is not looked at again
+(until a launch, a racket set or a body :meth:`TableWorld.moved_by_hand`)."""
 
 
 @dataclass(frozen=True)
@@ -501,7 +501,7 @@ class TableWorld:
         # twist (set with it), or for a robot link a bound refined from its twist when near.
         self._speed_bound_mps = np.where(self._moving, LINK_SPEED_BOUND_MPS, 0.0)
         self._link_index = np.flatnonzero(self._moving)
-        self._link_body = m.geom_bodyid[self._collider_geoms[self._moving]]
+        self._link_body = m.geom_bodyid[self._collider_geoms[self._link_index]]
         self._link_root = m.body_rootid[self._link_body]
         self._ctrl_rows = np.zeros((0, m.nu))
         self._ctrl_steps = 1
