@@ -7,7 +7,7 @@ import pytest
 
 from robot_tt.core.ball import DEFAULT_BALL_MODEL as M
 from robot_tt.core.ball import BallModel, BallState, fly_to_first_contact, impact
-from robot_tt.core.ballistics import direct_speed_band_mps, drag_free_shots
+from robot_tt.core.ballistics import direct_flight_time, direct_speed_band_mps, drag_free_shots
 from robot_tt.core.geometry import ITTF_TABLE
 from robot_tt.core.shooting import (
     ShootingError,
@@ -317,3 +317,22 @@ def test_a_borrowed_jacobian_solves_a_nearby_shot_and_a_bad_one_is_dropped() -> 
         assert np.linalg.norm(bounce.velocity_in_world_mps) == pytest.approx(speed, abs=0.06)
         # The same shot, not the other branch of the same bounce (a lob).
         assert np.allclose(shot.velocity_world_mps, fresh.velocity_world_mps, atol=0.05)
+
+
+def test_direct_flight_time_gives_the_bounce_speed_on_the_short_branch() -> None:
+    """The closed-form flight time: a drag-free flight of that time covers the distance
+    and drop at the asked bounce speed, and is no longer than the slowest flight (the
+    short branch); a speed no flight reaches gives the bracket's end."""
+    rng = np.random.default_rng(1)
+    g = M.gravity_mps2
+    distance = rng.uniform(0.3, 3.5, 500)
+    drop = rng.uniform(-0.05, 0.6, 500)
+    slowest_t = np.sqrt(2.0 * np.hypot(distance, drop) / g)
+    slowest = np.hypot(distance / slowest_t, drop / slowest_t + 0.5 * g * slowest_t)
+    speed = slowest * rng.uniform(1.01, 4.0, 500)
+    t = direct_flight_time(distance, drop, speed, g, slowest_t)
+    bounce = np.hypot(distance / t, drop / t + 0.5 * g * t)
+    np.testing.assert_allclose(bounce, speed, rtol=1e-12)
+    assert np.all(t <= slowest_t)
+    too_slow = direct_flight_time(distance, drop, 0.9 * slowest, g, slowest_t + 1.0)
+    np.testing.assert_array_equal(too_slow, slowest_t + 1.0)
