@@ -157,6 +157,12 @@ class AgentConfig:
             a position limit on the way): the other returns of the same ball ask
             the same move of it, and seldom fare better (in 8 points against the
             nice opponent, no search found a stroke after its first such refusal).
+        max_too_fast: A search of one hitting plane gives up (and the next plane
+            is tried) once this many of its candidates were refused because the
+            impact asks the joints for more speed than they have (``too_fast``):
+            the ball is too fast for the arm at that point, whatever the return
+            (in 200 drill balls and 24 points against the nice opponent, none of
+            3,336 decisions that found a stroke had met such a refusal first).
         min_lead_s: A search of one hitting plane gives up (and the next plane is
             tried) when its next check would plan a stroke less than this ahead of
             the impact, s: no stroke that short was found (in 16 points against
@@ -208,6 +214,7 @@ class AgentConfig:
     control_period_s: float = 0.001
     max_checks: int = 40
     max_out_of_time: int = 5
+    max_too_fast: int = 1
     min_lead_s: float = 0.15
     grid: CandidateGrid = field(
         default_factory=lambda: CandidateGrid(
@@ -999,10 +1006,10 @@ class RobotAgent:
                 return None
             # The ball is far from where the stroke meets it: another return may still fit.
         planned: Stroke | None = None
-        out_of_time = 0
+        out_of_time = too_fast = 0
 
         def feasible(candidate: Actions) -> bool:
-            nonlocal planned, out_of_time
+            nonlocal planned, out_of_time, too_fast
             launch = candidate.launch_velocity_mps  # the drag-free shot it was screened with
             target = StrokeTarget(
                 candidate.target_xy_m[0].copy(),
@@ -1018,7 +1025,11 @@ class RobotAgent:
             checks.count(s)
             if isinstance(s, Refusal):
                 out_of_time += s.reason in _OUT_OF_TIME
-                if out_of_time >= self.config.max_out_of_time:
+                too_fast += s.reason is Reason.TOO_FAST
+                if (
+                    out_of_time >= self.config.max_out_of_time
+                    or too_fast >= self.config.max_too_fast
+                ):
                     raise _OutOfTimeError
                 return False
             planned = s
