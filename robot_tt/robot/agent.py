@@ -9,6 +9,8 @@ since the last tick) and gets back the joint torques to apply
 
 1. the detections update the Kalman tracker (:mod:`robot_tt.robot.tracking`),
    which predicts where the ball will cross each of the hitting planes;
+   meanwhile the carriage moves across to it, and for a short serve (met over
+   the table) the arm takes a lower, more forward ready posture;
 2. once a prediction says the ball will bounce once on the robot's court and
    cross a plane within ``decide_margin_s`` (and it is sharp enough), the
    strategy picks the return with the reward weights
@@ -865,7 +867,15 @@ class RobotAgent:
         if crossing is not None and stroke is None:  # meanwhile, get ready for the ball
             p = crossing.position_world_m
             across = self.striker.plan_return(
-                reference.at(effect), effect, float(p[1]), hurry=True, hit_x_m=float(p[0])
+                reference.at(effect),
+                effect,
+                float(p[1]),
+                hurry=True,
+                hit_x_m=float(p[0]),
+                # For a short serve (met over the table) the arm gets ready low and
+                # forward (StrikerConfig.receive_hit_m); for a long one, as in a rally.
+                receive=self._rally_state is RallyState.OPPONENT_SERVE
+                and _over_table(ranked[0][0]),
             )
             if isinstance(across, Plan):
                 reference.switch(effect, across)

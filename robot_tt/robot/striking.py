@@ -124,6 +124,15 @@ class StrikerConfig:
             the run-up). The ready posture is the striking one drawn back.
         run_up_m: The least travel the slide keeps in front of a ready posture moved
             forward for a short ball (:meth:`Striker.ready_posture`), m.
+        receive_hit_m, receive_slide_m, receive_ready_slide_m: The ready posture
+            the robot moves to for a short serve (one it will meet over the
+            table; world, m): the striking posture that meets a ball at
+            ``receive_hit_m`` facing +x with the slide at ``receive_slide_m``,
+            drawn back to ``receive_ready_slide_m``. From the rally ready
+            posture, whose shoulder is pitched for balls behind the end line, the
+            shoulder's pitch (Franka's 7.5 rad/s^2 joint) made nine in ten of the
+            late strokes for short serves late, by 0.15 s (median). It is lower
+            and further forward.
         velocity_fraction: Share of each joint's speed limit allowed at impact.
         torque_fraction: Share of each effort limit the planned moves may need.
         torque_check_step_s: Sampling step of the torque check, s.
@@ -165,6 +174,9 @@ class StrikerConfig:
     strike_slide_m: float = -0.3
     ready_slide_m: float = -0.65
     run_up_m: float = 0.35
+    receive_hit_m: tuple[float, float, float] = (-1.3, 0.0, 0.22)
+    receive_slide_m: float = -0.1
+    receive_ready_slide_m: float = -0.4
     velocity_fraction: float = 0.9
     torque_fraction: float = 0.9
     torque_check_step_s: float = 0.01
@@ -269,31 +281,45 @@ class Striker:
         self._slow_arm = np.array(
             [robot.joint_names.index(f"panda_joint{k}") for k in (1, 2, 3, 4)]
         )
-        seed = robot.neutral()
-        seed[0], seed[slide] = 0.0, config.strike_slide_m
-        facing = np.array([1.0, 0.0, 0.0])
-        nominal = np.array([config.nominal_hit_m[0], 0.0, config.nominal_hit_m[2]])
-        strike = self.ik.solve(nominal - self._offset * facing, facing, seed, hold=(0, slide))
-        if isinstance(strike, Refusal):
-            raise StrikingError(
-                f"the striking posture (a ball at {config.nominal_hit_m}) is out of reach "
-                f"({strike.detail}): check the robot description"
-            )
-        self._strike_seed: FloatArray = strike.q
-        self.ready: FloatArray = strike.q.copy()
+        strike = self._striking_posture(config.nominal_hit_m, config.strike_slide_m)
+        self._strike_seed: FloatArray = strike
+        self.ready: FloatArray = strike.copy()
         self.ready[slide] = config.ready_slide_m
+        self.receive_ready: FloatArray = self._striking_posture(
+            config.receive_hit_m, config.receive_slide_m
+        )
+        """The ready posture for a short serve (``receive_hit_m``)."""
+        self.receive_ready[slide] = config.receive_ready_slide_m
         self.rejections: dict[Reason, int] = dict.fromkeys(Reason, 0)
         """Every candidate refused so far, by reason."""
 
-    def ready_posture(self, carriage_y_m: float = 0.0, hit_x_m: float | None = None) -> FloatArray:
-        """The ready posture with the carriage at ``carriage_y_m`` (clipped to its travel).
+    def _striking_posture(self, hit_m: tuple[float, float, float], slide_m: float) -> FloatArray:
+        """The posture that meets a ball at ``hit_m``'s x and z (carriage at y = 0) with
+        the blade facing +x and the slide at ``slide_m``."""
+        seed = self.robot.neutral()
+        seed[0], seed[self._slide] = 0.0, slide_m
+        facing = np.array([1.0, 0.0, 0.0])
+        nominal = np.array([hit_m[0], 0.0, hit_m[2]])
+        strike = self.ik.solve(nominal - self._offset * facing, facing, seed, hold=(0, self._slide))
+        if isinstance(strike, Refusal):
+            raise StrikingError(
+                f"the striking posture (a ball at {hit_m}) is out of reach "
+                f"({strike.detail}): check the robot description"
+            )
+        return strike.q
+
+    def ready_posture(
+        self, carriage_y_m: float = 0.0, hit_x_m: float | None = None, receive: bool = False
+    ) -> FloatArray:
+        """The ready posture with the carriage at ``carriage_y_m`` (clipped to its travel);
+        ``receive``: the one for a short serve (``receive_hit_m``).
 
         For a ball to be met at ``hit_x_m`` in front of the nominal hitting point
         (``nominal_hit_m``: the nearer planes behind the end line, and those over
         the table for a short ball), the slide stands that much further forward,
         keeping ``run_up_m`` of its travel in front of it for the stroke.
         """
-        q = self.ready.copy()
+        q = (self.receive_ready if receive else self.ready).copy()
         lim = self.robot.limits
         q[0] = float(np.clip(carriage_y_m, lim.lower[0] + 0.05, lim.upper[0] - 0.05))
         if hit_x_m is not None:
@@ -683,17 +709,19 @@ class Striker:
         carriage_y_m: float | None = None,
         hurry: bool = False,
         hit_x_m: float | None = None,
+        receive: bool = False,
     ) -> Plan | Refusal:
         """The move to the ready posture with the carriage at ``carriage_y_m``
         (default: where it is), for a ball met at ``hit_x_m`` (:meth:`ready_posture`;
-        None: the usual one), as gently as it can be made within the limits
-        and torques; with ``hurry``, as fast (each joint on its own, so that
-        the carriage does not wait for the arm: see ``ready_fractions``). A
+        None: the usual one; ``receive``: a short serve's), as gently as it can be
+        made within the limits and torques; with ``hurry``, as fast (each joint on
+        its own, so that the carriage does not wait for the arm: see
+        ``ready_fractions``). A
         refusal (the last planner's) if no such move was found: keep the current plan."""
         y = float(now.position[0]) if carriage_y_m is None else carriage_y_m
         refused = Refusal(Reason.NO_CANDIDATES)
         for planner in self._hurry if hurry else self._braking:
-            plan = _plan(planner, now, self.ready_posture(y, hit_x_m), start_time_s=now_s)
+            plan = _plan(planner, now, self.ready_posture(y, hit_x_m, receive), start_time_s=now_s)
             if isinstance(plan, Refusal):
                 refused = plan
             elif self._torque_ok(plan):

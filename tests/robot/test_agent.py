@@ -358,3 +358,28 @@ def test_the_servo_reference_samples_each_time_on_the_plan_followed_then(
         at = playback.at(t)
         assert np.array_equal(q[k], at.position) and np.array_equal(v[k], at.velocity)
         assert np.array_equal(a[k], at.acceleration)
+
+
+def test_for_a_short_serve_the_arm_gets_ready_low_and_forward(
+    robot: RobotModel, balls: BallState
+) -> None:
+    """A short serve (met over the table) is awaited in the receive posture, whose
+    shoulder is pitched further forward; a long ball in the rally posture."""
+    agent = RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.003)
+    shoulder = robot.joint_names.index("panda_joint2")
+    rally, receive = agent.striker.ready[shoulder], agent.striker.receive_ready[shoulder]
+    assert receive > rally + 0.1
+    # A short backspin serve of the competitive opponent as it leaves its racket: it
+    # bounces on the server's court, then at x = -0.3 and again at x = -1.0.
+    short = BallState([1.52, 0.14, 0.142], [-5.423, 0.697, -2.464], [15.4, 119.6, 0.0])
+    for ball, wanted in ((short, receive), (balls[0], rally)):
+        agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)))
+        struck = contact(0.0, Surface.OPPONENT_RACKET, ball.position_world_m)
+        references: list[NDArray[np.float64]] = []
+        chosen, _, _ = play(agent, ball, first_events=(struck,), references=references)
+        # The set-points before any stroke starts: the move across to the ball.
+        start_s = chosen[0][1].stroke.plan.start_time_s if chosen else TIMES[-1]
+        before_stroke = np.array(references)[: round(start_s / agent.config.control_period_s)]
+        nearest = np.min(np.abs(before_stroke[:, shoulder] - wanted))
+        farthest = np.max(np.abs(before_stroke[:, shoulder] - wanted))
+        assert nearest < 0.005 if wanted == receive else farthest < 0.005
