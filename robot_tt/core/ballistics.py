@@ -132,21 +132,21 @@ def direct_flight_time(
     gravity_mps2: float,
     longest_s: FloatArray,
 ) -> FloatArray:
-    """The direct flight times, at least 1 ms and at most ``longest_s``, whose drag-free
-    bounce speed is ``bounce_speed_mps``: the short branch, where the speed falls as
-    the flight lengthens (``longest_s`` where no flight is that fast or slow enough).
+    """The direct flight times whose drag-free bounce speed is ``bounce_speed_mps``: the
+    short branch, where the speed falls as the flight lengthens, clipped to
+    [1 ms, ``longest_s``] (``longest_s`` for a speed below the slowest flight's).
 
-    In closed form: with horizontal distance d, drop h and flight time t, the bounce
-    speed squared is (d² + h²)/t² + g h + g² t²/4, a quadratic in u = t² whose
-    smaller root is u = 2 (d² + h²) / (S - g h + sqrt((S - g h)² - g² (d² + h²))) for a
-    speed squared S (written so that it does not cancel)."""
+    In closed form: with horizontal distance D, drop dz and flight time t, the bounce
+    speed squared is (D² + dz²)/t² + g dz + g² t²/4, a quadratic in u = t² whose
+    smaller root is u = 2 (D² + dz²) / (S - g dz + sqrt((S - g dz)² - g² (D² + dz²)))
+    for a speed squared S (written so that it does not cancel)."""
     g = gravity_mps2
-    d2 = _square(distance_m) + _square(drop_m)
+    reach2 = _square(distance_m) + _square(drop_m)
     a = _square(bounce_speed_mps) - g * np.asarray(drop_m, dtype=float)
-    disc = _square(a) - g * g * d2
+    disc = _square(a) - g * g * reach2
     longest = np.asarray(longest_s, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.sqrt(2.0 * d2 / (a + np.sqrt(disc)))
+        t = np.sqrt(2.0 * reach2 / (a + np.sqrt(disc)))
     real = (disc >= 0.0) & (a > 0.0)
     return np.where(real, np.clip(t, 1e-3, longest), longest)
 

@@ -68,8 +68,9 @@ class Shot:
 def _vacuum_guess(
     hit: FloatArray, target_xy: FloatArray, speed: float, model: BallModel
 ) -> FloatArray:
-    """The drag-free shot at ``speed`` below a long bracket: Newton's start where the
-    caller gives none (a speed below the drag-free band gives a long, high one)."""
+    """The low drag-free shot at ``speed``: Newton's start where the caller gives none
+    (a speed below the slowest drag-free flight's gives a long, high one, at the
+    end of a long bracket)."""
     h, b = hit[None, :], np.asarray(target_xy, dtype=float)[None, :]
     delta, distance, drop = reach(h, b, model)
     longest = np.maximum(0.05, 2.0 * distance / max(speed, 0.5) + 0.5)

@@ -162,9 +162,9 @@ class AgentConfig:
         max_too_fast: A search of one hitting plane gives up (and the next plane
             is tried) once this many of its candidates were refused because the
             impact asks the joints for more speed than they have (``too_fast``):
-            the ball is too fast for the arm at that point, whatever the return
-            (in 200 drill balls and 24 points against the nice opponent, none of
-            3,336 decisions that found a stroke had met such a refusal first).
+            the other returns of the same ball seldom fare better (in 200 drill
+            balls and 24 points against the nice opponent, none of 3,336
+            decisions that found a stroke had met such a refusal first).
         min_lead_s: A search of one hitting plane gives up (and the next plane is
             tried) when its next check would plan a stroke less than this ahead of
             the impact, s: no stroke that short was found (in 16 points against
@@ -237,6 +237,8 @@ class AgentConfig:
             raise AgentError("the robot needs at least one hitting plane")
         if not (self.control_period_s > 0.0 and self.replan_every_s > 0.0):
             raise AgentError("the control and re-planning periods must be positive")
+        if self.max_checks < 0 or min(self.max_out_of_time, self.max_too_fast) < 1:
+            raise AgentError("max_checks must be >= 0, max_out_of_time and max_too_fast >= 1")
         if not (
             self.decision_latency_s >= 0.0
             and self.check_cost_s >= 0.0
@@ -498,9 +500,9 @@ def _over_table(plane_x_m: float) -> bool:
     return plane_x_m > -ITTF_TABLE.half_length_m
 
 
-class _OutOfTimeError(Exception):
-    """A search stops: the arm cannot get to this ball in time (``max_out_of_time``,
-    ``min_lead_s``)."""
+class _PlaneGivenUpError(Exception):
+    """A search of one hitting plane stops: the arm cannot get to this ball there in time
+    (``max_out_of_time``, ``min_lead_s``) or fast enough (``max_too_fast``)."""
 
 
 class _Checks:
@@ -872,10 +874,9 @@ class RobotAgent:
                 float(p[1]),
                 hurry=True,
                 hit_x_m=float(p[0]),
-                # For a short serve (met over the table) the arm gets ready low and
-                # forward (StrikerConfig.receive_hit_m); for a long one, as in a rally.
-                receive=self._rally_state is RallyState.OPPONENT_SERVE
-                and _over_table(ranked[0][0]),
+                # For a short serve the arm gets ready low and forward
+                # (StrikerConfig.receive_hit_m); for a long one, as in a rally.
+                receive=self._short_serve(ranked[0][0]),
             )
             if isinstance(across, Plan):
                 reference.switch(effect, across)
@@ -909,12 +910,17 @@ class RobotAgent:
             track.next_search_s = now + min(wait, max(c.search_backoff_max_s, c.replan_every_s))
         return stroke is None
 
+    def _short_serve(self, plane_x_m: float) -> bool:
+        """Whether the ball is the opponent's serve, met at ``plane_x_m`` over the table
+        (a short one: untouched, it would bounce twice on the robot's court)."""
+        return self._rally_state is RallyState.OPPONENT_SERVE and _over_table(plane_x_m)
+
     def _margins_s(self, plane_x_m: float) -> tuple[float, float]:
         """How far ahead a ball crossing ``plane_x_m`` is planned for, s: at most (when
         the prediction is sharp), and at the latest; ``serve_margin_s`` for both if
         it is a serve met over the table."""
         c = self.config
-        if _over_table(plane_x_m) and self._rally_state is RallyState.OPPONENT_SERVE:
+        if self._short_serve(plane_x_m):
             return c.serve_margin_s, c.serve_margin_s
         return c.decide_margin_s, c.commit_margin_s
 
@@ -1028,7 +1034,7 @@ class RobotAgent:
             )
             at = checks.next_s()
             if t_hit - at < self.config.min_lead_s:
-                raise _OutOfTimeError
+                raise _PlaneGivenUpError
             s = striker.plan_stroke(
                 reference.at(at), at, t_hit, hit, v_in, [target], ball_spin_radps=w_in
             )
@@ -1040,7 +1046,7 @@ class RobotAgent:
                     out_of_time >= self.config.max_out_of_time
                     or too_fast >= self.config.max_too_fast
                 ):
-                    raise _OutOfTimeError
+                    raise _PlaneGivenUpError
                 return False
             planned = s
             return True
@@ -1059,7 +1065,7 @@ class RobotAgent:
                 max_checks=self.config.max_checks,
                 rng=rng,
             )
-        except _OutOfTimeError:
+        except _PlaneGivenUpError:
             return None
         return planned if chosen is not None else None
 

@@ -127,12 +127,15 @@ class StrikerConfig:
         receive_hit_m, receive_slide_m, receive_ready_slide_m: The ready posture
             the robot moves to for a short serve (one it will meet over the
             table; world, m): the striking posture that meets a ball at
-            ``receive_hit_m`` facing +x with the slide at ``receive_slide_m``,
-            drawn back to ``receive_ready_slide_m``. From the rally ready
-            posture, whose shoulder is pitched for balls behind the end line, the
-            shoulder's pitch (Franka's 7.5 rad/s^2 joint) made nine in ten of the
-            late strokes for short serves late, by 0.15 s (median). It is lower
-            and further forward.
+            ``receive_hit_m``'s x and z (its y is unused: the carriage goes to
+            the ball's) facing +x with the slide at ``receive_slide_m``, drawn
+            back to ``receive_ready_slide_m``; like the rally posture, its slide
+            then stands forward by as much as the ball will be met in front of
+            ``nominal_hit_m`` (see :meth:`Striker.ready_posture`). Its shoulder
+            is pitched lower and further forward: of the strokes for short
+            serves refused as late from the rally posture, nine in ten were
+            held up by the shoulder's pitch (Franka's 7.5 rad/s^2 joint), by
+            0.15 s (median).
         velocity_fraction: Share of each joint's speed limit allowed at impact.
         torque_fraction: Share of each effort limit the planned moves may need.
         torque_check_step_s: Sampling step of the torque check, s.
@@ -312,7 +315,8 @@ class Striker:
         self, carriage_y_m: float = 0.0, hit_x_m: float | None = None, receive: bool = False
     ) -> FloatArray:
         """The ready posture with the carriage at ``carriage_y_m`` (clipped to its travel);
-        ``receive``: the one for a short serve (``receive_hit_m``).
+        ``receive``: the one for a short serve (``receive_hit_m``), moved forward the
+        same way.
 
         For a ball to be met at ``hit_x_m`` in front of the nominal hitting point
         (``nominal_hit_m``: the nearer planes behind the end line, and those over

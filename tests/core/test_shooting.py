@@ -330,9 +330,16 @@ def test_direct_flight_time_gives_the_bounce_speed_on_the_short_branch() -> None
     slowest_t = np.sqrt(2.0 * np.hypot(distance, drop) / g)
     slowest = np.hypot(distance / slowest_t, drop / slowest_t + 0.5 * g * slowest_t)
     speed = slowest * rng.uniform(1.01, 4.0, 500)
-    t = direct_flight_time(distance, drop, speed, g, slowest_t)
+    # A bracket well past the slowest flight still gives the short root.
+    t = direct_flight_time(distance, drop, speed, g, slowest_t + 1.0)
     bounce = np.hypot(distance / t, drop / t + 0.5 * g * t)
     np.testing.assert_allclose(bounce, speed, rtol=1e-12)
-    assert np.all(t <= slowest_t)
+    assert np.all(t < slowest_t)
     too_slow = direct_flight_time(distance, drop, 0.9 * slowest, g, slowest_t + 1.0)
     np.testing.assert_array_equal(too_slow, slowest_t + 1.0)
+    # Clipped to [1 ms, the bracket's end]: a shot faster than any 1 ms flight, and a
+    # bracket that ends before the root.
+    fastest = direct_flight_time(distance, drop, np.full(500, 1e4), g, slowest_t)
+    np.testing.assert_array_equal(fastest, 1e-3)
+    cut = 0.5 * t
+    np.testing.assert_array_equal(direct_flight_time(distance, drop, speed, g, cut), cut)

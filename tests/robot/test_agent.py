@@ -364,7 +364,8 @@ def test_for_a_short_serve_the_arm_gets_ready_low_and_forward(
     robot: RobotModel, balls: BallState
 ) -> None:
     """A short serve (met over the table) is awaited in the receive posture, whose
-    shoulder is pitched further forward; a long ball in the rally posture."""
+    shoulder is pitched further forward; a long serve, and a short ball in a rally,
+    in the rally posture."""
     agent = RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.003)
     shoulder = robot.joint_names.index("panda_joint2")
     rally, receive = agent.striker.ready[shoulder], agent.striker.receive_ready[shoulder]
@@ -372,14 +373,48 @@ def test_for_a_short_serve_the_arm_gets_ready_low_and_forward(
     # A short backspin serve of the competitive opponent as it leaves its racket: it
     # bounces on the server's court, then at x = -0.3 and again at x = -1.0.
     short = BallState([1.52, 0.14, 0.142], [-5.423, 0.697, -2.464], [15.4, 119.6, 0.0])
-    for ball, wanted in ((short, receive), (balls[0], rally)):
-        agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)))
+    for ball, serve, short_serve in (
+        (short, True, True),
+        (balls[0], True, False),
+        (short, False, False),
+    ):
+        agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=not serve)
         struck = contact(0.0, Surface.OPPONENT_RACKET, ball.position_world_m)
         references: list[NDArray[np.float64]] = []
-        chosen, _, _ = play(agent, ball, first_events=(struck,), references=references)
+        events = (struck,) if serve else ()
+        chosen, _, _ = play(agent, ball, first_events=events, references=references)
         # The set-points before any stroke starts: the move across to the ball.
         start_s = chosen[0][1].stroke.plan.start_time_s if chosen else TIMES[-1]
         before_stroke = np.array(references)[: round(start_s / agent.config.control_period_s)]
-        nearest = np.min(np.abs(before_stroke[:, shoulder] - wanted))
-        farthest = np.max(np.abs(before_stroke[:, shoulder] - wanted))
-        assert nearest < 0.005 if wanted == receive else farthest < 0.005
+        if short_serve:  # it gets to the receive posture's pitch
+            assert np.min(np.abs(before_stroke[:, shoulder] - receive)) < 0.005
+        else:  # it keeps the rally posture's
+            assert np.max(np.abs(before_stroke[:, shoulder] - rally)) < 0.005
+
+
+@pytest.mark.parametrize("max_too_fast", [1, 3])
+def test_a_plane_is_given_up_after_max_too_fast_refusals(
+    robot: RobotModel, balls: BallState, max_too_fast: int
+) -> None:
+    """A ball too fast for the arm: every check refused as too fast, each hitting plane's
+    search checks ``max_too_fast`` candidates and no more."""
+    config = replace(AgentConfig(), max_too_fast=max_too_fast)
+    agent = RobotAgent(robot, resolve_weights("mms")[0], StandingOpponent(), 0.0, config)
+    checks: list[tuple[int, float]] = []  # (decision, hitting plane) of every check
+
+    def too_fast(*args: object, **kwargs: object) -> Refusal:
+        decision = agent.stats.decisions  # the decisions recorded before this one
+        checks.append((decision, float(np.asarray(args[3])[0])))
+        return Refusal(Reason.TOO_FAST)
+
+    agent.striker.plan_stroke = too_fast  # type: ignore[method-assign]
+    agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
+    chosen, _, _ = play(agent, balls[0])
+    assert not chosen and checks
+    _, per_plane = np.unique(np.array(checks), axis=0, return_counts=True)
+    # Each plane of each search: max_too_fast checks (fewer only where the search ran
+    # out of lead time first).
+    assert per_plane.max() == max_too_fast
+    assert np.mean(per_plane == max_too_fast) > 0.5
+    with pytest.raises(AgentError):
+        AgentConfig(max_too_fast=0)
