@@ -438,6 +438,14 @@ class _StrokePlayback:
         times = np.asarray(times_s, dtype=float)
         if not len(times):
             return self._plan_at(-np.inf).sample(times)
+        first, last = float(times[0]), float(times[-1])
+        if len(self._parts) == 1 or self._parts[-1][0] <= first:  # one part: the usual case
+            part = self._active(first)
+            if not isinstance(part, Stroke) or (
+                last < part.impact_time_s or first >= part.impact_time_s
+            ):
+                if bool(np.all(np.diff(times) >= 0.0)):  # sorted: all on the plan of the first
+                    return self._plan_at(first).sample(times)
         # Which part each time falls in (as _active: the last one begun by then, else the
         # first), and whether past its stroke's impact: a run of times with the same key
         # is on one plan.
