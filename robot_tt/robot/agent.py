@@ -883,8 +883,10 @@ class RobotAgent:
                 hurry=True,
                 hit_x_m=float(p[0]),
                 # For a short serve the arm gets ready low and forward
-                # (StrikerConfig.receive_hit_m); for a long one, as in a rally.
-                receive=self._short_serve(ranked[0][0]),
+                # (StrikerConfig.receive_hit_m); for a long one, as in a rally. Only a
+                # legal crossing counts: early on, a long topspin serve is often
+                # predicted to bounce twice, short, and the low posture lost them.
+                receive=legal and self._short_serve(ranked[0][0]),
             )
             if isinstance(across, Plan):
                 reference.switch(effect, across)
