@@ -438,24 +438,15 @@ class _StrokePlayback:
         times = np.asarray(times_s, dtype=float)
         if not len(times):
             return self._plan_at(-np.inf).sample(times)
-        first, last = float(times[0]), float(times[-1])
-        if len(self._parts) == 1 or self._parts[-1][0] <= first:  # one part: the usual case
-            part = self._active(first)
-            if not isinstance(part, Stroke) or (
-                last < part.impact_time_s or first >= part.impact_time_s
-            ):
-                if bool(np.all(np.diff(times) >= 0.0)):  # sorted: all on the plan of the first
-                    return self._plan_at(first).sample(times)
         # Which part each time falls in (as _active: the last one begun by then, else the
         # first), and whether past its stroke's impact: a run of times with the same key
         # is on one plan.
         starts = np.array([from_s for from_s, _ in self._parts])
+        impacts = np.array(
+            [p.impact_time_s if isinstance(p, Stroke) else np.inf for _, p in self._parts]
+        )
         part = np.maximum(np.searchsorted(starts, times, side="right") - 1, 0)
-        key = 2 * part
-        for i in np.unique(part).tolist():
-            stroke = self._parts[i][1]
-            if isinstance(stroke, Stroke):
-                key[part == i] += times[part == i] >= stroke.impact_time_s
+        key = 2 * part + (times >= impacts[part])
         cuts = [0, *(np.flatnonzero(np.diff(key)) + 1).tolist(), len(times)]
         runs = [self._plan_at(float(times[a])).sample(times[a:b]) for a, b in pairwise(cuts)]
         if len(runs) == 1:

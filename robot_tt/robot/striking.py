@@ -720,8 +720,8 @@ class Striker:
         None: the usual one; ``receive``: a short serve's), as gently as it can be
         made within the limits and torques; with ``hurry``, as fast (each joint on
         its own, so that the carriage does not wait for the arm: see
-        ``ready_fractions``). A
-        refusal (the last planner's) if no such move was found: keep the current plan."""
+        ``ready_fractions``). A refusal (the last planner's) if no such move was
+        found: keep the current plan."""
         y = float(now.position[0]) if carriage_y_m is None else carriage_y_m
         refused = Refusal(Reason.NO_CANDIDATES)
         for planner in self._hurry if hurry else self._braking:
