@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from robot_tt.core.files import FileError, PendingFile
 from sim import SimError
 from sim.world import TableWorld
 
@@ -91,17 +93,27 @@ class VideoWriter:
         if self.path.suffix.lower() != ".mp4":
             raise SimError(f"a video is written as .mp4, not {self.path.name!r}")
         self.world = world
+        try:
+            self._pending = PendingFile(self.path)  # renamed into place by close()
+        except FileError as exc:
+            raise SimError(str(exc)) from None
         self._snap = Snapshotter(world, width_px, height_px, camera)
         self._period = 1.0 / fps
         self._next = world.time_s
         self.frames = 0
         try:
             self._writer = imageio_ffmpeg.write_frames(
-                str(self.path), (width_px, height_px), fps=fps, macro_block_size=1, quality=7
+                str(self._pending.path),
+                (width_px, height_px),
+                fps=fps,
+                macro_block_size=1,
+                quality=7,
+                output_params=["-f", "mp4"],
             )
             self._writer.send(None)  # start ffmpeg
         except (OSError, RuntimeError) as exc:
             self._snap.close()
+            self._pending.discard()
             raise SimError(f"cannot write the video {self.path}: {exc}") from exc
 
     def maybe_capture(self) -> None:
@@ -118,13 +130,24 @@ class VideoWriter:
         self.frames += 1
 
     def close(self) -> None:
-        """Finish the file and release the renderer."""
+        """Finish the file, rename it into place and release the renderer."""
         try:
             self._writer.close()
+            self._pending.commit()
         except OSError as exc:
             raise SimError(f"ffmpeg could not finish {self.path}: {exc}") from exc
+        except FileError as exc:
+            raise SimError(str(exc)) from None
         finally:
+            self._pending.discard()  # nothing left behind if it failed
             self._snap.close()
+
+    def abort(self) -> None:
+        """Stop without a file (an interrupted or failed run): the target is untouched."""
+        with contextlib.suppress(Exception):
+            self._writer.close()
+        self._pending.discard()
+        self._snap.close()
 
 
 class LiveViewer:

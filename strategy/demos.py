@@ -15,8 +15,13 @@ seen by the recorded player (its own court x < 0), SI units:
   (``player_serve``, ``opponent_serve`` or ``not_served``);
 - the action: ``target_x, target_y, out_speed, out_angle_y, out_angle_z``.
 
-Reading checks every row and stops at the first problem with a one-line
-message naming the file and line.
+Every value must lie within the table's world (:data:`BOUNDS`): positions
+within 10 m of the table's centre, speeds from 0 to 40 m/s, angles within
+[-pi, pi], game, rally and stroke numbers from 0 to 10^9. The file must be a
+regular file of at most :data:`DEMOS_FILE_CAP_BYTES` (4 GiB, room for ten million
+strokes of about 250 bytes), UTF-8 with or without a byte-order mark. Reading
+checks every row and stops at the first problem with a one-line message naming
+the file and line.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from robot_tt.core.files import FileError, atomic_output, excerpt, open_text_capped
 from strategy import StrategyError
 from strategy.features import features, terminal_features
 from strategy.mdp import Actions, RallyState, States
@@ -64,6 +70,23 @@ CONDITIONS = ("cooperative", "nice", "competitive")
 INCOMING = ("bounce_x", "bounce_y", "in_speed", "in_angle_y", "in_angle_z")
 NUMERIC = tuple(c for c in COLUMNS[6:] if c != "rally_state")
 STROKES_FILE = "strokes.csv"
+
+DEMOS_FILE_CAP_BYTES = 4 << 30
+"""The largest ``strokes.csv`` read: ten million strokes of about 250 bytes fit."""
+
+MAX_COUNT = 10**9
+"""The largest game, rally or stroke number."""
+
+_POSITIONS = ("bounce_x", "bounce_y", "self_x", "self_y", "opp_x", "opp_y")
+_POSITIONS += ("opp_elbow_x", "opp_elbow_y", "target_x", "target_y")
+BOUNDS: dict[str, tuple[float, float]] = {
+    **dict.fromkeys(_POSITIONS, (-10.0, 10.0)),
+    **dict.fromkeys(("in_speed", "out_speed"), (0.0, 40.0)),
+    **dict.fromkeys(("opp_vx", "opp_vy"), (-40.0, 40.0)),
+    **dict.fromkeys(("in_angle_y", "in_angle_z", "out_angle_y"), (-math.pi, math.pi)),
+    "out_angle_z": (-math.pi, math.pi),
+}
+"""Each numeric column's closed range (m, m/s, rad): the table's world, generously."""
 
 
 class DemonstrationError(StrategyError):
@@ -152,14 +175,25 @@ def _fail(file: Path, line: int, message: str) -> DemonstrationError:
     return DemonstrationError(f"{file}:{line}: {message}")
 
 
+def strokes_file(folder: Path | str) -> Path:
+    """The ``strokes.csv`` of a demonstration folder (or the CSV file itself)."""
+    path = Path(folder)
+    return path / STROKES_FILE if path.is_dir() else path
+
+
+def inputs_of(folder: Path | str) -> list[Path]:
+    """The files a demonstration folder's readers take in (that no output may replace)."""
+    file = strokes_file(folder)
+    return [file, file.with_name("scores.json"), file.with_name("truth.json")]
+
+
 def load_demonstrations(folder: Path | str) -> Demonstrations:
     """Read ``strokes.csv`` from a demonstration folder (or the CSV file itself)."""
-    path = Path(folder)
-    file = path / STROKES_FILE if path.is_dir() else path
+    file = strokes_file(folder)
     try:
-        handle = file.open(newline="", encoding="utf-8-sig")
-    except OSError as exc:
-        raise DemonstrationError(f"{file}: cannot read ({exc.strerror})") from exc
+        handle = open_text_capped(file, DEMOS_FILE_CAP_BYTES, encoding="utf-8-sig", newline="")
+    except FileError as exc:
+        raise DemonstrationError(str(exc)) from None
     with handle:
         reader = csv.DictReader(handle)
         try:
@@ -187,6 +221,8 @@ def load_demonstrations(folder: Path | str) -> Demonstrations:
             raise _fail(file, reader.line_num + 1, "not UTF-8 text") from exc
         except csv.Error as exc:
             raise _fail(file, reader.line_num, f"not valid CSV ({exc})") from exc
+        except FileError as exc:
+            raise DemonstrationError(str(exc)) from None
     if not rows:
         raise DemonstrationError(f"{file}: no strokes (the demonstration set is empty)")
     return _assemble(rows)
@@ -214,9 +250,14 @@ def _parse_row(
     for name in ("game", "rally", "stroke"):
         text = (raw[name] or "").strip()
         try:
-            row[name] = int(text)
+            count = int(text) if len(text) <= 20 else None
         except ValueError:
-            raise _fail(file, line, f"{name} must be an integer, got {text!r}") from None
+            count = None
+        if count is None:
+            raise _fail(file, line, f"{name} must be an integer, got {excerpt(text)}")
+        if not 0 <= count <= MAX_COUNT:
+            raise _fail(file, line, f"{name} must lie from 0 to {MAX_COUNT:,}, got {count}")
+        row[name] = count
     outcome = (raw["rally_outcome"] or "").strip()
     if outcome not in ("W", "L"):
         raise _fail(file, line, f"rally_outcome must be W or L, got {outcome!r}")
@@ -241,11 +282,12 @@ def _parse_row(
         try:
             value = float(text)
         except ValueError:
-            raise _fail(file, line, f"{name} must be a number, got {text!r}") from None
+            raise _fail(file, line, f"{name} must be a number, got {excerpt(text)}") from None
         if not math.isfinite(value):
-            raise _fail(file, line, f"{name} must be finite, got {text!r}")
-        if name in ("in_speed", "out_speed") and value < 0.0:
-            raise _fail(file, line, f"{name} must not be negative, got {text!r}")
+            raise _fail(file, line, f"{name} must be finite, got {excerpt(text)}")
+        low, high = BOUNDS[name]
+        if not low <= value <= high:
+            raise _fail(file, line, f"{name} must lie within [{low:g}, {high:g}], got {value:.6g}")
         row[name] = value
     return row
 
@@ -298,12 +340,13 @@ def _assemble(rows: list[dict[str, object]]) -> Demonstrations:
 
 
 def write_demonstrations(demos: Demonstrations, folder: Path | str) -> Path:
-    """Write ``strokes.csv`` into ``folder`` (created if needed); returns the file's path."""
+    """Write ``strokes.csv`` into ``folder`` (created if needed; the file is written
+    atomically: a failed write leaves the previous one); returns the file's path."""
     out_dir = Path(folder)
+    file = out_dir / STROKES_FILE
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        file = out_dir / STROKES_FILE
-        with file.open("w", newline="", encoding="utf-8") as handle:
+        with atomic_output(file, "w", newline="", encoding="utf-8") as handle:
             writer = csv.writer(handle)
             writer.writerow(COLUMNS)
             s, a = demos.states, demos.actions
@@ -340,6 +383,8 @@ def write_demonstrations(demos: Demonstrations, folder: Path | str) -> Path:
         raise DemonstrationError(
             f"cannot write demonstrations to {out_dir}: {exc.strerror}"
         ) from exc
+    except FileError as exc:
+        raise DemonstrationError(str(exc)) from None
     return file
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import spearmanr
 
+from robot_tt.core.files import MIB, FileError, read_capped
 from strategy import StrategyError
 from strategy.demos import Rally
 from strategy.features import NON_TERMINAL
@@ -199,6 +200,10 @@ def repeated_leave_one_subject_out(
     return replace(first, table1=table1, table2=table2, draws=draws, table1_spread=spread)
 
 
+SCORES_FILE_CAP_BYTES = MIB
+"""The largest ``scores.json`` read (the shipped one holds under 2 kB)."""
+
+
 def load_scores(folder: Path | str) -> dict[str, dict[str, tuple[int, int]]] | None:
     """Points per subject and condition from a demonstration folder's ``scores.json``.
 
@@ -209,10 +214,10 @@ def load_scores(folder: Path | str) -> dict[str, dict[str, tuple[int, int]]] | N
         StrategyError: if the file is not the expected JSON.
     """
     file = Path(folder) / "scores.json"
-    if not file.is_file():
+    if not file.exists():
         return None
     try:
-        doc = json.loads(file.read_text(encoding="utf-8"))
+        doc = json.loads(read_capped(file, SCORES_FILE_CAP_BYTES).decode("utf-8-sig"))
         out: dict[str, dict[str, tuple[int, int]]] = {}
         for subject, conditions in doc["subjects"].items():
             for condition, c in conditions.items():
@@ -220,8 +225,17 @@ def load_scores(folder: Path | str) -> dict[str, dict[str, tuple[int, int]]] | N
                 if not (type(a) is int and type(b) is int and a >= 0 and b >= 0):
                     raise TypeError("points must be non-negative integers")
                 out.setdefault(str(subject), {})[str(condition)] = (a, b)
-    except (OSError, UnicodeDecodeError, ValueError, TypeError, KeyError, AttributeError) as exc:
-        raise StrategyError(f"{file}: not a scores file ({exc})") from exc
+    except FileError as exc:
+        raise StrategyError(str(exc)) from None
+    except (
+        UnicodeDecodeError,
+        ValueError,
+        TypeError,
+        KeyError,
+        AttributeError,
+        RecursionError,
+    ) as exc:
+        raise StrategyError(f"{file}: not a scores file ({str(exc)[:80]})") from exc
     return out
 
 

@@ -8,9 +8,12 @@ File format (UTF-8 JSON, nothing in it is ever executed or unpickled)::
     }
 
 ``weights`` must name every feature of :data:`strategy.features.FEATURE_NAMES`
-exactly once with a finite number; ``metadata`` is a flat object of strings,
-numbers or booleans (``method``, ``data`` and ``date`` are written by
-``robot-tt learn``).
+exactly once with a number of magnitude at most :data:`WEIGHT_BOUND` (the
+features lie in [-1, 1], so a larger weight says nothing a smaller one could
+not); ``metadata`` is a flat object of strings, numbers or booleans
+(``method``, ``data`` and ``date`` are written by ``robot-tt learn``). The file
+is a regular file of at most :data:`WEIGHTS_FILE_CAP_BYTES` (1 MiB), UTF-8 with
+or without a byte-order mark.
 """
 
 from __future__ import annotations
@@ -26,8 +29,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from robot_tt.core.files import MIB, FileError, atomic_output, excerpt, read_capped
 from strategy import StrategyError
 from strategy.features import FEATURE_NAMES, N_FEATURES
+
+WEIGHT_BOUND = 1e6
+"""The largest magnitude a weight may have."""
+
+WEIGHTS_FILE_CAP_BYTES = MIB
+"""The largest weight file read (a shipped one holds under 2 kB)."""
 
 
 class WeightsError(StrategyError):
@@ -52,6 +62,8 @@ class RewardWeights:
             raise WeightsError(f"expected {N_FEATURES} weights, got {v.shape[0]}")
         if not np.all(np.isfinite(v)):
             raise WeightsError("weights must be finite numbers")
+        if np.any(np.abs(v) > WEIGHT_BOUND):
+            raise WeightsError(f"weights must lie within +-{WEIGHT_BOUND:g}")
         v.setflags(write=False)
         object.__setattr__(self, "vector", v)
         object.__setattr__(self, "metadata", MappingProxyType(dict(self.metadata)))
@@ -80,13 +92,15 @@ class RewardWeights:
         return RewardWeights(self.vector / norm, self.metadata)
 
     def save(self, path: Path | str) -> Path:
-        """Write the weight file; returns its path."""
+        """Write the weight file (atomically: a failed write leaves the file as it was);
+        returns its path."""
         out = Path(path)
         doc = {"weights": self.as_dict(), "metadata": dict(self.metadata)}
         try:
-            out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-        except OSError as exc:
-            raise WeightsError(f"cannot write {out}: {exc.strerror}") from exc
+            with atomic_output(out, "w", encoding="utf-8") as handle:
+                handle.write(json.dumps(doc, indent=2) + "\n")
+        except FileError as exc:
+            raise WeightsError(str(exc)) from None
         return out
 
 
@@ -106,7 +120,7 @@ def _reject_constant(token: str) -> float:
 def _finite_float(text: str) -> float:
     value = float(text)
     if not math.isfinite(value):
-        raise ValueError(f"{text} is not a finite number")
+        raise ValueError(f"{excerpt(text)} is not a finite number")
     return value
 
 
@@ -129,9 +143,9 @@ def load_weights(path: Path | str) -> RewardWeights:
     """Read and validate a weight file; every problem is one line naming the file."""
     file = Path(path)
     try:
-        text = file.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise WeightsError(f"{file}: cannot read ({exc.strerror})") from exc
+        text = read_capped(file, WEIGHTS_FILE_CAP_BYTES).decode("utf-8-sig")
+    except FileError as exc:
+        raise WeightsError(str(exc)) from None
     except UnicodeDecodeError as exc:
         raise WeightsError(f"{file}: not UTF-8 text") from exc
     try:
@@ -164,6 +178,10 @@ def load_weights(path: Path | str) -> RewardWeights:
             )
         if not math.isfinite(float(value)):
             raise WeightsError(f"{file}: weight of {name!r} is not finite")
+        if abs(float(value)) > WEIGHT_BOUND:
+            raise WeightsError(
+                f"{file}: weight of {name!r} is {float(value):.3g}, beyond +-{WEIGHT_BOUND:g}"
+            )
         values.append(float(value))
     metadata = doc.get("metadata", {})
     if not isinstance(metadata, dict):

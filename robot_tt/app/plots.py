@@ -4,14 +4,19 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from robot_tt import RobotTTError
+from robot_tt.core.files import PendingFile
 from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, seen_from_the_robot
 from sim.evaluate import WeightsEvaluation
 from strategy.features import FEATURE_NAMES
 from strategy.weights import RewardWeights
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 def plot_weights(weights: RewardWeights, path: Path | str, title: str | None = None) -> Path:
@@ -56,9 +61,7 @@ def plot_weights(weights: RewardWeights, path: Path | str, title: str | None = N
         fig.suptitle(title)
     out = Path(path)
     try:
-        fig.savefig(out, dpi=110)
-    except OSError as exc:
-        raise RobotTTError(f"cannot write {out}: {exc.strerror}") from exc
+        _save(fig, out)
     finally:
         plt.close(fig)
     return out
@@ -72,7 +75,10 @@ def plot_evaluation(results: Sequence[WeightsEvaluation], folder: str) -> list[s
     import matplotlib.pyplot as plt
 
     out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RobotTTError(f"cannot write into {out}: {exc.strerror}") from None
     written = []
     for r in results:
         fig, ax = plt.subplots(figsize=(4.2, 3.6))
@@ -90,8 +96,10 @@ def plot_evaluation(results: Sequence[WeightsEvaluation], folder: str) -> list[s
         )
         fig.tight_layout()
         path = out / f"heat_{stem}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        try:
+            _save(fig, path)
+        finally:
+            plt.close(fig)
         written.append(str(path))
     fig, ax = plt.subplots(figsize=(1.2 + 0.9 * len(results), 3.4))
     rates = [r.win_rate for r in results]
@@ -104,7 +112,18 @@ def plot_evaluation(results: Sequence[WeightsEvaluation], folder: str) -> list[s
     ax.set_ylabel("points won (95 % Wilson)")
     fig.tight_layout()
     path = out / "win_rates.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        _save(fig, path)
+    finally:
+        plt.close(fig)
     written.append(str(path))
     return written
+
+
+def _save(fig: Figure, path: Path) -> None:
+    """Save a figure atomically (a temporary file renamed into place)."""
+    try:
+        with PendingFile(path) as pending:
+            fig.savefig(pending.path, dpi=110, format=path.suffix.lstrip(".") or "png")
+    except OSError as exc:
+        raise RobotTTError(f"cannot write {path}: {exc.strerror}") from None

@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from robot_tt import RobotTTError
 from robot_tt.core.ball import BallState
+from robot_tt.core.files import FileError, read_capped
 
 R_WORLD_DATA = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 """Rotation taking a vector in the data frame to the world frame."""
@@ -122,16 +123,12 @@ def default_path() -> Path:
 def load_real_ball_states(path: Path | str | None = None) -> RealBallStates:
     """Load the real ball states (the shipped copy unless ``path`` is given) in the world frame."""
     file = Path(path) if path is not None else default_path()
-    if not file.is_file():  # a directory, a pipe or a device is never read (nor waited on)
-        what = "no such file" if not file.exists() else "not a regular file"
-        raise BallDataError(f"cannot read ball states from {file}: {what}")
     try:
-        size = file.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise BallDataError(
-                f"{file}: {size} bytes, more than the {MAX_FILE_BYTES} a ball-state file may have"
-            )
-        records = json.loads(file.read_bytes().decode("utf-8"))
+        # Only a regular file of at most MAX_FILE_BYTES is read: a pipe or a device is
+        # never waited on, nor read into the memory.
+        records = json.loads(read_capped(file, MAX_FILE_BYTES).decode("utf-8"))
+    except FileError as exc:
+        raise BallDataError(f"cannot read ball states: {exc}") from None
     except OSError as exc:
         raise BallDataError(f"cannot read ball states from {file}: {exc.strerror}") from exc
     except json.JSONDecodeError as exc:

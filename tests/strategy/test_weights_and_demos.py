@@ -44,6 +44,8 @@ def test_weights_round_trip(tmp_path: Path) -> None:
         (lambda d: d.update({"weights": [1, 2]}), "expected an object"),
         (lambda d: d.update({"extra": 1}), "unexpected top-level key"),
         (lambda d: d.update({"metadata": {"nested": {"a": 1}}}), "metadata 'nested'"),
+        (lambda d: d["weights"].update({"elbow": 1e308}), r"'elbow' is 1e\+308, beyond \+-1e\+06"),
+        (lambda d: d["weights"].update({"elbow": -1e6 - 1}), r"beyond \+-1e\+06"),
     ],
 )
 def test_bad_weight_files(tmp_path: Path, mutate, message: str) -> None:  # type: ignore[no-untyped-def]
@@ -69,6 +71,27 @@ def test_weight_files_that_are_not_json(tmp_path: Path, text: str, message: str)
     f.write_text(text)
     with pytest.raises(WeightsError, match=message):
         load_weights(f)
+
+
+def test_weights_within_the_bound_load_and_beyond_it_are_refused(tmp_path: Path) -> None:
+    values = good_weights() | {"elbow": 1e6, "smash": -1e6}
+    assert load_weights(RewardWeights.from_mapping(values).save(tmp_path / "w.json"))
+    with pytest.raises(WeightsError, match="within"):
+        RewardWeights.from_mapping(values | {"elbow": 2e6})
+
+
+def test_a_byte_order_mark_is_accepted_as_in_strokes_files(tmp_path: Path) -> None:
+    f = tmp_path / "w.json"
+    f.write_bytes(b"\xef\xbb\xbf" + json.dumps({"weights": good_weights()}).encode())
+    assert np.allclose(load_weights(f).vector, list(good_weights().values()))
+
+
+def test_a_long_number_is_not_echoed_in_full(tmp_path: Path) -> None:
+    f = tmp_path / "w.json"
+    f.write_text('{"weights": {"elbow": 1' + "0" * 5000 + ".0}}")
+    with pytest.raises(WeightsError, match="not a finite number") as info:
+        load_weights(f)
+    assert len(str(info.value)) < 200
 
 
 def test_weights_never_unpickle(tmp_path: Path) -> None:
@@ -128,7 +151,13 @@ def corrupt(tmp_path: Path, demos, column: str, value: str, row: int = 3) -> Pat
         ("rally_outcome", "D", "rally_outcome must be W or L"),
         ("rally_state", "serving", "unknown rally_state 'serving'"),
         ("subject", "", "empty subject"),
-        ("out_speed", "-3", "out_speed must not be negative"),
+        ("out_speed", "-3", r"out_speed must lie within \[0, 40\], got -3"),
+        ("in_speed", "1e300", r"in_speed must lie within \[0, 40\], got 1e\+300"),
+        ("target_x", "-12", r"target_x must lie within \[-10, 10\]"),
+        ("out_angle_y", "7", r"out_angle_y must lie within \[-3.14159, 3.14159\]"),
+        ("game", "-1", "game must lie from 0 to 1,000,000,000, got -1"),
+        ("rally", "9" * 5000, r"rally must be an integer, got '9999.*\(5,000 characters\)"),
+        ("opp_vx", "9" * 5000, r"opp_vx must be finite, got '9999.*\(5,000 characters\)"),
     ],
 )
 def test_malformed_demonstrations_name_file_and_line(  # type: ignore[no-untyped-def]
