@@ -352,6 +352,11 @@ def learn(
     grow without bound), 1.5 times the smallest L1 weight that bounds it.
     """
     split = split_expert(rallies, expert)
+    if all(r.subject == expert for r in split.nonexpert):
+        raise IRLError(
+            f"nothing to contrast the expert with: no rallies of a subject other than "
+            f"{expert!r} (the methods learn what the expert does that others do not)"
+        )
     if method == "mmg":
         w = mmg(split.expert, split.nonexpert)
     elif method == "mms":
@@ -364,6 +369,11 @@ def learn(
         w = fit.weights
     else:
         raise IRLError(f"unknown method {method!r} (expected one of {', '.join(METHODS)})")
+    if not np.any(w):
+        raise IRLError(
+            f"{method.upper()} learned nothing: every weight is zero (the expert's features "
+            "do not tell it apart from the others)"
+        )
     params: dict[str, object] = {}
     if method == "mms":
         params = {"horizon": horizon, "k": k, "norm": mms_norm}

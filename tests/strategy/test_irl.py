@@ -226,6 +226,10 @@ def test_re_stays_bounded_when_the_expert_does_what_nobody_else_does() -> None:
     assert bound == pytest.approx(3.0, rel=1e-6)  # three strokes of 1.0 against none
     loose = relative_entropy_fit(split.expert, split.nonexpert, l1=0.01, max_iter=3000)
     assert not loose.converged and "smash" in loose.unbounded
-    w = learn(rallies, "E", "re")
-    assert w.metadata["converged"] is True and w.metadata["l1"] == pytest.approx(1.5 * bound)
-    assert np.all(np.isfinite(w.vector)) and np.linalg.norm(w.vector) < 100.0
+    bounded = relative_entropy_fit(split.expert, split.nonexpert, l1=1.5 * bound)
+    assert bounded.converged and np.all(np.isfinite(bounded.weights))
+    # That L1 weight is large enough to zero every weight here: learn says it learned
+    # nothing rather than hand out an all-zero weight file.
+    assert not np.any(bounded.weights)
+    with pytest.raises(IRLError, match="RE learned nothing: every weight is zero"):
+        learn(rallies, "E", "re")
