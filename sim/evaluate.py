@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -30,6 +29,7 @@ from robot_tt.core.contact import Surface
 from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE, Side
 from sim import SimError
 from sim.match import MAX_LETS_IN_A_ROW, returns_of
+from sim.parallel import ordered_map
 
 if TYPE_CHECKING:
     from robot_tt.robot.kinematics import RobotModel
@@ -237,18 +237,12 @@ def evaluate(
     if points < 1:
         raise SimError(f"play at least one point, got {points}")
     tasks = [(w, opponent, seed, k) for w in weights for k in range(points)]
-    outcomes: list[PointOutcome] = []
-    if jobs <= 1:
-        for i, t in enumerate(tasks):
-            outcomes.append(_task(t))
-            if progress is not None:
-                progress(i + 1, len(tasks))
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for i, outcome in enumerate(pool.map(_task, tasks, chunksize=1)):
-                outcomes.append(outcome)
-                if progress is not None:
-                    progress(i + 1, len(tasks))
+
+    def done(i: int, outcome: PointOutcome) -> None:
+        if progress is not None:
+            progress(i + 1, len(tasks))
+
+    outcomes = ordered_map(_task, tasks, jobs, done)
     results = []
     first = tuple(o.won for o in outcomes[:points])
     for j, name in enumerate(weights):

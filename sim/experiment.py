@@ -31,18 +31,18 @@ import json
 import os
 from collections import Counter
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
 from robot_tt.core.ballistics import drag_free_shots
+from robot_tt.core.files import FileError, atomic_output
 from robot_tt.core.geometry import Side
 from robot_tt.core.rules import ITTF_RULES
 from sim import SimError
 from sim.match import MatchRecord, play_for, play_match
+from sim.parallel import ordered_map
 from sim.player import (
     HUMAN,
     PlayerParameters,
@@ -361,20 +361,12 @@ def run_experiment(
         for i, s in enumerate(subjects)
         for c in config.conditions
     ]
-    results: list[ConditionResult] = []
-    if jobs <= 1:
-        for t in tasks:
-            results.append(_task(t))
-            if progress is not None:
-                progress(results[-1])
-        return results
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-        futures = [pool.submit(_task, t) for t in tasks]
-        for f in futures:
-            results.append(f.result())
-            if progress is not None:
-                progress(results[-1])
-    return results
+
+    def done(i: int, result: ConditionResult) -> None:
+        if progress is not None:
+            progress(result)
+
+    return ordered_map(_task, tasks, jobs, done, start_method="spawn")
 
 
 SWAP_NOTE = "the Expert's body and noise with each other subject's weights, competitive condition"
@@ -465,6 +457,7 @@ def write_experiment(
             ("scores.json", scores_document(results, seed, swapped)),
             ("truth.json", truth_document(subjects, config)),
         ):
-            (out / name).write_text(json.dumps(doc, indent=2) + os.linesep, encoding="utf-8")
-    except OSError as exc:
-        raise SimError(f"cannot write into {out}: {exc.strerror}") from exc
+            with atomic_output(out / name, "w", encoding="utf-8") as handle:
+                handle.write(json.dumps(doc, indent=2) + os.linesep)
+    except FileError as exc:
+        raise SimError(str(exc)) from None

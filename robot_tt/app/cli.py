@@ -14,12 +14,15 @@ user for either.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 from robot_tt import RobotTTError, __version__
 from robot_tt.app import experiments, learning, physics, play
 from robot_tt.app.options import EXIT_FAILURE, EXIT_USAGE, Parser, UsageError
+from robot_tt.app.output import plain
 from sim import SimError
 from strategy import StrategyError
 
@@ -48,23 +51,34 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``robot-tt`` console script; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    for stream in (sys.stdout, sys.stderr):  # any text a file holds can be printed
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            reconfigure(errors="backslashreplace")
+    name = "robot-tt"
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        name = f"robot-tt {args.command}"
         return int(args.func(args))
     except UsageError as exc:
-        print(f"robot-tt {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{name}: error: {plain(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except PROJECT_ERRORS as exc:
-        print(f"robot-tt {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{name}: error: {plain(exc)}", file=sys.stderr)
         return EXIT_FAILURE
     except BrokenPipeError:  # output piped into a program that stopped reading (head)
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except KeyboardInterrupt:
-        print(f"robot-tt {args.command}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        # The command is over: a further Ctrl-C must not turn the exit into a traceback
+        # (the workers of a parallel command are already stopped; see sim.parallel).
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        how_far = f" {exc}" if str(exc) else ""
+        print(f"{name}: interrupted{how_far}", file=sys.stderr)
         return EXIT_INTERRUPTED
 
 

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 from robot_tt.app.options import (
     SHIPPED_HELP,
+    Interrupted,
     Parser,
     Subcommands,
     add_jobs,
@@ -94,7 +95,10 @@ def run_evaluate(args: argparse.Namespace) -> int:
     total = len(specs) * args.points
     step = max(1, total // 10)
 
+    finished = [0]
+
     def progress(done: int, n: int) -> None:
+        finished[0] = done
         spent = time.perf_counter() - start
         left = f", about {spent * (n - done) / done / 60.0:.0f} min left" if done < n else ""
         if tty:
@@ -105,7 +109,12 @@ def run_evaluate(args: argparse.Namespace) -> int:
             print(f"{done}/{n} points{left}", file=sys.stderr, flush=True)
 
     start = time.perf_counter()
-    results = evaluate(labels, args.opponent, args.points, args.seed, args.jobs, progress)
+    try:
+        results = evaluate(labels, args.opponent, args.points, args.seed, args.jobs, progress)
+    except KeyboardInterrupt:
+        if tty:
+            print(file=sys.stderr)
+        raise Interrupted(f"after {finished[0]} of {total} points; nothing written") from None
     if tty:
         print(file=sys.stderr)
     wall = time.perf_counter() - start

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from robot_tt.app.options import (
+    Interrupted,
     Parser,
     Subcommands,
     add_demonstration_arguments,
@@ -25,7 +26,7 @@ from robot_tt.app.options import (
     int_at_least,
     positive_float,
 )
-from robot_tt.app.output import emit
+from robot_tt.app.output import emit, plain
 
 if TYPE_CHECKING:
     from sim.experiment import ConditionResult
@@ -46,10 +47,13 @@ def run_learn(args: argparse.Namespace) -> int:
     import time
     from types import MappingProxyType
 
+    from robot_tt.core.files import refuse_overwriting
+    from strategy.demos import inputs_of
     from strategy.features import FEATURE_NAMES
     from strategy.irl import learn
     from strategy.weights import RewardWeights
 
+    refuse_overwriting(args.out, inputs_of(args.demos), "--out")
     rallies = _load_rallies(args.demos)
     start = time.perf_counter()
     weights = learn(rallies, args.expert, args.method, horizon=args.horizon, mms_norm=args.mms_norm)
@@ -154,11 +158,14 @@ def run_loso(args: argparse.Namespace) -> int:
 
 
 def run_weights_show(args: argparse.Namespace) -> int:
-    from strategy.weights import load_weights
+    from robot_tt.core.files import refuse_overwriting
+    from strategy.weights import SHIPPED, resolve_weights, shipped_path
 
-    weights = load_weights(args.file)
-    meta = ", ".join(f"{k}={v}" for k, v in weights.metadata.items()) or "none"
-    print(f"{args.file}  (metadata: {meta})")
+    weights, name = resolve_weights(args.file)
+    if args.plot:
+        refuse_overwriting(args.plot, [shipped_path(name) if name in SHIPPED else name], "--plot")
+    meta = ", ".join(f"{plain(k)}={plain(v)}" for k, v in weights.metadata.items()) or "none"
+    print(f"{plain(name)}  (metadata: {meta})")
     unit = weights.normalised().vector
     for (name, value), u in zip(weights.as_dict().items(), unit, strict=True):
         bar = "#" * round(abs(u) * 30)
@@ -166,7 +173,7 @@ def run_weights_show(args: argparse.Namespace) -> int:
     if args.plot:
         from robot_tt.app.plots import plot_weights
 
-        print("plot:", plot_weights(weights, args.plot, title=str(args.file)))
+        print("plot:", plain(plot_weights(weights, args.plot, title=plain(name))))
     return 0
 
 
@@ -175,6 +182,7 @@ def run_synth_demos(args: argparse.Namespace) -> int:
 
     import numpy as np
 
+    from robot_tt.core.files import atomic_output
     from strategy.demos import write_demonstrations
     from strategy.synthetic import paper_like_players, synthesise
 
@@ -186,7 +194,8 @@ def run_synth_demos(args: argparse.Namespace) -> int:
     truth = {
         p.name: {"temperature": p.temperature, "weights": p.weights.as_dict()} for p in players
     }
-    (Path(args.out) / "truth.json").write_text(json.dumps(truth, indent=2) + "\n")
+    with atomic_output(Path(args.out) / "truth.json", "w", encoding="utf-8") as handle:
+        handle.write(json.dumps(truth, indent=2) + "\n")
     print(
         f"wrote {len(demos)} strokes of {len(players)} synthetic players to {file} (+ truth.json)"
     )
@@ -219,12 +228,24 @@ def run_demos(args: argparse.Namespace) -> int:
             flush=True,
         )
 
-    results = run_experiment(subjects, args.seed, config, jobs=args.jobs, progress=progress)
-    swapped = (
-        []
-        if args.no_swap
-        else run_swaps(subjects, args.seed, config, jobs=args.jobs, progress=progress)
-    )
+    games = [0]
+    total = len(subjects) * len(config.conditions) + (0 if args.no_swap else len(subjects) - 1)
+
+    def counted(r: ConditionResult) -> None:
+        games[0] += 1
+        progress(r)
+
+    try:
+        results = run_experiment(subjects, args.seed, config, jobs=args.jobs, progress=counted)
+        swapped = (
+            []
+            if args.no_swap
+            else run_swaps(subjects, args.seed, config, jobs=args.jobs, progress=counted)
+        )
+    except KeyboardInterrupt:
+        raise Interrupted(
+            f"after {games[0]} of {total} sessions; nothing written to {args.out}"
+        ) from None
     write_experiment(args.out, results, subjects, args.seed, config, swapped)
     elapsed = time.perf_counter() - started
     print(f"{'subject':<36}{'nice':>10}{'competitive':>13}")
@@ -275,7 +296,7 @@ def add_parsers(sub: Subcommands) -> None:
     weights = sub.add_parser("weights", help="inspect a reward weight file")
     wsub = weights.add_subparsers(dest="weights_command", required=True, parser_class=Parser)
     show = wsub.add_parser("show", help="print the weights (and plot them)")
-    show.add_argument("file", help="a weight file (JSON)")
+    show.add_argument("file", help="a weight file (JSON) or a shipped name (mms, mmg, re, ...)")
     show.add_argument("--plot", metavar="PNG", help="also draw bar charts and the cell heat map")
     show.set_defaults(func=run_weights_show)
 

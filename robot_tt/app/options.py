@@ -32,7 +32,9 @@ class Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line (no usage block)."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+        from robot_tt.app.output import plain
+
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {plain(message)}\n")
 
 
 Subcommands: TypeAlias = "argparse._SubParsersAction[Parser]"  # what add_subparsers returns
@@ -41,6 +43,10 @@ Subcommands: TypeAlias = "argparse._SubParsersAction[Parser]"  # what add_subpar
 
 class UsageError(Exception):
     """A command-line value that only the command itself can judge."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during a long command; its text says how far the command got."""
 
 
 # --- argument types -----------------------------------------------------------------------
@@ -187,6 +193,16 @@ def weights_arg(text: str | None, default: str | None = None) -> ChosenWeights:
 
 
 def check_video(path: str | None) -> None:
-    """A ``--video`` name must end in .mp4 (before anything is played)."""
-    if path and not path.lower().endswith(".mp4"):
+    """A ``--video`` name must end in .mp4, in a folder that exists, and not name a folder
+    or a special file (checked before anything is played)."""
+    if not path:
+        return
+    from pathlib import Path
+
+    if not path.lower().endswith(".mp4"):
         raise UsageError(f"--video writes an MP4 file: give a name ending in .mp4, not {path!r}")
+    out = Path(path)
+    if not out.parent.is_dir():
+        raise UsageError(f"--video {path}: no folder {str(out.parent)!r} to write it in")
+    if out.exists() and not out.is_file():
+        raise UsageError(f"--video {path}: not a regular file")

@@ -20,6 +20,16 @@ class Report(Protocol):
     def lines(self) -> Iterable[str]: ...
 
 
+def plain(text: object) -> str:
+    """``text`` safe to print: control characters (terminal escape sequences among them),
+    lone surrogates and other unprintable characters are shown as escapes (``\\x1b``),
+    so what a file holds can always be printed and never drives the terminal."""
+    s = str(text)
+    if s.isprintable():
+        return s
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in s)
+
+
 def emit(report: Report, as_json: bool) -> int:
     """Print ``report`` (as JSON or as text); the command's exit status (0)."""
     if as_json:

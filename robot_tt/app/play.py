@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 from robot_tt.app.options import (
     SHIPPED_HELP,
+    Interrupted,
     Subcommands,
     UsageError,
     add_games,
@@ -135,13 +136,14 @@ class RallyReport:
 
 
 def run_rally(args: argparse.Namespace) -> int:
+    weights = weights_arg(args.weights).weights  # checked before the simulator loads
+
     import numpy as np
 
     from robot_tt.core.geometry import Side
     from sim.player import VirtualPlayer, scripted_opponent, strategy_policy
     from sim.rally import play_rally, rally_world
 
-    weights = weights_arg(args.weights).weights
     players: dict[Side, Player] = {
         Side.ROBOT: VirtualPlayer(Side.ROBOT, strategy_policy(weights), name="subject"),
         Side.OPPONENT: scripted_opponent(args.opponent),
@@ -262,6 +264,16 @@ class DrillReport:
 def run_drill(args: argparse.Namespace) -> int:
     import time
 
+    check_video(args.video)  # every argument is checked before the simulator loads
+    chosen = weights_arg(args.weights)
+    if args.serves and args.balls_file is None and args.serve_style is None:
+        raise UsageError(
+            "--serves scores the serves of a --balls-file or a --serve-style "
+            "(the shipped balls are rallies)"
+        )
+    if args.serve_style is not None and args.balls_file is not None:
+        raise UsageError("--serve-style and --balls-file are two sources of balls: pick one")
+
     import numpy as np
 
     from robot_tt.core.ball_data import BallDataError
@@ -275,16 +287,7 @@ def run_drill(args: argparse.Namespace) -> int:
         served_balls,
     )
 
-    check_video(args.video)
-    chosen = weights_arg(args.weights)
     rng = np.random.default_rng(args.seed)
-    if args.serves and args.balls_file is None and args.serve_style is None:
-        raise UsageError(
-            "--serves scores the serves of a --balls-file or a --serve-style "
-            "(the shipped balls are rallies)"
-        )
-    if args.serve_style is not None and args.balls_file is not None:
-        raise UsageError("--serve-style and --balls-file are two sources of balls: pick one")
     serves = args.serves or args.serve_style is not None
     some = 20 if args.balls is None else args.balls  # a file's balls default to all of them
     if args.serve_style is not None:
@@ -310,7 +313,10 @@ def run_drill(args: argparse.Namespace) -> int:
                 filmed.append(VideoWriter(world, args.video, camera="behind_robot"))
             filmed[0].maybe_capture()
 
+    balls_done = [0]
+
     def progress(i: int, outcome: object) -> None:
+        balls_done[0] = i + 1
         tty_progress(not args.json, f"ball {i + 1}/{count}")
 
     start = time.perf_counter()
@@ -323,9 +329,15 @@ def run_drill(args: argparse.Namespace) -> int:
             progress=progress,
             on_step=on_step,
         )
-    finally:
+    except BaseException as exc:  # an interrupted or failed drill leaves no partial video
         for video in filmed:
-            video.close()
+            video.abort()
+        if isinstance(exc, KeyboardInterrupt):
+            end_tty_progress(not args.json)
+            raise Interrupted(f"after {balls_done[0]} of {count} balls") from None
+        raise
+    for video in filmed:
+        video.close()
     end_tty_progress(not args.json)
     report = DrillReport(
         args.seed,
@@ -421,20 +433,21 @@ class MatchReport:
 
 
 def run_match(args: argparse.Namespace) -> int:
-    import itertools
     import time
     from collections.abc import Callable
     from dataclasses import replace
+
+    from strategy.weights import DEFAULT
+
+    check_video(args.video)  # every argument is checked before the simulator loads
+    chosen = weights_arg(args.weights, DEFAULT)
 
     import numpy as np
 
     from robot_tt.core.rules import ITTF_RULES
     from sim.match import match_summary, play_match
     from sim.scenario import robot_vs_opponent
-    from strategy.weights import DEFAULT
 
-    check_video(args.video)
-    chosen = weights_arg(args.weights, DEFAULT)
     setup = robot_vs_opponent(chosen.weights, args.opponent)
     hooks: list[Callable[[], None]] = []
     video: VideoWriter | None = None
@@ -454,10 +467,11 @@ def run_match(args: argparse.Namespace) -> int:
         for hook in hooks:
             hook()
 
-    played = itertools.count(1)
+    played = [0]
 
     def progress(record: object) -> None:
-        tty_progress(not args.json, f"points played: {next(played)}")
+        played[0] += 1
+        tty_progress(not args.json, f"points played: {played[0]}")
 
     rules = replace(ITTF_RULES, points_to_win_game=args.points)
     start = time.perf_counter()
@@ -471,9 +485,17 @@ def run_match(args: argparse.Namespace) -> int:
             progress=progress,
             on_step=on_step if hooks else None,
         )
-    finally:
+    except BaseException as exc:  # an interrupted or failed match leaves no partial video
+        if video is not None:
+            video.abort()
+        if isinstance(exc, KeyboardInterrupt):
+            end_tty_progress(not args.json)
+            raise Interrupted(f"after {played[0]} points") from None
+        raise
+    else:
         if video is not None:
             video.close()
+    finally:
         if viewer is not None:
             viewer.close()
     end_tty_progress(not args.json)

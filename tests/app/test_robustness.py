@@ -1,0 +1,419 @@
+"""A careless or hostile user: interrupts, special files, failed writes, absurd numbers,
+unprintable metadata and degenerate data. Nothing hangs, nothing is lost, nothing
+absurd passes, and no input ever gets a traceback."""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from strategy.features import FEATURE_NAMES
+
+pytestmark = [
+    pytest.mark.cli,
+    pytest.mark.skipif(not sys.platform.startswith("linux"), reason="uses /proc and FIFOs"),
+]
+
+
+def one_line_error(err: str) -> bool:
+    lines = err.strip().splitlines()
+    return len(lines) == 1 and "error" in lines[0] and "Traceback" not in err
+
+
+def weight_doc(**metadata: object) -> dict[str, object]:
+    return {"weights": {n: 0.05 * i for i, n in enumerate(FEATURE_NAMES)}, "metadata": metadata}
+
+
+@contextlib.contextmanager
+def deadline(seconds: int) -> Iterator[None]:
+    """Fail (rather than hang the suite) if the block takes longer than ``seconds``."""
+
+    def expired(signum: int, frame: object) -> None:
+        raise TimeoutError(f"still running after {seconds} s: it blocked")
+
+    previous = signal.signal(signal.SIGALRM, expired)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def robot_tt(*args: str, **kwargs: object) -> subprocess.Popen[str]:
+    """``python -m robot_tt ARGS`` in a session of its own (as a shell runs a job)."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "robot_tt", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        **kwargs,  # type: ignore[arg-type]
+    )
+
+
+def session_processes(session: int) -> list[int]:
+    """The live processes of a session (read from /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == session and fields[0] != "Z":
+            found.append(int(entry.name))
+    return found
+
+
+def wait_for_workers(proc: subprocess.Popen[str], count: int, timeout_s: float) -> None:
+    end = time.monotonic() + timeout_s
+    while len(session_processes(proc.pid)) < count + 1:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < end, "the workers never started"
+        time.sleep(0.1)
+
+
+def interrupt(proc: subprocess.Popen[str], times: int) -> tuple[float, str]:
+    """Ctrl-C ``times`` times at the terminal (SIGINT to the whole process group); the
+    seconds until the command exited after the first, and its stderr."""
+    start = time.monotonic()
+    for _ in range(times):
+        os.killpg(proc.pid, signal.SIGINT)
+        time.sleep(0.05)
+    try:
+        _, err = proc.communicate(timeout=5)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail("the command did not stop within 5 s of Ctrl-C")
+    return time.monotonic() - start, err
+
+
+def no_process_left(session: int) -> bool:
+    end = time.monotonic() + 2.0
+    while session_processes(session):
+        if time.monotonic() > end:
+            return False
+        time.sleep(0.05)
+    return True
+
+
+# --- 1. interrupts ------------------------------------------------------------------------
+
+
+def test_two_ctrl_c_stop_a_parallel_evaluate_with_no_worker_left() -> None:
+    proc = robot_tt("evaluate", "--points", "400", "--jobs", "2")
+    wait_for_workers(proc, 2, timeout_s=120)
+    time.sleep(1.0)  # the workers are playing points
+    seconds, err = interrupt(proc, times=2)
+    assert proc.returncode == 130 and seconds < 5
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("robot-tt evaluate: interrupted after ") and "of 400 points" in last
+    assert "Traceback" not in err
+    assert no_process_left(proc.pid)
+
+
+def test_no_worker_outlives_a_killed_parent() -> None:
+    proc = robot_tt("evaluate", "--points", "400", "--jobs", "2")
+    wait_for_workers(proc, 2, timeout_s=120)
+    os.kill(proc.pid, signal.SIGKILL)  # no chance to clean up
+    proc.communicate(timeout=5)
+    assert no_process_left(proc.pid)
+
+
+def test_ctrl_c_stops_the_experiment_and_writes_nothing(tmp_path: Path) -> None:
+    out = tmp_path / "experiment"
+    proc = robot_tt("demos", "--jobs", "2", "--out", str(out))
+    wait_for_workers(proc, 2, timeout_s=120)
+    seconds, err = interrupt(proc, times=1)
+    assert proc.returncode == 130 and seconds < 5
+    assert "interrupted after" in err and "nothing written" in err and "Traceback" not in err
+    assert not out.exists()
+    assert no_process_left(proc.pid)
+
+
+# --- 2. only regular files, of a capped size ----------------------------------------------
+
+
+@pytest.fixture
+def special_files(tmp_path: Path) -> dict[str, Path]:
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    zero = tmp_path / "zero.json"
+    zero.symlink_to("/dev/zero")
+    demos_fifo = tmp_path / "fifo_demos"
+    demos_fifo.mkdir()
+    os.mkfifo(demos_fifo / "strokes.csv")
+    demos_zero = tmp_path / "zero_demos"
+    demos_zero.mkdir()
+    (demos_zero / "strokes.csv").symlink_to("/dev/zero")
+    big = tmp_path / "big.json"
+    big.write_text(json.dumps(weight_doc(pad="x" * (2 << 20))))
+    return {
+        "fifo": fifo,
+        "zero": zero,
+        "demos_fifo": demos_fifo,
+        "demos_zero": demos_zero,
+        "big": big,
+    }
+
+
+@pytest.mark.parametrize(
+    ("args", "kinds"),
+    [
+        (("weights", "show", "{f}"), ("fifo", "zero", "big")),
+        (("match", "--weights", "{f}"), ("fifo", "zero")),
+        (
+            (
+                "learn",
+                "--demos",
+                "{f}",
+                "--expert",
+                "E",
+                "--method",
+                "mmg",
+                "--out",
+                "{tmp}/w.json",
+            ),
+            ("demos_fifo", "demos_zero"),
+        ),
+    ],
+)
+def test_a_fifo_or_a_device_is_refused_at_once(
+    special_files: dict[str, Path], tmp_path: Path, args: tuple[str, ...], kinds: tuple[str, ...]
+) -> None:
+    for kind in kinds:
+        argv = [a.format(f=special_files[kind], tmp=tmp_path) for a in args]
+        proc = robot_tt(*argv)
+        try:
+            out, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            pytest.fail(f"{kind}: robot-tt {' '.join(argv)} blocked")
+        assert proc.returncode in (1, 2) and one_line_error(err), (kind, err)
+        assert "MemoryError" not in err and out == ""
+
+
+# --- 3. atomic outputs, never over an input -----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from robot_tt.app.cli import main
+
+    folder = tmp_path_factory.mktemp("demos")
+    assert main(["synth-demos", "--out", str(folder), "--strokes", "600", "--seed", "4"]) == 0
+    return folder
+
+
+def learn_args(demos: Path, out: Path, method: str = "mmg") -> list[str]:
+    return [
+        "learn",
+        "--demos",
+        str(demos),
+        "--expert",
+        "Expert",
+        "--method",
+        method,
+        "--out",
+        str(out),
+    ]
+
+
+def test_a_learn_whose_write_fails_keeps_the_previous_weight_file(
+    demos: Path, tmp_path: Path
+) -> None:
+    import resource
+
+    out = tmp_path / "w.json"
+    out.write_text(json.dumps(weight_doc(method="previous")))
+    before = out.read_bytes()
+
+    def small_files() -> None:  # the disk "fills" after 300 bytes of any file
+        resource.setrlimit(resource.RLIMIT_FSIZE, (300, 300))
+
+    proc = robot_tt(*learn_args(demos, out), preexec_fn=small_files)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1 and one_line_error(err) and "cannot write" in err, err
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["w.json"]  # no partial file left
+
+
+def test_learn_refuses_to_write_over_its_own_input(run_cli, demos: Path) -> None:  # type: ignore[no-untyped-def]
+    data = demos / "strokes.csv"
+    before = data.read_bytes()
+    ran = run_cli(*learn_args(demos, data))
+    assert ran.status == 1 and one_line_error(ran.err) and "is one of the inputs" in ran.err
+    assert data.read_bytes() == before
+
+
+def test_weights_show_refuses_to_plot_over_the_weight_file(run_cli, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    f = tmp_path / "w.json"
+    f.write_text(json.dumps(weight_doc()))
+    ran = run_cli("weights", "show", str(f), "--plot", str(f))
+    assert ran.status == 1 and "is one of the inputs" in ran.err
+    assert json.loads(f.read_text())["weights"]
+
+
+# --- 4. whatever the loader accepts can be printed, and never drives the terminal ---------
+
+
+def test_metadata_with_a_lone_surrogate_or_escape_codes_is_printed_escaped(tmp_path: Path) -> None:
+    f = tmp_path / "w.json"
+    text = json.dumps(weight_doc(note="\ud800", evil="\x1b[2J\x1b]0;owned\x07", tab="a\tb"))
+    f.write_text(text)  # json.dumps escapes them: the file is valid ASCII JSON
+    proc = robot_tt("weights", "show", str(f), env={**os.environ, "PYTHONIOENCODING": "utf-8"})
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0 and "Traceback" not in err, err
+    assert "\x1b" not in out and "\x07" not in out and "\t" not in out
+    assert "note=\\ud800" in out and "evil=\\x1b[2J" in out
+
+
+# --- 5. absurd numbers --------------------------------------------------------------------
+
+
+def test_absurd_weights_and_demonstration_values_are_one_line_errors(
+    run_cli, demos: Path, tmp_path: Path
+) -> None:  # type: ignore[no-untyped-def]
+    f = tmp_path / "w.json"
+    doc = weight_doc()
+    doc["weights"]["smash"] = 1e308  # type: ignore[index]
+    f.write_text(json.dumps(doc))
+    for args in (("weights", "show", str(f)), ("match", "--weights", str(f))):
+        ran = run_cli(*args)
+        assert ran.status in (1, 2) and one_line_error(ran.err) and "beyond +-1e+06" in ran.err
+    rows = list(csv.reader((demos / "strokes.csv").open()))
+    for column, value, message in (
+        ("out_speed", "1e300", "out_speed must lie within [0, 40]"),
+        ("game", "-2", "game must lie from 0"),
+        ("target_x", "1e300", "target_x must lie within [-10, 10]"),
+    ):
+        bad = [list(r) for r in rows]
+        bad[3][rows[0].index(column)] = value
+        folder = tmp_path / column
+        folder.mkdir()
+        with (folder / "strokes.csv").open("w", newline="") as handle:
+            csv.writer(handle).writerows(bad)
+        ran = run_cli(*learn_args(folder, tmp_path / "out.json"))
+        assert ran.status == 1 and one_line_error(ran.err)
+        assert f"{folder / 'strokes.csv'}:4: {message}" in ran.err
+        assert not (tmp_path / "out.json").exists()
+
+
+# --- 6. learning that cannot learn --------------------------------------------------------
+
+
+def test_learning_from_the_expert_alone_fails_and_writes_nothing(
+    run_cli, demos: Path, tmp_path: Path
+) -> None:  # type: ignore[no-untyped-def]
+    rows = list(csv.reader((demos / "strokes.csv").open()))
+    only = tmp_path / "only_expert"
+    only.mkdir()
+    with (only / "strokes.csv").open("w", newline="") as handle:
+        csv.writer(handle).writerows([rows[0], *(r for r in rows[1:] if r[0] == "Expert")])
+    for method in ("mmg", "mms", "re"):
+        out = tmp_path / f"{method}.json"
+        ran = run_cli(*learn_args(only, out, method))
+        assert ran.status == 1 and one_line_error(ran.err), ran.err
+        assert "nothing to contrast the expert with" in ran.err and ran.out == ""
+        assert not out.exists()
+
+
+def test_re_does_not_depend_on_the_order_of_the_rows(run_cli, demos: Path, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    rows = list(csv.reader((demos / "strokes.csv").open()))
+    body = rows[1:]
+    random.Random(7).shuffle(body)
+    shuffled = tmp_path / "shuffled"
+    shuffled.mkdir()
+    with (shuffled / "strokes.csv").open("w", newline="") as handle:
+        csv.writer(handle).writerows([rows[0], *body])
+    learned = []
+    for folder in (demos, shuffled):
+        out = tmp_path / f"{folder.name}.json"
+        assert run_cli(*learn_args(folder, out, "re")).status == 0
+        doc = json.loads(out.read_text())
+        meta = {k: v for k, v in doc["metadata"].items() if k not in ("data", "seconds")}
+        learned.append((doc["weights"], meta))
+    assert learned[0] == learned[1]
+
+
+# --- 7. the small ones --------------------------------------------------------------------
+
+
+def test_a_bad_weight_file_is_refused_before_the_simulator_loads(tmp_path: Path) -> None:
+    probe = (
+        "import sys; from robot_tt.app.cli import main; "
+        f"status = main(['match', '--weights', {str(tmp_path / 'missing.json')!r}]); "
+        "print(status, [m for m in ('mujoco', 'pinocchio', 'sim.scenario') if m in sys.modules])"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert done.stdout.split(maxsplit=1) == ["2", "[]\n"], done
+
+
+# --- no traceback, whatever the file ------------------------------------------------------
+
+
+BAD_FILES = {
+    "missing": None,
+    "folder": "dir",
+    "empty": b"",
+    "garbage": bytes(range(256)) * 4,
+    "not_json": b"{",
+    "huge_number": b'{"weights": {"elbow": 1' + b"0" * 5000 + b"}}",
+    "deep": b"[" * 100000,
+    "csv_header_only": b"subject,condition\n",
+    "fifo": "fifo",
+    "zero": "zero",
+}
+
+FILE_COMMANDS = (
+    ("weights", "show", "{f}"),
+    ("learn", "--demos", "{f}", "--expert", "E", "--method", "re", "--out", "{tmp}/w.json"),
+    ("loso", "--demos", "{f}", "--expert", "E"),
+    ("match", "--weights", "{f}"),
+    ("rally", "--weights", "{f}"),
+    ("drill", "--weights", "{f}"),
+    ("drill", "--balls-file", "{f}"),
+    ("evaluate", "--weights", "{f}"),
+)
+
+
+def make_bad_file(tmp_path: Path, kind: str) -> Path:
+    path = tmp_path / f"bad_{kind}.json"
+    content = BAD_FILES[kind]
+    if content == "dir":
+        path.mkdir()
+    elif content == "fifo":
+        os.mkfifo(path)
+    elif content == "zero":
+        path.symlink_to("/dev/zero")
+    elif isinstance(content, bytes):
+        path.write_bytes(content)
+    return path
+
+
+@pytest.mark.parametrize("args", FILE_COMMANDS, ids=lambda a: "-".join(a[:2]))
+def test_no_bad_file_gets_a_traceback_from_any_command(
+    run_cli, tmp_path: Path, args: tuple[str, ...]
+) -> None:  # type: ignore[no-untyped-def]
+    for kind in BAD_FILES:
+        f = make_bad_file(tmp_path, kind)
+        argv = [a.format(f=f, tmp=tmp_path) for a in args]
+        with deadline(60):
+            ran = run_cli(*argv)
+        assert ran.status in (1, 2), (kind, ran)
+        assert ran.out == "" and one_line_error(ran.err), (kind, ran.err)
+        assert not (tmp_path / "w.json").exists()
