@@ -147,7 +147,8 @@ class Rally:
 
 
 def rallies_of(demos: Demonstrations) -> list[Rally]:
-    """Group strokes into rallies (by subject, condition, game and rally), in file order."""
+    """Group strokes into rallies (by subject, condition, game and rally), in the order of
+    those keys, so what is learned from them never depends on the order of the rows."""
     f = features(demos.states, demos.actions)
     vectors = demos.states.vector()
     keys = list(zip(demos.subject, demos.condition, demos.game, demos.rally, strict=True))
@@ -155,7 +156,10 @@ def rallies_of(demos: Demonstrations) -> list[Rally]:
     for i, key in enumerate(keys):
         groups.setdefault(key, []).append(i)
     out = []
-    for (subject, condition, game, _), rows in groups.items():
+    ordered = sorted(
+        groups.items(), key=lambda kv: (kv[0][0], CONDITIONS.index(kv[0][1]), *kv[0][2:])
+    )
+    for (subject, condition, game, _), rows in ordered:
         idx = np.array(sorted(rows, key=lambda i: demos.stroke[i]))
         won = bool(demos.won[idx[0]])
         out.append(

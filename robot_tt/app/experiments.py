@@ -20,10 +20,11 @@ from robot_tt.app.options import (
     add_opponent,
     add_seed,
     add_weights,
+    check_output_folder,
     int_at_least,
     weights_arg,
 )
-from robot_tt.app.output import emit, heat_map_lines
+from robot_tt.app.output import emit, heat_map_lines, plain
 
 if TYPE_CHECKING:
     from sim.bench import BenchReport
@@ -85,12 +86,15 @@ class EvaluationReport:
 def run_evaluate(args: argparse.Namespace) -> int:
     import time
 
-    from robot_tt.app.plots import plot_evaluation
-    from sim.evaluate import evaluate
     from strategy.weights import DEFAULT
 
     specs = args.weights or [DEFAULT]
     labels = [weights_arg(w, DEFAULT).name for w in specs]  # every file is checked before any point
+    check_output_folder(args.plot, "--plot")
+
+    from robot_tt.app.plots import plot_evaluation
+    from sim.evaluate import evaluate
+
     tty = sys.stderr.isatty()
     total = len(specs) * args.points
     step = max(1, total // 10)
@@ -132,7 +136,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         print(json.dumps(report.to_list()))
         return 0
     for line in report.lines():
-        print(line)
+        print(plain(line))
     return 0
 
 

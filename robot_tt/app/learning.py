@@ -23,6 +23,8 @@ from robot_tt.app.options import (
     add_mms_norm,
     add_points_to_win,
     add_seed,
+    check_output_file,
+    check_output_folder,
     int_at_least,
     positive_float,
 )
@@ -53,6 +55,7 @@ def run_learn(args: argparse.Namespace) -> int:
     from strategy.irl import learn
     from strategy.weights import RewardWeights
 
+    check_output_file(args.out, "--out")
     refuse_overwriting(args.out, inputs_of(args.demos), "--out")
     rallies = _load_rallies(args.demos)
     start = time.perf_counter()
@@ -79,7 +82,7 @@ def run_learn(args: argparse.Namespace) -> int:
     strokes = sum(r.strokes for r in rallies)
     print(
         f"learned {args.method.upper()} weights from {strokes} strokes "
-        f"({metadata['expert_rallies']} expert rallies) in {seconds:.3f} s -> {out}"
+        f"({metadata['expert_rallies']} expert rallies) in {seconds:.3f} s -> {plain(out)}"
     )
     top = sorted(
         zip(FEATURE_NAMES, weights.normalised().vector, strict=True), key=lambda t: -abs(t[1])
@@ -161,6 +164,7 @@ def run_weights_show(args: argparse.Namespace) -> int:
     from robot_tt.core.files import refuse_overwriting
     from strategy.weights import SHIPPED, resolve_weights, shipped_path
 
+    check_output_file(args.plot, "--plot")
     weights, name = resolve_weights(args.file)
     if args.plot:
         refuse_overwriting(args.plot, [shipped_path(name) if name in SHIPPED else name], "--plot")
@@ -186,6 +190,7 @@ def run_synth_demos(args: argparse.Namespace) -> int:
     from strategy.demos import write_demonstrations
     from strategy.synthetic import paper_like_players, synthesise
 
+    check_output_folder(args.out, "--out")
     rng = np.random.default_rng(args.seed)
     players, expert = paper_like_players(rng)
     per_game = max(1, round(args.strokes / (len(players) * 3)))
@@ -197,7 +202,8 @@ def run_synth_demos(args: argparse.Namespace) -> int:
     with atomic_output(Path(args.out) / "truth.json", "w", encoding="utf-8") as handle:
         handle.write(json.dumps(truth, indent=2) + "\n")
     print(
-        f"wrote {len(demos)} strokes of {len(players)} synthetic players to {file} (+ truth.json)"
+        f"wrote {len(demos)} strokes of {len(players)} synthetic players to {plain(file)} "
+        "(+ truth.json)"
     )
     return 0
 
@@ -213,6 +219,7 @@ def run_demos(args: argparse.Namespace) -> int:
         write_experiment,
     )
 
+    check_output_folder(args.out, "--out")
     config = ExperimentConfig(
         games=args.games, points_per_game=args.points, cooperative_s=args.cooperative_s
     )
@@ -254,7 +261,7 @@ def run_demos(args: argparse.Namespace) -> int:
         table.setdefault(r.subject, {})[r.condition] = f"{r.points_subject}:{r.points_opponent}"
     for name, row in table.items():
         print(f"{name:<36}{row.get('nice', '-'):>10}{row.get('competitive', '-'):>13}")
-    print(f"wrote {args.out}/strokes.csv, scores.json, truth.json in {elapsed:.0f} s")
+    print(f"wrote {plain(args.out)}/strokes.csv, scores.json, truth.json in {elapsed:.0f} s")
     return 0
 
 

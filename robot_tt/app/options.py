@@ -192,17 +192,41 @@ def weights_arg(text: str | None, default: str | None = None) -> ChosenWeights:
     return ChosenWeights(weights, name)
 
 
-def check_video(path: str | None) -> None:
-    """A ``--video`` name must end in .mp4, in a folder that exists, and not name a folder
-    or a special file (checked before anything is played)."""
+def check_output_file(path: str | None, option: str) -> None:
+    """An output file's folder must exist, and the path must not name a folder or a
+    special file (checked before anything is computed)."""
     if not path:
         return
     from pathlib import Path
 
-    if not path.lower().endswith(".mp4"):
-        raise UsageError(f"--video writes an MP4 file: give a name ending in .mp4, not {path!r}")
     out = Path(path)
     if not out.parent.is_dir():
-        raise UsageError(f"--video {path}: no folder {str(out.parent)!r} to write it in")
+        raise UsageError(f"{option} {path}: no folder {str(out.parent)!r} to write it in")
     if out.exists() and not out.is_file():
-        raise UsageError(f"--video {path}: not a regular file")
+        raise UsageError(f"{option} {path}: not a regular file")
+
+
+def check_output_folder(path: str | None, option: str) -> None:
+    """An output folder must be a folder or be creatable (its nearest existing parent a
+    writable folder), checked before anything is computed; nothing is created here."""
+    if not path:
+        return
+    import os
+    from pathlib import Path
+
+    out = Path(path).absolute()
+    if out.exists():
+        if not out.is_dir():
+            raise UsageError(f"{option} {path}: not a folder")
+        return
+    parent = next(p for p in out.parents if p.exists())
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"{option} {path}: cannot create it in {str(parent)!r}")
+
+
+def check_video(path: str | None) -> None:
+    """A ``--video`` name must end in .mp4, in a folder that exists, and not name a folder
+    or a special file (checked before anything is played)."""
+    if path and not path.lower().endswith(".mp4"):
+        raise UsageError(f"--video writes an MP4 file: give a name ending in .mp4, not {path!r}")
+    check_output_file(path, "--video")

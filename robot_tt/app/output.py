@@ -36,7 +36,7 @@ def emit(report: Report, as_json: bool) -> int:
         print(json.dumps(report.to_dict()))
     else:
         for line in report.lines():
-            print(line)
+            print(plain(line))  # names and paths the user gave are printed escaped
     return 0
 
 

@@ -272,14 +272,14 @@ def test_weights_show_refuses_to_plot_over_the_weight_file(run_cli, tmp_path: Pa
 
 
 def test_metadata_with_a_lone_surrogate_or_escape_codes_is_printed_escaped(tmp_path: Path) -> None:
-    f = tmp_path / "w.json"
+    f = tmp_path / "w\x1b[31m.json"  # the file's name too
     text = json.dumps(weight_doc(note="\ud800", evil="\x1b[2J\x1b]0;owned\x07", tab="a\tb"))
     f.write_text(text)  # json.dumps escapes them: the file is valid ASCII JSON
     proc = robot_tt("weights", "show", str(f), env={**os.environ, "PYTHONIOENCODING": "utf-8"})
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0 and "Traceback" not in err, err
     assert "\x1b" not in out and "\x07" not in out and "\t" not in out
-    assert "note=\\ud800" in out and "evil=\\x1b[2J" in out
+    assert "note=\\ud800" in out and "evil=\\x1b[2J" in out and "w\\x1b[31m.json" in out
 
 
 # --- 5. absurd numbers --------------------------------------------------------------------
@@ -361,6 +361,44 @@ def test_a_bad_weight_file_is_refused_before_the_simulator_loads(tmp_path: Path)
     )
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
     assert done.stdout.split(maxsplit=1) == ["2", "[]\n"], done
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        (
+            "learn",
+            "--demos",
+            "{demos}",
+            "--expert",
+            "Expert",
+            "--method",
+            "re",
+            "--out",
+            "{tmp}/no/w.json",
+        ),
+        ("learn", "--demos", "{demos}", "--expert", "Expert", "--method", "re", "--out", "{tmp}"),
+        ("demos", "--out", "{file}"),
+        ("synth-demos", "--out", "{file}"),
+        ("evaluate", "--plot", "{file}"),
+        ("match", "--video", "{tmp}/no/m.mp4"),
+        ("weights", "show", "mms", "--plot", "{tmp}"),
+    ],
+)
+def test_an_output_that_cannot_be_written_is_refused_before_any_work(
+    run_cli, demos: Path, tmp_path: Path, args: tuple[str, ...]
+) -> None:  # type: ignore[no-untyped-def]
+    file = tmp_path / "a_file"
+    file.write_text("keep")
+    argv = [a.format(demos=demos, tmp=tmp_path, file=file) for a in args]
+    ran = run_cli(*argv)
+    assert ran.status == 2 and one_line_error(ran.err), ran.err
+    assert file.read_text() == "keep" and sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
+def test_weights_show_reads_the_shipped_names(run_cli) -> None:  # type: ignore[no-untyped-def]
+    ran = run_cli("weights", "show", "mms")
+    assert ran.status == 0 and ran.out.startswith("mms  (metadata: method=mms")
 
 
 # --- no traceback, whatever the file ------------------------------------------------------
