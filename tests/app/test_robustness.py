@@ -4,6 +4,7 @@ absurd passes, and no input ever gets a traceback."""
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import csv
 import json
@@ -455,3 +456,51 @@ def test_no_bad_file_gets_a_traceback_from_any_command(
         assert ran.status in (1, 2), (kind, ran)
         assert ran.out == "" and one_line_error(ran.err), (kind, ran.err)
         assert not (tmp_path / "w.json").exists()
+
+
+def _commands() -> list[tuple[tuple[str, ...], argparse.ArgumentParser]]:
+    """Every (sub-)command's words and parser, from the root parser itself."""
+    from robot_tt.app.cli import build_parser
+
+    found = []
+
+    def walk(words: tuple[str, ...], parser: argparse.ArgumentParser) -> None:
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        if not subs:
+            found.append((words, parser))
+        for action in subs:
+            for name, child in action.choices.items():
+                walk((*words, name), child)
+
+    walk((), build_parser())
+    return found
+
+
+BAD_VALUES = ("", "-1", "nan", "1e999", "9" * 5000, "\x1b[2J", "\ud800", "0x10")
+
+
+def _bad_argument_lists() -> list[tuple[str, ...]]:
+    out = []
+    for words, parser in _commands():
+        out.append((*words, "--no-such-option"))
+        for action in parser._actions:
+            option = next((o for o in action.option_strings if o.startswith("--")), None)
+            if option is None or action.nargs == 0:
+                continue
+            if action.type is not None:
+                out.extend((*words, option, v) for v in BAD_VALUES)
+            elif action.choices is not None:
+                out.extend((*words, option, v) for v in ("bogus", "\x1b[2J"))
+    return out
+
+
+BAD_ARGUMENTS = _bad_argument_lists()
+
+
+def test_every_command_gets_one_line_for_every_bad_argument(run_cli) -> None:  # type: ignore[no-untyped-def]
+    assert len(BAD_ARGUMENTS) > 100  # every command, every typed option, several values
+    for argv in BAD_ARGUMENTS:
+        with deadline(30):
+            ran = run_cli(*argv)
+        assert ran.status == 2 and ran.out == "", argv
+        assert one_line_error(ran.err) and "\x1b" not in ran.err, (argv, ran.err)
