@@ -19,9 +19,11 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import TypeVar
@@ -33,34 +35,41 @@ _STOP_GRACE_S = 0.5
 """How long a stopped worker gets to exit on SIGTERM before it is killed."""
 
 
-def _die_with_parent() -> None:
-    """Ask Linux to send this process SIGTERM when its parent exits (no-op elsewhere)."""
-    if not sys.platform.startswith("linux"):
-        return
-    with contextlib.suppress(OSError, AttributeError):
-        import ctypes
+def _die_with_parent(parent_pid: int) -> None:
+    """Ask Linux to send this process SIGTERM when its parent exits (no-op elsewhere);
+    if the parent died before the request was made, exit now."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            import ctypes
 
-        pr_set_pdeathsig = 1
-        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+            pr_set_pdeathsig = 1
+            ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+    if os.getppid() != parent_pid:  # orphaned while starting: nobody waits for results
+        os._exit(1)
 
 
-def _worker_start() -> None:
+def _worker_start(parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what Ctrl-C stops
-    _die_with_parent()
+    _die_with_parent(parent_pid)
 
 
 def stop_workers() -> None:
-    """Stop every live worker process of this process: SIGTERM, then SIGKILL."""
+    """Stop the live worker processes of this process (the pool's: nothing else here
+    starts ``multiprocessing`` children): SIGTERM, then SIGKILL once a shared grace
+    period is over, so many workers take no longer than one."""
     children = multiprocessing.active_children()
     for child in children:
         with contextlib.suppress(OSError, ValueError):
             child.terminate()
+    deadline = time.monotonic() + _STOP_GRACE_S
     for child in children:
-        child.join(_STOP_GRACE_S)
+        child.join(max(0.0, deadline - time.monotonic()))
+    for child in children:
         if child.is_alive():
             with contextlib.suppress(OSError, ValueError):
                 child.kill()
-            child.join(_STOP_GRACE_S)
+    for child in children:
+        child.join(_STOP_GRACE_S)
 
 
 @contextlib.contextmanager
@@ -97,7 +106,12 @@ def ordered_map(
                 on_result(i, results[-1])
         return results
     context = multiprocessing.get_context(start_method)
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_start)
+    pool = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=context,
+        initializer=_worker_start,
+        initargs=(os.getpid(),),
+    )
     try:
         # Every worker starts inside map (it submits all the tasks at once); ignoring
         # SIGINT meanwhile makes them inherit the ignoring from their first instruction,

@@ -97,7 +97,11 @@ class VideoWriter:
             self._pending = PendingFile(self.path)  # renamed into place by close()
         except FileError as exc:
             raise SimError(str(exc)) from None
-        self._snap = Snapshotter(world, width_px, height_px, camera)
+        try:
+            self._snap = Snapshotter(world, width_px, height_px, camera)
+        except BaseException:  # no OpenGL, or interrupted: no temporary file left
+            self._pending.discard()
+            raise
         self._period = 1.0 / fps
         self._next = world.time_s
         self.frames = 0
@@ -111,10 +115,12 @@ class VideoWriter:
                 output_params=["-f", "mp4"],
             )
             self._writer.send(None)  # start ffmpeg
-        except (OSError, RuntimeError) as exc:
+        except BaseException as exc:
             self._snap.close()
             self._pending.discard()
-            raise SimError(f"cannot write the video {self.path}: {exc}") from exc
+            if isinstance(exc, OSError | RuntimeError):
+                raise SimError(f"cannot write the video {self.path}: {exc}") from exc
+            raise
 
     def maybe_capture(self) -> None:
         """Render a frame if one is due."""
@@ -144,10 +150,12 @@ class VideoWriter:
 
     def abort(self) -> None:
         """Stop without a file (an interrupted or failed run): the target is untouched."""
-        with contextlib.suppress(Exception):
-            self._writer.close()
-        self._pending.discard()
-        self._snap.close()
+        try:
+            with contextlib.suppress(Exception):
+                self._writer.close()
+        finally:
+            self._pending.discard()
+            self._snap.close()
 
 
 class LiveViewer:

@@ -146,6 +146,14 @@ class Rally:
         return int(self.state_vectors.shape[0])
 
 
+def stroke_key(
+    subject: str, condition: str, game: int, rally: int, stroke: int = 0
+) -> tuple[str, int, int, int, int]:
+    """The order of strokes and rallies everywhere (subject, condition as in
+    :data:`CONDITIONS`, game, rally, stroke): learning never sees the rows' order."""
+    return (str(subject), CONDITIONS.index(str(condition)), int(game), int(rally), int(stroke))
+
+
 def rallies_of(demos: Demonstrations) -> list[Rally]:
     """Group strokes into rallies (by subject, condition, game and rally), in the order of
     those keys, so what is learned from them never depends on the order of the rows."""
@@ -156,10 +164,9 @@ def rallies_of(demos: Demonstrations) -> list[Rally]:
     for i, key in enumerate(keys):
         groups.setdefault(key, []).append(i)
     out = []
-    ordered = sorted(
-        groups.items(), key=lambda kv: (kv[0][0], CONDITIONS.index(kv[0][1]), *kv[0][2:])
-    )
-    for (subject, condition, game, _), rows in ordered:
+    for (subject, condition, game, _), rows in sorted(
+        groups.items(), key=lambda g: stroke_key(*g[0])
+    ):
         idx = np.array(sorted(rows, key=lambda i: demos.stroke[i]))
         won = bool(demos.won[idx[0]])
         out.append(
@@ -322,12 +329,8 @@ def _assemble(rows: list[dict[str, object]]) -> Demonstrations:
     )
     order = sorted(
         range(len(rows)),
-        key=lambda i: (
-            rows[i]["subject"],
-            CONDITIONS.index(str(rows[i]["condition"])),
-            rows[i]["game"],
-            rows[i]["rally"],
-            rows[i]["stroke"],
+        key=lambda i: stroke_key(
+            *(rows[i][k] for k in ("subject", "condition", "game", "rally", "stroke"))  # type: ignore[arg-type]
         ),
     )
     idx = np.array(order)

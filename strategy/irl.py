@@ -336,6 +336,11 @@ def relative_entropy(
     return relative_entropy_fit(expert, nonexpert, l1, tol, max_iter).weights
 
 
+CONTRAST_TOLERANCE = 1e-9
+"""Relative to the feature counts' scale: an expert whose mean feature counts are the
+others' to within this cannot be told apart (:func:`learn` refuses)."""
+
+
 def learn(
     rallies: Sequence[Rally],
     expert: str,
@@ -350,12 +355,26 @@ def learn(
     For RE, ``l1=None`` takes 0.01 or, if the expert's feature counts lie
     outside what the non-expert rallies can mix (the objective would then
     grow without bound), 1.5 times the smallest L1 weight that bounds it.
+
+    Raises:
+        IRLError: when nothing can be learned: no rallies of a subject other than
+            the expert, mean feature counts that do not tell the expert apart,
+            an RE objective without a maximum (it grows along some feature), or
+            weights that are all zero.
     """
     split = split_expert(rallies, expert)
     if all(r.subject == expert for r in split.nonexpert):
         raise IRLError(
             f"nothing to contrast the expert with: no rallies of a subject other than "
             f"{expert!r} (the methods learn what the expert does that others do not)"
+        )
+    f_expert, f_others = feature_counts(split.expert), feature_counts(split.nonexpert)
+    gap = float(np.abs(f_expert.mean(axis=0) - f_others.mean(axis=0)).max())
+    scale = max(1.0, float(np.abs(f_expert).max()), float(np.abs(f_others).max()))
+    if gap <= CONTRAST_TOLERANCE * scale:
+        raise IRLError(
+            "nothing tells the expert apart: its mean feature counts equal the others' "
+            f"(to {gap:.1e}); what is learned would be rounding noise"
         )
     if method == "mmg":
         w = mmg(split.expert, split.nonexpert)
@@ -366,6 +385,13 @@ def learn(
         if l1 is None:
             l1 = default_l1(l1_min)
         fit = relative_entropy_fit(split.expert, split.nonexpert, l1=l1)
+        if fit.unbounded:  # the objective grows without bound: there is no maximum
+            named = ", ".join(fit.unbounded[:3])
+            more = f" and {len(fit.unbounded) - 3} more" if len(fit.unbounded) > 3 else ""
+            raise IRLError(
+                f"RE has no maximum to make progress to: its objective still grows after "
+                f"{fit.iterations} steps along {named}{more} (raise l1 or add data)"
+            )
         w = fit.weights
     else:
         raise IRLError(f"unknown method {method!r} (expected one of {', '.join(METHODS)})")

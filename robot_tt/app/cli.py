@@ -18,6 +18,7 @@ import signal
 import sys
 import threading
 from collections.abc import Sequence
+from typing import Any
 
 from robot_tt import RobotTTError, __version__
 from robot_tt.app import experiments, learning, physics, play
@@ -56,6 +57,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if reconfigure is not None:
             reconfigure(errors="backslashreplace")
     name = "robot-tt"
+    previous = _stop_on_first_interrupt()
+    interrupted = False
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
@@ -73,13 +76,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except KeyboardInterrupt as exc:
-        # The command is over: a further Ctrl-C must not turn the exit into a traceback
-        # (the workers of a parallel command are already stopped; see sim.parallel).
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-        how_far = f" {exc}" if str(exc) else ""
+        # Further Ctrl-C are ignored from the first on (see _stop_on_first_interrupt): the
+        # command is over, and nothing may turn its exit into a traceback.
+        interrupted = True
+        how_far = f" {plain(exc)}" if str(exc) else ""
         print(f"{name}: interrupted{how_far}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        if previous is not None and not interrupted:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _stop_on_first_interrupt() -> Any:
+    """Make the first Ctrl-C raise KeyboardInterrupt and ignore every later one, so the
+    clean-up on the way out (stopping workers, removing temporary files, the last line)
+    is never cut short; the handler it replaced (None off the main thread)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def first(signum: int, frame: object) -> None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        raise KeyboardInterrupt
+
+    return signal.signal(signal.SIGINT, first)
 
 
 if __name__ == "__main__":

@@ -41,7 +41,6 @@ class EvaluationReport:
         seed, opponent, points, jobs: How they were played.
         results: One per weight file, in the order given.
         wall_s: Wall time, s.
-        written: The plots written.
     """
 
     seed: int
@@ -50,7 +49,6 @@ class EvaluationReport:
     jobs: int
     results: tuple[WeightsEvaluation, ...]
     wall_s: float
-    written: tuple[str, ...] = ()
 
     def to_list(self) -> list[dict[str, object]]:
         """The ``robot-tt evaluate --json`` list (one object per weight file)."""
@@ -79,8 +77,6 @@ class EvaluationReport:
                     f"(McNemar p = {d.mcnemar_p:.2g})"
                 )
             yield from heat_map_lines(r.heat_map, "    ")
-        for path in self.written:
-            yield f"  wrote {path}"
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
@@ -122,7 +118,6 @@ def run_evaluate(args: argparse.Namespace) -> int:
     if tty:
         print(file=sys.stderr)
     wall = time.perf_counter() - start
-    written = plot_evaluation(results, args.plot) if args.plot else []
     report = EvaluationReport(
         seed=args.seed,
         opponent=args.opponent,
@@ -130,13 +125,17 @@ def run_evaluate(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         results=tuple(results),
         wall_s=wall,
-        written=tuple(str(p) for p in written),
     )
     if args.json:
-        print(json.dumps(report.to_list()))
-        return 0
-    for line in report.lines():
-        print(plain(line))
+        print(json.dumps(report.to_list()), flush=True)
+    else:
+        for line in report.lines():
+            print(plain(line))
+        sys.stdout.flush()
+    # The results are out before the plots are drawn: a failed plot loses no point.
+    for path in plot_evaluation(results, args.plot) if args.plot else []:
+        if not args.json:
+            print(f"  wrote {plain(path)}")
     return 0
 
 

@@ -70,13 +70,8 @@ def run_learn(args: argparse.Namespace) -> int:
     out = RewardWeights(weights.vector, MappingProxyType(metadata)).save(args.out)
     if metadata.get("converged") is False:
         print(
-            f"robot-tt learn: warning: RE did not converge in {metadata.get('iterations')} steps"
-            + (
-                f"; unbounded along {metadata['unbounded_features']}"
-                if metadata.get("unbounded_features")
-                else ""
-            )
-            + " (the expert's feature counts lie outside the non-experts'; raise l1 or add data)",
+            f"robot-tt learn: warning: RE's solver stopped after {metadata.get('iterations')} "
+            "steps short of its tolerance (the weights are written; see metadata 'converged')",
             file=sys.stderr,
         )
     strokes = sum(r.strokes for r in rallies)

@@ -197,6 +197,7 @@ def check_output_file(path: str | None, option: str) -> None:
     special file (checked before anything is computed)."""
     if not path:
         return
+    import os
     from pathlib import Path
 
     out = Path(path)
@@ -204,6 +205,8 @@ def check_output_file(path: str | None, option: str) -> None:
         raise UsageError(f"{option} {path}: no folder {str(out.parent)!r} to write it in")
     if out.exists() and not out.is_file():
         raise UsageError(f"{option} {path}: not a regular file")
+    if not os.access(out.parent, os.W_OK | os.X_OK):
+        raise UsageError(f"{option} {path}: cannot write into {str(out.parent)!r}")
 
 
 def check_output_folder(path: str | None, option: str) -> None:
@@ -218,6 +221,8 @@ def check_output_folder(path: str | None, option: str) -> None:
     if out.exists():
         if not out.is_dir():
             raise UsageError(f"{option} {path}: not a folder")
+        if not os.access(out, os.W_OK | os.X_OK):
+            raise UsageError(f"{option} {path}: cannot write into it")
         return
     parent = next(p for p in out.parents if p.exists())
     if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):

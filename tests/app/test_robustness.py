@@ -9,7 +9,6 @@ import contextlib
 import csv
 import json
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -64,24 +63,29 @@ def robot_tt(*args: str, **kwargs: object) -> subprocess.Popen[str]:
     )
 
 
-def session_processes(session: int) -> list[int]:
-    """The live processes of a session (read from /proc)."""
+def session_processes(session: int, workers_only: bool = False) -> list[int]:
+    """The live processes of a session (read from /proc); ``workers_only`` leaves out
+    the command itself and multiprocessing's resource tracker."""
     found = []
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
         try:
             fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            command = (entry / "cmdline").read_bytes()
         except OSError:
             continue
-        if int(fields[3]) == session and fields[0] != "Z":
-            found.append(int(entry.name))
+        if int(fields[3]) != session or fields[0] == "Z":
+            continue
+        if workers_only and (int(entry.name) == session or b"resource_tracker" in command):
+            continue
+        found.append(int(entry.name))
     return found
 
 
 def wait_for_workers(proc: subprocess.Popen[str], count: int, timeout_s: float) -> None:
     end = time.monotonic() + timeout_s
-    while len(session_processes(proc.pid)) < count + 1:
+    while len(session_processes(proc.pid, workers_only=True)) < count:
         assert proc.poll() is None, proc.communicate()
         assert time.monotonic() < end, "the workers never started"
         time.sleep(0.1)
@@ -120,7 +124,7 @@ def test_two_ctrl_c_stop_a_parallel_evaluate_with_no_worker_left() -> None:
     wait_for_workers(proc, 2, timeout_s=120)
     time.sleep(1.0)  # the workers are playing points
     seconds, err = interrupt(proc, times=2)
-    assert proc.returncode == 130 and seconds < 5
+    assert proc.returncode == 130 and seconds < 2
     last = err.strip().splitlines()[-1]
     assert last.startswith("robot-tt evaluate: interrupted after ") and "of 400 points" in last
     assert "Traceback" not in err
@@ -140,7 +144,7 @@ def test_ctrl_c_stops_the_experiment_and_writes_nothing(tmp_path: Path) -> None:
     proc = robot_tt("demos", "--jobs", "2", "--out", str(out))
     wait_for_workers(proc, 2, timeout_s=120)
     seconds, err = interrupt(proc, times=1)
-    assert proc.returncode == 130 and seconds < 5
+    assert proc.returncode == 130 and seconds < 2
     assert "interrupted after" in err and "nothing written" in err and "Traceback" not in err
     assert not out.exists()
     assert no_process_left(proc.pid)
@@ -333,22 +337,22 @@ def test_learning_from_the_expert_alone_fails_and_writes_nothing(
         assert not out.exists()
 
 
-def test_re_does_not_depend_on_the_order_of_the_rows(run_cli, demos: Path, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_learning_from_a_twin_of_the_expert_fails_and_writes_nothing(
+    run_cli, demos: Path, tmp_path: Path
+) -> None:  # type: ignore[no-untyped-def]
+    # A second subject that played exactly the expert's rallies: nothing tells them
+    # apart, and MMS would otherwise scale rounding noise up to unit-norm weights.
     rows = list(csv.reader((demos / "strokes.csv").open()))
-    body = rows[1:]
-    random.Random(7).shuffle(body)
-    shuffled = tmp_path / "shuffled"
-    shuffled.mkdir()
-    with (shuffled / "strokes.csv").open("w", newline="") as handle:
-        csv.writer(handle).writerows([rows[0], *body])
-    learned = []
-    for folder in (demos, shuffled):
-        out = tmp_path / f"{folder.name}.json"
-        assert run_cli(*learn_args(folder, out, "re")).status == 0
-        doc = json.loads(out.read_text())
-        meta = {k: v for k, v in doc["metadata"].items() if k not in ("data", "seconds")}
-        learned.append((doc["weights"], meta))
-    assert learned[0] == learned[1]
+    twin = tmp_path / "twin"
+    twin.mkdir()
+    expert = [r for r in rows[1:] if r[0] == "Expert" and r[1] == "competitive"]
+    with (twin / "strokes.csv").open("w", newline="") as handle:
+        csv.writer(handle).writerows([rows[0], *expert, *(["Twin", *r[1:]] for r in expert)])
+    for method in ("mmg", "mms", "re"):
+        out = tmp_path / f"{method}.json"
+        ran = run_cli(*learn_args(twin, out, method))
+        assert ran.status == 1 and "nothing tells the expert apart" in ran.err, ran.err
+        assert not out.exists()
 
 
 # --- 7. the small ones --------------------------------------------------------------------

@@ -58,6 +58,29 @@ def test_an_output_replaces_the_old_file_only_once_complete(tmp_path: Path) -> N
     assert oct(out.stat().st_mode & 0o777) == oct(0o666 & ~_umask())
 
 
+def test_a_replaced_file_keeps_its_mode_and_a_link_is_written_through(tmp_path: Path) -> None:
+    private = tmp_path / "private.json"
+    private.write_text("old")
+    private.chmod(0o600)
+    with atomic_output(private) as handle:
+        handle.write("new")
+    assert private.read_text() == "new" and private.stat().st_mode & 0o777 == 0o600
+    real = tmp_path / "real.json"
+    real.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(real)
+    with atomic_output(link) as handle:
+        handle.write("through")
+    assert link.is_symlink() and real.read_text() == "through"
+
+
+def test_a_long_name_still_gets_a_temporary_file(tmp_path: Path) -> None:
+    out = tmp_path / ("w" * 250 + ".json")
+    with atomic_output(out) as handle:
+        handle.write("x")
+    assert out.read_text() == "x" and len(list(tmp_path.iterdir())) == 1
+
+
 def test_a_pending_file_keeps_the_suffix_and_is_discarded_on_error(tmp_path: Path) -> None:
     target = tmp_path / "film.mp4"
     pending = PendingFile(target)
@@ -78,6 +101,9 @@ def test_an_output_may_not_replace_an_input(tmp_path: Path) -> None:
         with pytest.raises(FileError, match="is one of the inputs"):
             refuse_overwriting(out, [data], "--out")
     refuse_overwriting(tmp_path / "w.json", [data], "--out")
+    loop = tmp_path / "loop"
+    loop.symlink_to(loop)
+    refuse_overwriting(loop, [data], "--out")  # a link loop is not an input: no error
 
 
 def test_long_values_are_cut_in_messages() -> None:

@@ -233,3 +233,7 @@ def test_re_stays_bounded_when_the_expert_does_what_nobody_else_does() -> None:
     assert not np.any(bounded.weights)
     with pytest.raises(IRLError, match="RE learned nothing: every weight is zero"):
         learn(rallies, "E", "re")
+    with pytest.raises(
+        IRLError, match=r"RE has no maximum to make progress to: .* steps along .*\(raise l1"
+    ):
+        learn(rallies, "E", "re", l1=0.01)  # too small to bound it: no maximum to find

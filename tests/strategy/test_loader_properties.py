@@ -68,14 +68,25 @@ def test_any_bytes_as_a_weight_file(data: bytes) -> None:
 
 @SETTINGS
 @given(
-    st.dictionaries(st.sampled_from([*FEATURE_NAMES, "extra"]), NUMBERS, max_size=22),
+    st.fixed_dictionaries({n: st.floats(min_value=-2.0, max_value=2.0) for n in FEATURE_NAMES}),
+    st.one_of(st.none(), st.tuples(st.sampled_from(FEATURE_NAMES), NUMBERS)),
+    st.sampled_from([None, None, None, "drop", "extra"]),
     st.dictionaries(
-        st.text(max_size=8), st.one_of(st.text(max_size=8), NUMBERS, st.none()), max_size=3
+        st.text(max_size=8), st.one_of(st.text(max_size=8), NUMBERS, st.none()), max_size=2
     ),
     st.booleans(),
 )
-def test_weight_files_of_any_values(weights: dict, metadata: dict, bom: bool) -> None:  # type: ignore[type-arg]
-    # Nearly right files reach every check: names missing or extra, values of any size.
+def test_weight_files_of_any_values(  # type: ignore[no-untyped-def]
+    weights: dict, absurd, change: str | None, metadata: dict, bom: bool
+) -> None:
+    # Plausible files with now and then one value of any size, a name missing or extra,
+    # any metadata: many load (their values must then be within bounds), some do not.
+    if absurd is not None:
+        weights[absurd[0]] = absurd[1]
+    if change == "drop":
+        weights.pop(FEATURE_NAMES[3])
+    elif change == "extra":
+        weights["spin"] = 1.0
     doc = {"weights": weights, "metadata": metadata}
     text = json.dumps(doc, allow_nan=True)
     _check_weights(("\ufeff" if bom else "").encode() + text.encode("utf-8", "surrogatepass"))
@@ -114,14 +125,47 @@ CELL = st.one_of(
     st.text(alphabet=string.printable, max_size=6),
 )
 
+VALID_ROWS = [
+    (
+        "Expert,competitive,0,0,0,W,-0.8,0.1,6.5,0.1,0.7,-1.87,0,1.87,0.2,1.6,0.3,0,0,"
+        "opponent_serve,1.0,-0.3,7.0,0.2,0.5"
+    ).split(","),
+    (
+        "Expert,competitive,0,0,1,W,,,,,,-1.87,0,1.87,0.2,1.6,0.3,0,0,"
+        "player_serve,0.9,0.4,6.0,-0.1,0.6"
+    ).split(","),
+    (
+        "Naive 1,nice,1,3,0,L,-1.0,-0.4,5.0,-0.2,0.9,-1.87,0.1,1.87,-0.2,1.5,-0.3,0.5,-0.5,"
+        "not_served,0.3,0.6,9.0,0.4,1.1"
+    ).split(","),
+]
+"""Rows that load (the test checks that they do), to mutate one cell at a time."""
 
-@SETTINGS
-@given(st.lists(st.lists(CELL, min_size=len(COLUMNS), max_size=len(COLUMNS)), max_size=5))
-def test_strokes_files_of_any_values(rows: list[list[str]]) -> None:
-    # Right header, any cells: every value check is reached.
+
+def _csv(rows: list[list[str]]) -> bytes:
     lines = [",".join(COLUMNS)]
     lines += [",".join('"' + c.replace('"', '""') + '"' for c in row) for row in rows]
-    _check_demos(("\n".join(lines) + "\n").encode("utf-8"))
+    return ("\n".join(lines) + "\n").encode("utf-8")
+
+
+def test_the_rows_that_are_mutated_load() -> None:
+    assert _loaded(_csv(VALID_ROWS), "strokes.csv", load_demonstrations) is not None
+
+
+@SETTINGS
+@given(
+    st.lists(
+        st.tuples(st.integers(0, len(VALID_ROWS) - 1), st.integers(0, len(COLUMNS) - 1), CELL),
+        max_size=2,
+    )
+)
+def test_strokes_files_with_any_cell_changed(changes: list[tuple[int, int, str]]) -> None:
+    # Valid rows with a few cells replaced by anything: every value check is reached,
+    # and many of the files still load (their values must then be within bounds).
+    rows = [list(r) for r in VALID_ROWS]
+    for row, column, value in changes:
+        rows[row][column] = value
+    _check_demos(_csv(rows))
 
 
 def test_the_bounds_cover_every_numeric_column() -> None:

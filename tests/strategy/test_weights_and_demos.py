@@ -233,3 +233,24 @@ def test_duplicates_bom_and_partial_serves(tmp_path: Path, demos) -> None:  # ty
     f.write_text("\n".join(bad) + "\n")
     with pytest.raises(DemonstrationError, match="all empty or all given"):
         load_demonstrations(tmp_path)
+
+
+def test_rallies_come_in_the_order_of_their_keys_whatever_the_rows_order(demos) -> None:  # type: ignore[no-untyped-def]
+    from strategy.demos import Demonstrations
+
+    idx = np.random.default_rng(3).permutation(len(demos))
+    shuffled = Demonstrations(
+        subject=demos.subject[idx],
+        condition=demos.condition[idx],
+        game=demos.game[idx],
+        rally=demos.rally[idx],
+        stroke=demos.stroke[idx],
+        won=demos.won[idx],
+        states=demos.states.take(idx),
+        actions=demos.actions.take(idx),
+    )
+    a, b = rallies_of(demos), rallies_of(shuffled)
+    assert [(r.subject, r.condition, r.game) for r in a] == [
+        (r.subject, r.condition, r.game) for r in b
+    ]
+    assert all(np.array_equal(x.features, y.features) for x, y in zip(a, b, strict=True))
