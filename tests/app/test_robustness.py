@@ -321,20 +321,28 @@ def test_absurd_weights_and_demonstration_values_are_one_line_errors(
 # --- 6. learning that cannot learn --------------------------------------------------------
 
 
+def strokes_folder(tmp_path: Path, name: str, rows: list[list[str]]) -> Path:
+    folder = tmp_path / name
+    folder.mkdir()
+    with (folder / "strokes.csv").open("w", newline="") as handle:
+        csv.writer(handle).writerows(rows)
+    return folder
+
+
+def assert_no_method_learns(run_cli, folder: Path, tmp_path: Path, message: str) -> None:  # type: ignore[no-untyped-def]
+    for method in ("mmg", "mms", "re"):
+        out = tmp_path / f"{method}.json"
+        ran = run_cli(*learn_args(folder, out, method))
+        assert ran.status == 1 and one_line_error(ran.err) and ran.out == "", ran.err
+        assert message in ran.err and not out.exists()
+
+
 def test_learning_from_the_expert_alone_fails_and_writes_nothing(
     run_cli, demos: Path, tmp_path: Path
 ) -> None:  # type: ignore[no-untyped-def]
     rows = list(csv.reader((demos / "strokes.csv").open()))
-    only = tmp_path / "only_expert"
-    only.mkdir()
-    with (only / "strokes.csv").open("w", newline="") as handle:
-        csv.writer(handle).writerows([rows[0], *(r for r in rows[1:] if r[0] == "Expert")])
-    for method in ("mmg", "mms", "re"):
-        out = tmp_path / f"{method}.json"
-        ran = run_cli(*learn_args(only, out, method))
-        assert ran.status == 1 and one_line_error(ran.err), ran.err
-        assert "nothing to contrast the expert with" in ran.err and ran.out == ""
-        assert not out.exists()
+    only = strokes_folder(tmp_path, "only", [rows[0], *(r for r in rows[1:] if r[0] == "Expert")])
+    assert_no_method_learns(run_cli, only, tmp_path, "nothing to contrast the expert with")
 
 
 def test_learning_from_a_twin_of_the_expert_fails_and_writes_nothing(
@@ -343,16 +351,9 @@ def test_learning_from_a_twin_of_the_expert_fails_and_writes_nothing(
     # A second subject that played exactly the expert's rallies: nothing tells them
     # apart, and MMS would otherwise scale rounding noise up to unit-norm weights.
     rows = list(csv.reader((demos / "strokes.csv").open()))
-    twin = tmp_path / "twin"
-    twin.mkdir()
     expert = [r for r in rows[1:] if r[0] == "Expert" and r[1] == "competitive"]
-    with (twin / "strokes.csv").open("w", newline="") as handle:
-        csv.writer(handle).writerows([rows[0], *expert, *(["Twin", *r[1:]] for r in expert)])
-    for method in ("mmg", "mms", "re"):
-        out = tmp_path / f"{method}.json"
-        ran = run_cli(*learn_args(twin, out, method))
-        assert ran.status == 1 and "nothing tells the expert apart" in ran.err, ran.err
-        assert not out.exists()
+    twin = strokes_folder(tmp_path, "twin", [rows[0], *expert, *(["Twin", *r[1:]] for r in expert)])
+    assert_no_method_learns(run_cli, twin, tmp_path, "nothing tells the expert apart")
 
 
 # --- 7. the small ones --------------------------------------------------------------------
@@ -368,21 +369,14 @@ def test_a_bad_weight_file_is_refused_before_the_simulator_loads(tmp_path: Path)
     assert done.stdout.split(maxsplit=1) == ["2", "[]\n"], done
 
 
+LEARN_RE = "learn --demos {demos} --expert Expert --method re --out".split()
+
+
 @pytest.mark.parametrize(
     "args",
     [
-        (
-            "learn",
-            "--demos",
-            "{demos}",
-            "--expert",
-            "Expert",
-            "--method",
-            "re",
-            "--out",
-            "{tmp}/no/w.json",
-        ),
-        ("learn", "--demos", "{demos}", "--expert", "Expert", "--method", "re", "--out", "{tmp}"),
+        (*LEARN_RE, "{tmp}/no/w.json"),
+        (*LEARN_RE, "{tmp}"),
         ("demos", "--out", "{file}"),
         ("synth-demos", "--out", "{file}"),
         ("evaluate", "--plot", "{file}"),
