@@ -1,4 +1,5 @@
-"""``robot-tt balls``: real rally ball states rolled out in the MuJoCo world."""
+"""``robot-tt balls``: real rally ball states rolled out in the MuJoCo world;
+``robot-tt identify``: the project's ball model fitted to the published reference."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from robot_tt.app.options import Subcommands, UsageError, add_json, add_seed, in
 from robot_tt.app.output import emit
 
 if TYPE_CHECKING:
+    from sim.identify import Agreement, Identification
     from sim.landing import LandingReport
 
 LABELS = {
@@ -76,8 +78,92 @@ def run_balls(args: argparse.Namespace) -> int:
     return emit(report, args.json)
 
 
+@dataclass(frozen=True)
+class IdentifyReport:
+    """The fit of the ball model to the reference, with its residuals.
+
+    Attributes:
+        seed: Seed of the draws of the states.
+        fit_n, check_n: States fitted to, and the disjoint ones checked on.
+        result: The identification.
+    """
+
+    seed: int
+    fit_n: int
+    check_n: int
+    result: Identification
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``robot-tt identify --json`` object."""
+        from sim.identify import PUBLISHED
+
+        r = self.result
+        return {
+            "seed": self.seed,
+            "fit_states": self.fit_n,
+            "check_states": self.check_n,
+            "start": r.start,
+            "fitted": r.fitted,
+            "published": PUBLISHED,
+            "evaluations": r.evaluations,
+            "fit": {"before": r.fit_before.to_dict(), "after": r.fit_after.to_dict()},
+            "check": {"before": r.check_before.to_dict(), "after": r.check_after.to_dict()},
+        }
+
+    def lines(self) -> Iterator[str]:
+        from sim.identify import PARAMETERS, PUBLISHED
+
+        r = self.result
+        yield (
+            f"the ball model fitted to the published MuJoCo reference (D'Ambrosio et al. "
+            f"2025) on {self.fit_n} real rally states, checked on {self.check_n} others "
+            f"(seed {self.seed}; {r.evaluations} model evaluations)"
+        )
+        yield f"  {'parameter':<20} {'model now':>10} {'fitted':>10} {'published':>10}"
+        for k in PARAMETERS:
+            published = f"{PUBLISHED[k]:10.3f}" if k in PUBLISHED else f"{'-':>10}"
+            yield f"  {k:<20} {r.start[k]:10.4f} {r.fitted[k]:10.4f} {published}"
+        yield "  residuals against the reference (first bounce x-y; position 0.3 s after it):"
+        for name, a in (
+            ("fit, model now", r.fit_before),
+            ("fit, fitted", r.fit_after),
+            ("check, model now", r.check_before),
+            ("check, fitted", r.check_after),
+        ):
+            yield f"    {name:<17} {_agreement_text(a)}"
+        yield ("  published: Nakashima et al. (2010), table rebound, a check the fit never saw")
+
+
+def _agreement_text(a: Agreement) -> str:
+    return (
+        f"bounce {1000 * a.bounce_median_m:5.1f} mm median, {1000 * a.bounce_p95_m:5.1f} p95; "
+        f"after {1000 * a.after_median_m:5.1f} mm median, {1000 * a.after_p95_m:5.1f} p95; "
+        f"far half {a.far_half_model:.1%} (reference {a.far_half_reference:.1%}); "
+        f"{a.compared} of {a.balls} compared"
+    )
+
+
+def run_identify(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from robot_tt.core.ball_data import load_real_ball_states
+    from sim.identify import identify
+
+    data = load_real_ball_states()
+    if args.n + args.check > len(data):
+        raise UsageError(
+            f"--n and --check: the shipped data hold {len(data)} ball states, "
+            f"got {args.n} + {args.check}"
+        )
+    order = np.random.default_rng(args.seed).permutation(len(data))
+    fit, check = order[: args.n], order[args.n : args.n + args.check]
+    states = data.states
+    result = identify(states[fit], states[check])
+    return emit(IdentifyReport(args.seed, args.n, args.check, result), args.json)
+
+
 def add_parsers(sub: Subcommands) -> None:
-    """Register ``balls``."""
+    """Register ``balls`` and ``identify``."""
     balls = sub.add_parser(
         "balls",
         help="roll real rally ball states out in MuJoCo and report where they land",
@@ -93,3 +179,24 @@ def add_parsers(sub: Subcommands) -> None:
     add_seed(balls, "seed of the draw (default 0)")
     add_json(balls)
     balls.set_defaults(func=run_balls)
+
+    ident = sub.add_parser(
+        "identify",
+        help="fit the ball model to the published MuJoCo reference and print the residuals",
+        description=(
+            "Fly real rally states in the system-identified MuJoCo reference of D'Ambrosio "
+            "et al. (2025) and in the project's ball model; fit the model's drag and Magnus "
+            "coefficients and the table's restitution and friction so that the first bounce "
+            "and the position 0.3 s after it agree; check the fit on other states; print "
+            "the parameters beside the published rebound measurements and the residuals."
+        ),
+    )
+    ident.add_argument(
+        "--n", type=int_at_least(10), default=1000, help="states to fit to (default 1000)"
+    )
+    ident.add_argument(
+        "--check", type=int_at_least(10), default=2000, help="states to check on (default 2000)"
+    )
+    add_seed(ident, "seed of the draws (default 0)")
+    add_json(ident)
+    ident.set_defaults(func=run_identify)

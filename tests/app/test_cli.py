@@ -49,6 +49,7 @@ def console_script() -> tuple[str, ...]:
 # run where one is cheap, else a refused value, which still parses, exits and reports).
 PROCESSES = {
     "balls": (("balls", "--n", "3", "--json"), 0),
+    "identify": (("identify", "--n", "20", "--check", "20", "--json"), 0),
     "learn": (
         (
             "learn",
@@ -141,6 +142,8 @@ def test_balls_table(run_cli) -> None:  # type: ignore[no-untyped-def]
         ("drill", "--balls", "0"),
         ("drill", "--seed", "-1"),
         ("drill", "--video", "drill.avi"),
+        ("identify", "--n", "9"),
+        ("identify", "--n", "13000", "--check", "1000"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(run_cli, args: tuple[str, ...]) -> None:  # type: ignore[no-untyped-def]

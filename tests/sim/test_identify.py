@@ -1,0 +1,60 @@
+"""The ball model against the published system-identified MuJoCo reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot_tt.core.ball import DEFAULT_BALL_MODEL
+from robot_tt.core.ball_data import load_real_ball_states
+from sim.identify import PARAMETERS, agreement, identify
+from sim.reference import ReferenceConfig, reference_model, roll_out_reference
+
+pytestmark = pytest.mark.sim
+
+
+def test_the_reference_is_the_published_model() -> None:
+    m = reference_model()
+    assert m.opt.timestep == 0.001 and m.opt.density == 1.225 and m.opt.viscosity == 1.8e-5
+    ball = m.geom("ball")
+    fluid = m.geom_fluid[ball.id]  # the ellipsoid model on, then its five coefficients
+    assert ball.size[0] == 0.02 and fluid[0] == 1.0
+    assert np.allclose(fluid[1:6], (0.235, 0.25, 0.0, 1.0, 1.0))
+    assert m.body("ball").mass[0] == pytest.approx(2.7e-3)
+    assert np.allclose(m.body("ball").inertia, 7.2e-7)
+    assert m.npair == 1 and np.allclose(m.pair_friction[0], (0.1, 0.1, 0.005, 0.0001, 0.0001))
+    assert np.allclose(m.pair_solref[0], (-1e6, -17.0))
+    assert np.allclose(m.geom("table").size, (1.37, 0.7625, 0.02))
+    assert np.allclose(m.geom("net").pos, (0.0, 0.0, 0.07625))
+
+
+def test_a_dropped_ball_bounces_in_the_reference_as_a_real_one_does() -> None:
+    # Dropped from 30 cm at rest: it bounces where it falls, once, at the time a free
+    # fall with air drag takes (sqrt(2 h / g) = 0.2402 s without drag).
+    from robot_tt.core.ball import BallState
+
+    drop = BallState(np.array([[0.5, 0.2, 0.3]]), np.zeros((1, 3)), np.zeros((1, 3)))
+    flown = roll_out_reference(drop, ReferenceConfig(), duration_s=0.8)
+    assert flown.bounced[0]
+    assert np.allclose(flown.bounce_position_world_m[0, :2], (0.5, 0.2), atol=1e-6)
+    assert flown.bounce_time_s[0] == pytest.approx(0.2402, abs=0.004)
+    assert flown.after_position_world_m[0, 2] > 0.1  # it rose again
+
+
+def test_the_fitted_model_follows_the_reference_on_states_it_never_saw() -> None:
+    states = load_real_ball_states().states
+    order = np.random.default_rng(5).permutation(states.position_world_m.shape[0])
+    result = identify(states[order[:80]], states[order[80:280]])
+    before, after = result.check_before, result.check_after
+    # The issue's bounds on states the fit never saw: the first bounce within 2 cm
+    # median and 5 cm p95, the position 0.3 s later within 5 cm median; far-half
+    # landing of 97 % or more in both.
+    assert after.bounce_median_m < 0.02 and after.bounce_p95_m < 0.05
+    assert after.after_median_m < 0.05
+    assert after.far_half_model >= 0.97 and after.far_half_reference >= 0.97
+    assert after.bounce_median_m < before.bounce_median_m / 3
+    assert set(result.fitted) == set(PARAMETERS)
+    # The fit is the model's own: flown again, the fitted model agrees as reported.
+    check = roll_out_reference(states[order[80:280]])
+    assert agreement(states[order[80:280]], check, result.model) == after
+    assert agreement(states[order[80:280]], check, DEFAULT_BALL_MODEL) == before
