@@ -31,11 +31,9 @@ from strategy.irl import (
     IRLError,
     Method,
     MmsNorm,
-    default_l1,
     mmg,
     mms,
-    relative_entropy,
-    smallest_bounded_l1,
+    relative_entropy_l2,
     split_expert,
 )
 
@@ -83,7 +81,7 @@ def _learn(
     elif method == "mms":
         w = mms(expert, non, horizon=horizon, norm=mms_norm)
     else:
-        w = relative_entropy(expert, non, l1=default_l1(smallest_bounded_l1(expert, non)))
+        w = relative_entropy_l2(expert, non).weights
     # Unit norm over the features that are evaluated: the terminal weight, which the
     # tables leave out, must not shrink the rest (MMS gives it none at H = 1).
     norm = float(np.linalg.norm(w[NON_TERMINAL]))

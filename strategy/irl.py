@@ -292,6 +292,111 @@ def relative_entropy_fit(
     return RelativeEntropyFit(w, converged and not unbounded, iterations, unbounded)
 
 
+RE_L2_GRID: tuple[float, ...] = tuple(float(x) for x in np.logspace(-3.0, 1.0, 9))
+"""The L2 weights RE's default chooses from (on standardised feature counts)."""
+
+RE_FOLDS = 5
+"""The expert's rallies are split this many ways to choose the L2 weight."""
+
+
+@dataclass(frozen=True)
+class RegularisedFit:
+    """Result of :func:`relative_entropy_l2`.
+
+    Attributes:
+        weights: The learned w (in the features' own units).
+        l2: The L2 weight chosen (on standardised feature counts).
+        held_out: The mean held-out log-likelihood of the expert's rallies for each
+            weight of :data:`RE_L2_GRID` (the chosen one is the largest).
+        converged: The final solve met its tolerance.
+        iterations: Its steps.
+    """
+
+    weights: FloatArray
+    l2: float
+    held_out: tuple[float, ...]
+    converged: bool
+    iterations: int
+
+
+def _re_l2_solve(
+    f_e: FloatArray, f_n: FloatArray, l2: float, start: FloatArray
+) -> tuple[FloatArray, bool, int]:
+    """Maximise ``w^T f_e - ln sum exp(f_n w) - l2/2 |w|^2`` (strictly concave: one
+    maximum, always), with L-BFGS from ``start``."""
+    from scipy.optimize import minimize
+
+    def minus(w: FloatArray) -> tuple[float, FloatArray]:
+        logits = f_n @ w
+        top = float(logits.max())
+        p = np.exp(logits - top)
+        total = float(p.sum())
+        p /= total
+        value = top + np.log(total) - float(w @ f_e) + 0.5 * l2 * float(w @ w)
+        return value, p @ f_n - f_e + l2 * w
+
+    result = minimize(minus, start, jac=True, method="L-BFGS-B", options={"gtol": 1e-9})
+    return result.x, bool(result.success), int(result.nit)
+
+
+def _log_likelihood(w: FloatArray, held: FloatArray, sample: FloatArray) -> float:
+    """Mean log-probability of each held-out expert rally under ``P(tau) ~ exp(w^T f)``
+    over the sample rallies and itself: a proper probability, at most 1."""
+    logits = sample @ w
+    top = float(logits.max())
+    own = held @ w
+    high = np.maximum(own, top)
+    total = np.exp(logits[None, :] - high[:, None]).sum(axis=1) + np.exp(own - high)
+    return float((own - high - np.log(total)).mean())
+
+
+def relative_entropy_l2(
+    expert: Sequence[Rally],
+    nonexpert: Sequence[Rally],
+    grid: Sequence[float] = RE_L2_GRID,
+    folds: int = RE_FOLDS,
+) -> RegularisedFit:
+    """Relative-entropy IRL as the paper's eq. 2 with an L2 term in place of the L1 one,
+    on standardised feature counts, its weight chosen by held-out likelihood.
+
+    Each rally's feature count is divided by the feature's spread over all rallies
+    (a feature with none gets no weight), so one penalty weighs every feature
+    alike; ``(l2 / 2) |w|^2`` keeps the objective bounded whatever the data (the
+    L1 term needs a weight large enough to bound it, which can erase features
+    the expert clearly prefers). The weight is the one of ``grid`` whose fits on
+    ``folds - 1`` parts of the expert's rallies give the held-out part the
+    highest mean log-likelihood, ties to the larger; then w is fitted on all.
+    """
+    counts_e, counts_n = feature_counts(expert), feature_counts(nonexpert)
+    spread = np.vstack([counts_e, counts_n]).std(axis=0)
+    used = spread > 1e-12
+    scale = np.where(used, spread, 1.0)
+    z_e, z_n = (counts_e / scale)[:, used], (counts_n / scale)[:, used]
+    k = min(folds, len(expert))
+    order = sorted(grid, reverse=True)  # strongest first: each fit warm-starts the next
+    scores = dict.fromkeys(order, 0.0)
+    if k >= 2:
+        part = np.arange(len(expert)) % k
+        for fold in range(k):
+            train, held = z_e[part != fold].mean(axis=0), z_e[part == fold]
+            w = np.zeros(z_e.shape[1])
+            for l2 in order:
+                w, _, _ = _re_l2_solve(train, z_n, l2, w)
+                scores[l2] += _log_likelihood(w, held, z_n) / k
+    if k >= 2:
+        best = max(order, key=lambda l2: (scores[l2], l2))
+    else:  # one expert rally: nothing to hold out
+        best = min(order, key=lambda l2: abs(np.log(l2)))
+    w = np.zeros(z_e.shape[1])
+    for l2 in (x for x in order if x >= best):
+        w, converged, iterations = _re_l2_solve(z_e.mean(axis=0), z_n, l2, w)
+    weights = np.zeros(counts_e.shape[1])
+    weights[used] = w / scale[used]
+    return RegularisedFit(
+        weights, float(best), tuple(scores[x] for x in grid), converged, iterations
+    )
+
+
 def smallest_bounded_l1(expert: Sequence[Rally], nonexpert: Sequence[Rally]) -> float:
     """The smallest L1 weight for which RE's objective has a maximum.
 
@@ -352,9 +457,9 @@ def learn(
 ) -> RewardWeights:
     """Learn reward weights from demonstrations with one of the three methods.
 
-    For RE, ``l1=None`` takes 0.01 or, if the expert's feature counts lie
-    outside what the non-expert rallies can mix (the objective would then
-    grow without bound), 1.5 times the smallest L1 weight that bounds it.
+    For RE, ``l1=None`` (the default) is :func:`relative_entropy_l2`: an L2 term on
+    standardised counts, its weight chosen by held-out likelihood; a number is
+    the paper's L1 term with that weight (:func:`relative_entropy_fit`).
 
     Raises:
         IRLError: when nothing can be learned: no rallies of a subject other than
@@ -380,10 +485,11 @@ def learn(
         w = mmg(split.expert, split.nonexpert)
     elif method == "mms":
         w = mms(split.expert, split.nonexpert, horizon=horizon, k=k, norm=mms_norm)
+    elif method == "re" and l1 is None:
+        regularised = relative_entropy_l2(split.expert, split.nonexpert)
+        w = regularised.weights
     elif method == "re":
         l1_min = smallest_bounded_l1(split.expert, split.nonexpert)
-        if l1 is None:
-            l1 = default_l1(l1_min)
         fit = relative_entropy_fit(split.expert, split.nonexpert, l1=l1)
         if fit.unbounded:  # the objective grows without bound: there is no maximum
             named = ", ".join(fit.unbounded[:3])
@@ -403,8 +509,16 @@ def learn(
     params: dict[str, object] = {}
     if method == "mms":
         params = {"horizon": horizon, "k": k, "norm": mms_norm}
-    if method == "re":
+    if method == "re" and l1 is None:
         params = {
+            "regularisation": "l2, standardised counts, weight by 5-fold held-out likelihood",
+            "l2": regularised.l2,
+            "converged": regularised.converged,
+            "iterations": regularised.iterations,
+        }
+    elif method == "re":
+        params = {
+            "regularisation": "l1 (the paper's)",
             "l1": l1,
             "l1_bounding": round(l1_min, 6),
             "converged": fit.converged,

@@ -21,8 +21,9 @@ from numpy.typing import NDArray
 
 from robot_tt.core.ballistics import drag_free_shots
 from robot_tt.core.geometry import ITTF_TABLE
+from strategy import StrategyError
 from strategy.demos import CONDITIONS, Demonstrations
-from strategy.features import FEATURE_NAMES, N_FEATURES, features
+from strategy.features import CELL_NAMES, FEATURE_NAMES, N_FEATURES, features
 from strategy.mdp import Actions, RallyState, States
 from strategy.weights import RewardWeights
 
@@ -235,13 +236,20 @@ def synthesise(
     )
 
 
-def expert_weights() -> RewardWeights:
+ONE_CELL_WEIGHT = 3.0
+"""The weight of the one cell an expert rewards (``synth-demos --expert-cell``)."""
+
+
+def expert_weights(cell: str | None = None) -> RewardWeights:
     """True weights of an expert with the strategy the paper found.
 
     Far from the opponent's racket hand in y and against its movement (the
     largest weights), to the backhand (the long and mid backhand cells), flat,
     fast and near the end line. In the simulated experiment these weights win
     against the fixed opponent, where the same player with other weights loses.
+
+    With ``cell`` (one of :data:`CELL_NAMES`), the expert rewards that cell alone
+    (weight :data:`ONE_CELL_WEIGHT`; every other feature but the terminal one zero).
     """
     w = dict.fromkeys(FEATURE_NAMES, 0.0)
     w.update(
@@ -257,7 +265,14 @@ def expert_weights() -> RewardWeights:
             "terminal": 1.0,
         }
     )
-    return RewardWeights.from_mapping(w, method="synthetic", data="expert of the paper's findings")
+    data = "expert of the paper's findings"
+    if cell is not None:
+        if cell not in CELL_NAMES:
+            raise StrategyError(f"unknown cell {cell!r} (cells: {', '.join(CELL_NAMES)})")
+        w = dict.fromkeys(FEATURE_NAMES, 0.0)
+        w.update({cell: ONE_CELL_WEIGHT, "terminal": 1.0})
+        data = f"an expert that rewards {cell} alone"
+    return RewardWeights.from_mapping(w, method="synthetic", data=data)
 
 
 def cooperative_weights() -> RewardWeights:
@@ -279,15 +294,18 @@ def cooperative_weights() -> RewardWeights:
     return RewardWeights.from_mapping(w, method="synthetic", data="cooperative play")
 
 
-def paper_like_players(rng: np.random.Generator) -> tuple[list[SyntheticPlayer], SyntheticPlayer]:
+def paper_like_players(
+    rng: np.random.Generator, expert_cell: str | None = None
+) -> tuple[list[SyntheticPlayer], SyntheticPlayer]:
     """Seven players as in the paper: Naive 1 to 5, Skilled 1 and the Expert.
 
     Each non-expert's true weights are the expert's blended with a random
     direction (blend 0.3 to 1.0, so their distance from the expert grows from
     Skilled 1 to Naive 5) and it plays at a higher temperature. In the
-    cooperative game everyone plays :func:`cooperative_weights`.
+    cooperative game everyone plays :func:`cooperative_weights`. With
+    ``expert_cell`` the expert plays to that one cell (:func:`expert_weights`).
     """
-    expert = SyntheticPlayer("Expert", expert_weights(), 0.05, cooperative_weights())
+    expert = SyntheticPlayer("Expert", expert_weights(expert_cell), 0.05, cooperative_weights())
     base = expert.weights.vector
     players = []
     blends = (0.3, 0.45, 0.6, 0.7, 0.85, 1.0)

@@ -187,7 +187,7 @@ def run_synth_demos(args: argparse.Namespace) -> int:
 
     check_output_folder(args.out, "--out")
     rng = np.random.default_rng(args.seed)
-    players, expert = paper_like_players(rng)
+    players, expert = paper_like_players(rng, expert_cell=args.expert_cell)
     per_game = max(1, round(args.strokes / (len(players) * 3)))
     demos = synthesise(players, expert, per_game, rng)
     file = write_demonstrations(demos, args.out)
@@ -262,6 +262,8 @@ def run_demos(args: argparse.Namespace) -> int:
 
 def add_parsers(sub: Subcommands) -> None:
     """Register ``learn``, ``loso``, ``weights show``, ``synth-demos`` and ``demos``."""
+    from strategy.features import CELL_NAMES  # numpy only: cheap to import
+
     learn = sub.add_parser(
         "learn",
         help="learn reward weights from demonstrations (MMG, MMS or RE)",
@@ -309,7 +311,15 @@ def add_parsers(sub: Subcommands) -> None:
         "Expert), one game per condition; writes strokes.csv and truth.json.",
     )
     synth.add_argument("--out", required=True, help="folder to write")
-    synth.add_argument("--strokes", type=int_at_least(21), default=3000, help="about this many")
+    synth.add_argument(
+        "--strokes", type=int_at_least(21), default=3000, help="about this many (default 3000)"
+    )
+    synth.add_argument(
+        "--expert-cell",
+        choices=CELL_NAMES,
+        default=None,
+        help="the expert rewards this one table cell alone (weight 3; every other feature 0)",
+    )
     add_seed(synth)
     synth.set_defaults(func=run_synth_demos)
 

@@ -35,8 +35,9 @@ def emit(report: Report, as_json: bool) -> int:
     if as_json:
         print(json.dumps(report.to_dict()))
     else:
-        for line in report.lines():
-            print(plain(line))  # names and paths the user gave are printed escaped
+        for text in report.lines():
+            for line in text.split("\n"):  # names and paths the user gave are escaped
+                print(plain(line))
     return 0
 
 

@@ -199,6 +199,7 @@ def test_loso_json_has_both_tables(run_cli, synthetic_demos) -> None:  # type: i
     assert set(doc["table2"]["horizon"]) == {"1", "2", "3"}
     text = run_cli("loso", "--demos", str(synthetic_demos), "--expert", "Expert", "--draws", "2")
     assert "Table 1" in text.out and "Table 2" in text.out
+    assert "\\n" not in text.out and len(text.out.splitlines()) > 10  # real lines, escaped nothing
     whitened = run_cli("loso", *demos, "--json", "--mms-norm", "covariance")
     other = json.loads(whitened.out)
     assert other["table1"]["re"] == doc["table1"]["re"]

@@ -10,6 +10,8 @@ from strategy.demos import Rally, rallies_of
 from strategy.evaluation import COOPERATIVE, format_tables, leave_one_subject_out
 from strategy.features import N_FEATURES, NON_TERMINAL, features
 from strategy.irl import (
+    METHODS,
+    RE_L2_GRID,
     IRLError,
     feature_counts,
     learn,
@@ -18,6 +20,7 @@ from strategy.irl import (
     nearest_neighbours,
     relative_entropy,
     relative_entropy_fit,
+    relative_entropy_l2,
     smallest_bounded_l1,
     split_expert,
 )
@@ -232,8 +235,47 @@ def test_re_stays_bounded_when_the_expert_does_what_nobody_else_does() -> None:
     # nothing rather than hand out an all-zero weight file.
     assert not np.any(bounded.weights)
     with pytest.raises(IRLError, match="RE learned nothing: every weight is zero"):
-        learn(rallies, "E", "re")
+        learn(rallies, "E", "re", l1=1.5 * bound)
+    # The default, an L2 term on standardised counts, is bounded whatever the data and
+    # keeps what the expert clearly does: smash gets the largest weight.
+    w = learn(rallies, "E", "re")
+    assert w.metadata["converged"] and np.all(np.isfinite(w.vector))
+    assert int(np.argmax(np.abs(w.vector))) == 14
     with pytest.raises(
         IRLError, match=r"RE has no maximum to make progress to: .* steps along .*\(raise l1"
     ):
         learn(rallies, "E", "re", l1=0.01)  # too small to bound it: no maximum to find
+
+
+@pytest.mark.parametrize(
+    ("cell", "paper_erases_it"), [("cell_short_forehand", True), ("cell_long_middle", False)]
+)
+def test_every_method_finds_the_one_cell_an_expert_rewards(
+    cell: str, paper_erases_it: bool
+) -> None:
+    # The expert rewards one cell alone (synth-demos --expert-cell); the paper's L1 RE
+    # with its bounding rule gave all nine cells exactly zero on such data.
+    from strategy.features import CELL_NAMES
+
+    rng = np.random.default_rng(0)
+    players, expert = paper_like_players(rng, expert_cell=cell)
+    rallies = rallies_of(synthesise(players, expert, 143, rng))
+    for method in METHODS:
+        w = learn(rallies, "Expert", method).as_dict()
+        best = max(CELL_NAMES, key=lambda c: w[c])
+        assert best == cell, (method, best)
+    split = split_expert(rallies, "Expert")
+    paper = learn(
+        rallies, "Expert", "re", l1=1.5 * smallest_bounded_l1(split.expert, split.nonexpert)
+    )
+    assert any(paper.as_dict()[c] for c in CELL_NAMES) != paper_erases_it
+
+
+def test_re_chooses_its_l2_weight_inside_the_grid_by_held_out_likelihood() -> None:
+    rng = np.random.default_rng(0)
+    players, expert = paper_like_players(rng, expert_cell="cell_mid_backhand")
+    split = split_expert(rallies_of(synthesise(players, expert, 143, rng)), "Expert")
+    fit = relative_entropy_l2(split.expert, split.nonexpert)
+    assert fit.l2 == RE_L2_GRID[int(np.argmax(fit.held_out))]
+    assert RE_L2_GRID[0] < fit.l2 < RE_L2_GRID[-1]  # an interior optimum: a real choice
+    assert all(s <= 0.0 for s in fit.held_out)  # log-probabilities
