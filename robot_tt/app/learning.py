@@ -15,6 +15,7 @@ from robot_tt.app.options import (
     Interrupted,
     Parser,
     Subcommands,
+    UsageError,
     add_demonstration_arguments,
     add_games,
     add_horizon,
@@ -203,6 +204,46 @@ def run_synth_demos(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_figures(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from robot_tt.app.plots import plot_feature_differences, plot_method_weights
+    from strategy.demos import load_demonstrations, rallies_of
+    from strategy.features import features
+    from strategy.irl import METHODS, learn
+
+    check_output_folder(args.out, "--out")
+    demos = load_demonstrations(args.demos)
+    rallies = rallies_of(demos)
+    learned = {m: learn(rallies, args.expert, m) for m in METHODS}
+    rows = features(demos.states, demos.actions)
+    competitive = demos.condition == "competitive"
+    naive = competitive & np.char.startswith(demos.subject.astype(str), args.naive)
+    expert = competitive & (demos.subject == args.expert)
+    if not naive.any():
+        raise UsageError(f"--naive {args.naive!r}: no competitive strokes of such a subject")
+    from pathlib import Path
+
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {args.out}: cannot create it ({exc.strerror})") from None
+    written = [
+        plot_method_weights(learned, out / "fig7_weights.png"),
+        plot_feature_differences(
+            learned,
+            rows[expert].mean(axis=0),
+            rows[naive].mean(axis=0),
+            f"the {args.naive} subjects",
+            out / "fig7c_expert_vs_naive.png",
+        ),
+    ]
+    for path in written:
+        print(f"wrote {plain(path)}")
+    return 0
+
+
 def run_demos(args: argparse.Namespace) -> int:
     import time
 
@@ -303,6 +344,23 @@ def add_parsers(sub: Subcommands) -> None:
     show.add_argument("file", help="a weight file (JSON) or a shipped name (mms, mmg, re, ...)")
     show.add_argument("--plot", metavar="PNG", help="also draw bar charts and the cell heat map")
     show.set_defaults(func=run_weights_show)
+
+    figures = sub.add_parser(
+        "figures",
+        help="the paper's figures of the learned weights (Fig. 7) as PNGs",
+        description="Learn with MMG, MMS and RE from a demonstration folder and draw each "
+        "method's weights side by side with their table-cell maps (fig7_weights.png) and, "
+        "feature by feature, how much more reward the expert's strokes earn than the naive "
+        "players' under each (fig7c_expert_vs_naive.png).",
+    )
+    add_demonstration_arguments(figures)
+    figures.add_argument(
+        "--naive",
+        default="Naive",
+        help="the naive players: subjects whose name starts with this (default Naive)",
+    )
+    figures.add_argument("--out", required=True, help="folder to write the PNGs into")
+    figures.set_defaults(func=run_figures)
 
     synth = sub.add_parser(
         "synth-demos",

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from robot_tt import RobotTTError
 from robot_tt.core.files import PendingFile
@@ -127,3 +128,106 @@ def _save(fig: Figure, path: Path) -> None:
             fig.savefig(pending.path, dpi=110, format=path.suffix.lstrip(".") or "png")
     except OSError as exc:
         raise RobotTTError(f"cannot write {path}: {exc.strerror}") from None
+
+
+METHOD_COLOURS = {"mmg": "tab:blue", "mms": "tab:green", "re": "gold"}
+"""One colour per IRL method in the paper figures (green MMS and yellow RE, as the paper)."""
+
+
+def plot_method_weights(learned: dict[str, RewardWeights], path: Path | str) -> Path:
+    """The paper's Fig. 7 (a, b): each method's unit-norm weights side by side, and each
+    method's table-cell preference as a 3 x 3 map (relative to the cells' mean)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods = list(learned)
+    fig = plt.figure(figsize=(14, 8.5), layout="constrained")
+    grid = fig.add_gridspec(2, len(methods), height_ratios=[1.5, 1])
+    bars = fig.add_subplot(grid[0, :])
+    width = 0.8 / len(methods)
+    x = np.arange(len(FEATURE_NAMES))
+    for k, method in enumerate(methods):
+        unit = learned[method].normalised().vector
+        bars.bar(
+            x + (k - (len(methods) - 1) / 2) * width,
+            unit,
+            width,
+            label=method.upper(),
+            color=METHOD_COLOURS.get(method, f"C{k}"),
+        )
+    bars.axhline(0.0, color="black", linewidth=0.8)
+    bars.set_xticks(x, FEATURE_NAMES, rotation=60, ha="right", fontsize=8)
+    bars.set_ylabel("weight (each method's vector at unit length)")
+    bars.legend(title="method")
+    bars.set_title("learned reward weights per feature (cf. Muelling et al. 2014, Fig. 7b)")
+    for k, method in enumerate(methods):
+        ax = fig.add_subplot(grid[1, k])
+        w = learned[method].normalised().vector
+        view = seen_from_the_robot(w[:9].reshape(3, 3) - w[:9].mean())
+        limit = max(float(np.abs(view).max()), 1e-9)
+        image = ax.imshow(view, cmap="RdBu_r", vmin=-limit, vmax=limit)
+        for (r, c), value in np.ndenumerate(view):
+            ink = "white" if abs(value) > 0.6 * limit else "black"
+            ax.text(c, r, f"{value:+.2f}", ha="center", va="center", fontsize=9, color=ink)
+        ax.set_xticks(range(3), list(CELL_COLUMNS[::-1]), fontsize=8)
+        ax.set_yticks(range(3), list(CELL_ROWS[::-1]), fontsize=8)
+        ax.set_title(
+            f"{method.upper()}: table cells, relative to their mean\n"
+            "(opponent's court seen from the player, net at the bottom)",
+            fontsize=9,
+        )
+        fig.colorbar(image, ax=ax, shrink=0.8)
+    fig.suptitle("What each IRL method learned from the expert (cf. Fig. 7a)")
+    out = Path(path)
+    try:
+        _save(fig, out)
+    finally:
+        plt.close(fig)
+    return out
+
+
+def plot_feature_differences(
+    learned: dict[str, RewardWeights],
+    expert_mean: NDArray[np.float64],
+    naive_mean: NDArray[np.float64],
+    naive: str,
+    path: Path | str,
+) -> Path:
+    """The paper's Fig. 7c (the issue's Fig. 8): per feature, the difference of the
+    average reward of the expert's strokes and the naive players' strokes under each
+    method's unit-norm weights, ``w_i (mean f_i expert - mean f_i naive)``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(13, 5.5), layout="constrained")
+    methods = list(learned)
+    width = 0.8 / len(methods)
+    x = np.arange(len(FEATURE_NAMES) - 1)  # the terminal feature is not a stroke's
+    for k, method in enumerate(methods):
+        unit = learned[method].normalised().vector
+        contribution = (unit * (expert_mean - naive_mean))[:-1]
+        ax.bar(
+            x + (k - (len(methods) - 1) / 2) * width,
+            contribution,
+            width,
+            label=method.upper(),
+            color=METHOD_COLOURS.get(method, f"C{k}"),
+        )
+    ax.axhline(0.0, color="black", linewidth=0.8)
+    ax.set_xticks(x, FEATURE_NAMES[:-1], rotation=60, ha="right", fontsize=8)
+    ax.set_ylabel("expert minus naive, average reward per stroke")
+    ax.legend(title="reward of")
+    ax.set_title(
+        f"Expert minus {naive}: average reward per stroke, feature by feature "
+        "(cf. Muelling et al. 2014, Fig. 7c)"
+    )
+    out = Path(path)
+    try:
+        _save(fig, out)
+    finally:
+        plt.close(fig)
+    return out

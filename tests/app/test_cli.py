@@ -65,6 +65,7 @@ PROCESSES = {
         0,
     ),
     "loso": (("loso", "--demos", "{tmp}/nothing", "--expert", "Expert"), 1),
+    "figures": (("figures", "--demos", "{tmp}/nothing", "--expert", "E", "--out", "{tmp}/f"), 1),
     "weights": (("weights", "show", "{shipped}"), 0),
     "synth-demos": (("synth-demos", "--out", "{tmp}/synth", "--strokes", "300"), 0),
     "demos": (("demos", "--out", "{tmp}/demos", "--games", "2"), 2),
@@ -178,6 +179,23 @@ def test_learn_writes_a_weight_file_that_show_reads(
     shown = run_cli("weights", "show", str(w), "--plot", str(png))
     assert shown.status == 0, shown.err
     assert "cell_long_backhand" in shown.out and png.stat().st_size > 10_000
+
+
+def test_figures_draws_the_paper_figures(run_cli, synthetic_demos, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "figures"
+    ran = run_cli(
+        "figures", "--demos", str(synthetic_demos), "--expert", "Expert", "--out", str(out)
+    )
+    assert ran.status == 0, ran.err
+    for name in ("fig7_weights.png", "fig7c_expert_vs_naive.png"):
+        assert (out / name).stat().st_size > 20_000 and f"wrote {out / name}" in ran.out
+    bad = run_cli(
+        *"figures --expert Expert --naive Nobody --out".split(),
+        str(out),
+        "--demos",
+        str(synthetic_demos),
+    )
+    assert bad.status == 2 and "no competitive strokes" in bad.err
 
 
 def test_loso_json_has_both_tables(run_cli, synthetic_demos) -> None:  # type: ignore[no-untyped-def]
