@@ -147,3 +147,74 @@ def roll_out_landings(
         steps=steps,
         wall_time_s=wall,
     )
+
+
+SERVE_CATEGORIES = ("legal_serves", "net", "long", "wide", "double_bounce", "first_bounce_fault")
+"""How a served ball ends: on the server's court then the receiver's (legal); touching
+the net after its first bounce (into it, or a let); after its first bounce, off the
+table beyond the receiver's end line (long) or beside it (wide); bouncing twice on the
+server's court (double bounce); its first bounce not on the server's court (a fault
+before anything else)."""
+
+
+def classify_serve(events: list[ContactEvent], server_x: float, table: TableGeometry) -> str:
+    """The category (one of :data:`SERVE_CATEGORIES`) of a served ball's contacts, in
+    time order; ``server_x`` is the sign of x on the server's half."""
+    server_court = Surface.ROBOT_COURT if server_x < 0.0 else Surface.OPPONENT_COURT
+    relevant = [e for e in events if e.surface in FIRST_CONTACT_SURFACES]
+    if not relevant or relevant[0].surface is not server_court:
+        return "first_bounce_fault"
+    for event in relevant[1:]:
+        s = event.surface
+        if s is Surface.NET:
+            return "net"
+        if s is server_court:
+            return "double_bounce"
+        if s.is_court:
+            return "legal_serves"
+        x = float(event.position_world_m[0])
+        beyond = np.sign(x) == -np.sign(server_x) and abs(x) >= table.half_length_m
+        return "long" if beyond else "wide"
+    return "long"  # nothing after the first bounce within the time: it flew off the end
+
+
+@dataclass(frozen=True)
+class ServeReport:
+    """How served balls end in the MuJoCo world.
+
+    Attributes:
+        n: Balls served.
+        fractions: Fraction in each of :data:`SERVE_CATEGORIES`.
+        counts: Number in each.
+    """
+
+    n: int
+    fractions: dict[str, float]
+    counts: dict[str, int]
+
+    def to_dict(self) -> dict[str, object]:
+        """The report as a JSON-ready dictionary."""
+        return {
+            "n": self.n,
+            **{k: round(v, 4) for k, v in self.fractions.items()},
+            "counts": self.counts,
+        }
+
+
+def roll_out_serves(world: TableWorld, states: BallState, max_time_s: float = 3.0) -> ServeReport:
+    """Launch each state in ``world`` as a serve from the half it starts on and follow it
+    past its first bounce to the contact that decides it."""
+    if states.batch_size is None:
+        states = BallState.stack([states])
+    n = int(states.batch_size or 0)
+    table = world.config.table
+    outcome: Counter[str] = Counter()
+    for i in range(n):
+        world.launch_ball(states[i])
+        events = world.run_until(max_time_s, {Surface.FLOOR, Surface.NET})
+        outcome[classify_serve(events, float(states.position_world_m[i, 0]), table)] += 1
+    return ServeReport(
+        n=n,
+        fractions={c: outcome.get(c, 0) / n for c in SERVE_CATEGORIES},
+        counts={c: outcome.get(c, 0) for c in SERVE_CATEGORIES},
+    )

@@ -13,7 +13,7 @@ from robot_tt.app.output import emit
 
 if TYPE_CHECKING:
     from sim.identify import Agreement, Identification
-    from sim.landing import LandingReport
+    from sim.landing import LandingReport, ServeReport
 
 LABELS = {
     "landed_far_half": "the half it travels towards",
@@ -62,18 +62,65 @@ class BallsReport:
         )
 
 
+@dataclass(frozen=True)
+class ServesReport:
+    """How the file's balls end as serves.
+
+    Attributes:
+        source: The ball file.
+        serves: The roll-outs' report.
+    """
+
+    source: str
+    serves: ServeReport
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``robot-tt balls --serves --json`` object."""
+        return {"file": self.source, **self.serves.to_dict()}
+
+    def lines(self) -> Iterator[str]:
+        from sim.landing import SERVE_CATEGORIES
+
+        r = self.serves
+        yield f"{r.n} balls of {self.source} served in MuJoCo from the half each starts on:"
+        for c in SERVE_CATEGORIES:
+            yield f"  {SERVE_LABELS[c]:<52} {r.counts[c]:6d}  {r.fractions[c]:7.1%}"
+
+
+SERVE_LABELS = {
+    "legal_serves": "legal (server's court, then the receiver's)",
+    "net": "touched the net after the first bounce",
+    "long": "off the table beyond the receiver's end line",
+    "wide": "off the table beside it",
+    "double_bounce": "bounced twice on the server's court",
+    "first_bounce_fault": "first bounce not on the server's court",
+}
+"""The text name of each serve category (``sim.landing.SERVE_CATEGORIES``)."""
+
+
 def run_balls(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from robot_tt.core.ball_data import load_real_ball_states
-    from sim.landing import roll_out_landings
+    from robot_tt.core.ball_data import BallDataError, load_real_ball_states
+
+    if args.serves and args.file is None:
+        raise UsageError("--serves scores the balls of a --file (the shipped ones are rallies)")
+    try:
+        data = load_real_ball_states(args.file)
+    except BallDataError as exc:
+        raise UsageError(str(exc)) from exc
+    n = args.n if args.n is not None else (1000 if args.file is None else len(data))
+    if n > len(data):
+        source = "the shipped data hold" if args.file is None else f"{args.file} holds"
+        raise UsageError(f"--n: {source} {len(data)} ball states, got {n}")
+
+    from sim.landing import roll_out_landings, roll_out_serves
     from sim.world import TableWorld, WorldConfig
 
-    data = load_real_ball_states()
-    if args.n > len(data):
-        raise UsageError(f"--n: the shipped data hold {len(data)} ball states, got {args.n}")
-    sample = data.sample(args.n, np.random.default_rng(args.seed))
+    sample = data if n == len(data) else data.sample(n, np.random.default_rng(args.seed))
     world = TableWorld(WorldConfig(mocap_rackets=()))
+    if args.serves:
+        return emit(ServesReport(args.file, roll_out_serves(world, sample.states)), args.json)
     report = BallsReport(args.seed, roll_out_landings(world, sample.states), world.timestep_s)
     return emit(report, args.json)
 
@@ -174,7 +221,20 @@ def add_parsers(sub: Subcommands) -> None:
         ),
     )
     balls.add_argument(
-        "--n", type=int_at_least(1), default=1000, help="number of balls (default 1000)"
+        "--n",
+        type=int_at_least(1),
+        default=None,
+        help="number of balls (default 1000 of the shipped ones, or all of a --file)",
+    )
+    balls.add_argument(
+        "--file",
+        metavar="F.json",
+        help="ball states in the shipped data's format (fields and frame of rallies.json)",
+    )
+    balls.add_argument(
+        "--serves",
+        action="store_true",
+        help="follow each ball of the --file past its first bounce and score it as a serve",
     )
     add_seed(balls, "seed of the draw (default 0)")
     add_json(balls)

@@ -123,6 +123,47 @@ def test_balls_json(run_cli) -> None:  # type: ignore[no-untyped-def]
     }
 
 
+def test_balls_serves_of_a_file(run_cli, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from robot_tt.core.ball_data import R_WORLD_DATA
+    from sim.drill import served_balls
+
+    serves = served_balls("long_backspin", 4, __import__("numpy").random.default_rng(1))
+    records = []
+    for i in range(4):
+        p, v, w = (
+            x[i] @ R_WORLD_DATA
+            for x in (serves.position_world_m, serves.velocity_world_mps, serves.spin_world_radps)
+        )
+        names = (
+            "pos_x",
+            "pos_y",
+            "pos_z",
+            "vel_x",
+            "vel_y",
+            "vel_z",
+            "w_vel_x",
+            "w_vel_y",
+            "w_vel_z",
+        )
+        records.append({"id": i, **dict(zip(names, map(float, [*p, *v, *w]), strict=True))})
+    f = tmp_path / "serves.json"
+    f.write_text(json.dumps(records))
+    out = run_cli("balls", "--file", str(f), "--serves", "--json")
+    assert out.status == 0, out.err
+    doc = json.loads(out.out)
+    assert doc["n"] == 4 and sum(doc["counts"].values()) == 4 and doc["legal_serves"] >= 0.75
+    assert set(doc["counts"]) == {
+        "legal_serves",
+        "net",
+        "long",
+        "wide",
+        "double_bounce",
+        "first_bounce_fault",
+    }
+    too_many = run_cli("balls", "--file", str(f), "--n", "5")
+    assert too_many.status == 2 and "holds 4 ball states" in too_many.err
+
+
 def test_balls_table(run_cli) -> None:  # type: ignore[no-untyped-def]
     out = run_cli("balls", "--n", "5")
     assert out.status == 0, out.err
@@ -144,6 +185,8 @@ def test_balls_table(run_cli) -> None:  # type: ignore[no-untyped-def]
         ("drill", "--seed", "-1"),
         ("drill", "--video", "drill.avi"),
         ("identify", "--n", "9"),
+        ("balls", "--serves"),
+        ("balls", "--file", "/nonexistent.json"),
         ("identify", "--n", "13000", "--check", "1000"),
     ],
 )

@@ -67,3 +67,37 @@ def test_1000_real_states_land_on_the_far_half_in_mujoco() -> None:
 @pytest.mark.slow
 def test_all_real_states_land_on_the_far_half_in_mujoco() -> None:
     check_report(13088, seed=0)
+
+
+@pytest.mark.unit
+def test_serve_classification_by_the_rules() -> None:
+    from sim.landing import classify_serve
+
+    t, opp, rob = ITTF_TABLE, Surface.OPPONENT_COURT, Surface.ROBOT_COURT
+    server = 1.0  # the opponent serves from x > 0
+    legal = [event(opp, 0.8), event(rob, -0.5), event(Surface.FLOOR, -2.0, z=-0.74)]
+    assert classify_serve(legal, server, t) == "legal_serves"
+    assert classify_serve([event(opp, 0.8), event(Surface.NET, 0.0)], server, t) == "net"
+    assert classify_serve([event(opp, 0.8), event(opp, 0.3)], server, t) == "double_bounce"
+    long = [event(opp, 0.8), event(Surface.FLOOR, -2.0, z=-0.74)]
+    assert classify_serve(long, server, t) == "long"
+    wide = [event(opp, 0.8), event(Surface.FLOOR, -0.5, y=1.1, z=-0.74)]
+    assert classify_serve(wide, server, t) == "wide"
+    assert classify_serve([event(rob, -0.5)], server, t) == "first_bounce_fault"
+    assert classify_serve([event(Surface.NET, 0.0)], server, t) == "first_bounce_fault"
+    assert classify_serve([event(rob, -0.8), event(opp, 0.5)], -1.0, t) == "legal_serves"
+
+
+@pytest.mark.sim
+def test_the_virtual_opponents_serves_roll_out_as_serves() -> None:
+    from sim.drill import served_balls
+    from sim.landing import roll_out_serves
+
+    world = TableWorld(WorldConfig(mocap_rackets=()))
+    serves = served_balls("short_backspin", 6, np.random.default_rng(2))
+    report = roll_out_serves(world, serves)
+    assert report.n == 6 and sum(report.counts.values()) == 6
+    assert report.counts["legal_serves"] >= 5  # they are planned to be legal
+    # The same balls as rally balls: their first bounce is their own half, a fault.
+    rally = roll_out_landings(world, serves)
+    assert rally.fractions["own_half"] == 1.0
