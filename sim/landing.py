@@ -149,33 +149,47 @@ def roll_out_landings(
     )
 
 
-SERVE_CATEGORIES = ("legal_serves", "net", "long", "wide", "double_bounce", "first_bounce_fault")
-"""How a served ball ends: on the server's court then the receiver's (legal); touching
-the net after its first bounce (into it, or a let); after its first bounce, off the
-table beyond the receiver's end line (long) or beside it (wide); bouncing twice on the
-server's court (double bounce); its first bounce not on the server's court (a fault
-before anything else)."""
+SERVE_CATEGORIES = (
+    "legal_serves",
+    "let",
+    "net",
+    "long",
+    "out",
+    "double_bounce",
+    "first_bounce_fault",
+    "no_second_contact",
+)
+"""How a served ball ends (ITTF 2.06, 2.09): on the server's court then the receiver's
+(legal); the same after touching the net (a let, served again); touching the net and
+not then landing on the receiver's court (net); after its first bounce, on the floor
+beyond the receiver's end line (long) or anywhere else off the table (out); twice on
+the server's court (double bounce); its first bounce not on the server's court (a
+fault before anything else); nothing more within the time after its first bounce."""
 
 
 def classify_serve(events: list[ContactEvent], server_x: float, table: TableGeometry) -> str:
     """The category (one of :data:`SERVE_CATEGORIES`) of a served ball's contacts, in
-    time order; ``server_x`` is the sign of x on the server's half."""
+    time order; ``server_x`` is where the server's half is (x < 0: the robot's)."""
     server_court = Surface.ROBOT_COURT if server_x < 0.0 else Surface.OPPONENT_COURT
     relevant = [e for e in events if e.surface in FIRST_CONTACT_SURFACES]
     if not relevant or relevant[0].surface is not server_court:
         return "first_bounce_fault"
+    touched_net = False
     for event in relevant[1:]:
         s = event.surface
         if s is Surface.NET:
+            touched_net = True
+        elif s is server_court:
+            return "net" if touched_net else "double_bounce"
+        elif s.is_court:
+            return "let" if touched_net else "legal_serves"
+        elif touched_net:
             return "net"
-        if s is server_court:
-            return "double_bounce"
-        if s.is_court:
-            return "legal_serves"
-        x = float(event.position_world_m[0])
-        beyond = np.sign(x) == -np.sign(server_x) and abs(x) >= table.half_length_m
-        return "long" if beyond else "wide"
-    return "long"  # nothing after the first bounce within the time: it flew off the end
+        else:
+            x = float(event.position_world_m[0])
+            beyond = np.sign(x) == -np.sign(server_x) and abs(x) >= table.half_length_m
+            return "long" if beyond else "out"
+    return "net" if touched_net else "no_second_contact"
 
 
 @dataclass(frozen=True)
@@ -211,7 +225,7 @@ def roll_out_serves(world: TableWorld, states: BallState, max_time_s: float = 3.
     outcome: Counter[str] = Counter()
     for i in range(n):
         world.launch_ball(states[i])
-        events = world.run_until(max_time_s, {Surface.FLOOR, Surface.NET})
+        events = world.run_until(max_time_s, {Surface.FLOOR})
         outcome[classify_serve(events, float(states.position_world_m[i, 0]), table)] += 1
     return ServeReport(
         n=n,

@@ -3,9 +3,9 @@
 The release of D'Ambrosio et al., "Achieving Human Level Competitive Robot
 Table Tennis" (ICRA 2025; repository google-deepmind/competitive_robot_table_tennis,
 CC-BY 4.0), the same that the shipped real ball states come from, simulates those
-balls in MuJoCo with parameters identified on its real data: MuJoCo's own
-ellipsoid fluid model for drag and lift, and a ball-table contact pair tuned for
-the bounce. :class:`ReferenceConfig` holds those values exactly as published;
+balls in MuJoCo with parameters it calls system-identified: MuJoCo's own
+ellipsoid fluid model for drag and lift, and a ball-table contact pair for the
+bounce. :class:`ReferenceConfig` holds those values exactly as published;
 :func:`roll_out_reference` flies real states in that model and reports each
 ball's first bounce on the table and where it is 0.3 s later.
 
@@ -32,8 +32,9 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class ReferenceConfig:
-    """The published reference's values (MuJoCo units: SI), in the world frame (x along
-    the table's length; the published model's frame).
+    """The published reference's values (MuJoCo units: SI), placed in the project's
+    world frame (x along the table's length; the published model has the length along
+    y, as its data, a quarter turn that changes no physics).
 
     Attributes:
         timestep_s, density_kgpm3, viscosity_pas: ``option``; integrator implicitfast,

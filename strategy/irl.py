@@ -229,6 +229,19 @@ class RelativeEntropyFit:
     unbounded: tuple[str, ...]
 
 
+def _minus_re_objective(
+    w: FloatArray, f_e: FloatArray, f_n: FloatArray
+) -> tuple[float, FloatArray]:
+    """``ln sum_tau exp(w^T f_tau) - w^T f_e`` over the sample rallies ``f_n`` (RE's
+    objective without its penalty, negated) and its gradient, in log space."""
+    logits = f_n @ w
+    top = float(logits.max())
+    p = np.exp(logits - top)
+    total = float(p.sum())
+    p /= total
+    return top + float(np.log(total)) - float(w @ f_e), p @ f_n - f_e
+
+
 def relative_entropy_fit(
     expert: Sequence[Rally],
     nonexpert: Sequence[Rally],
@@ -253,13 +266,7 @@ def relative_entropy_fit(
     from scipy.optimize import minimize
 
     def loss_and_gradient(w: FloatArray) -> tuple[float, FloatArray]:
-        """Minus the smooth part of the objective, and its gradient (log space)."""
-        logits = f_n @ w
-        top = float(logits.max())
-        p = np.exp(logits - top)
-        total = float(p.sum())
-        p /= total
-        return top + np.log(total) - float(w @ f_e), p @ f_n - f_e
+        return _minus_re_objective(w, f_e, f_n)
 
     # The L1 term, split w = u - v with u, v >= 0, makes a smooth bound-constrained
     # problem that L-BFGS-B solves in a few hundred steps.
@@ -292,7 +299,7 @@ def relative_entropy_fit(
     return RelativeEntropyFit(w, converged and not unbounded, iterations, unbounded)
 
 
-RE_L2_GRID: tuple[float, ...] = tuple(float(x) for x in np.logspace(-3.0, 1.0, 9))
+RE_L2_GRID: tuple[float, ...] = tuple(float(x) for x in np.logspace(-5.0, 1.0, 13))
 """The L2 weights RE's default chooses from (on standardised feature counts)."""
 
 RE_FOLDS = 5
@@ -307,7 +314,10 @@ class RegularisedFit:
         weights: The learned w (in the features' own units).
         l2: The L2 weight chosen (on standardised feature counts).
         held_out: The mean held-out log-likelihood of the expert's rallies for each
-            weight of :data:`RE_L2_GRID` (the chosen one is the largest).
+            weight of the grid (NaN for one not tried: past two that scored worse
+            than the best so far, or when there are too few rallies to hold any out).
+        folds: Parts the rallies were split into (0: none, the grid's middle taken).
+        at_edge: The chosen weight is the grid's smallest or largest.
         converged: The final solve met its tolerance.
         iterations: Its steps.
     """
@@ -315,6 +325,8 @@ class RegularisedFit:
     weights: FloatArray
     l2: float
     held_out: tuple[float, ...]
+    folds: int
+    at_edge: bool
     converged: bool
     iterations: int
 
@@ -327,13 +339,8 @@ def _re_l2_solve(
     from scipy.optimize import minimize
 
     def minus(w: FloatArray) -> tuple[float, FloatArray]:
-        logits = f_n @ w
-        top = float(logits.max())
-        p = np.exp(logits - top)
-        total = float(p.sum())
-        p /= total
-        value = top + np.log(total) - float(w @ f_e) + 0.5 * l2 * float(w @ w)
-        return value, p @ f_n - f_e + l2 * w
+        value, gradient = _minus_re_objective(w, f_e, f_n)
+        return value + 0.5 * l2 * float(w @ w), gradient + l2 * w
 
     result = minimize(minus, start, jac=True, method="L-BFGS-B", options={"gtol": 1e-9})
     return result.x, bool(result.success), int(result.nit)
@@ -363,37 +370,57 @@ def relative_entropy_l2(
     (a feature with none gets no weight), so one penalty weighs every feature
     alike; ``(l2 / 2) |w|^2`` keeps the objective bounded whatever the data (the
     L1 term needs a weight large enough to bound it, which can erase features
-    the expert clearly prefers). The weight is the one of ``grid`` whose fits on
-    ``folds - 1`` parts of the expert's rallies give the held-out part the
-    highest mean log-likelihood, ties to the larger; then w is fitted on all.
+    the expert clearly prefers). The expert's and the non-experts' rallies are
+    each split into ``folds`` parts; for each weight of ``grid`` and each part,
+    w is fitted on the other parts of both, and the held-out expert rallies are
+    scored by their log-probability among the held-out non-expert rallies (and
+    themselves), so a weight that only fits the training background scores no
+    better. The weight with the highest mean score wins (ties to the larger);
+    then w is fitted on all. :attr:`RegularisedFit.at_edge` says when the winner
+    is the grid's smallest or largest weight (the data asked for more, or less).
     """
     counts_e, counts_n = feature_counts(expert), feature_counts(nonexpert)
     spread = np.vstack([counts_e, counts_n]).std(axis=0)
     used = spread > 1e-12
     scale = np.where(used, spread, 1.0)
     z_e, z_n = (counts_e / scale)[:, used], (counts_n / scale)[:, used]
-    k = min(folds, len(expert))
+    k = min(folds, len(expert), len(nonexpert))
     order = sorted(grid, reverse=True)  # strongest first: each fit warm-starts the next
-    scores = dict.fromkeys(order, 0.0)
+    scores = dict.fromkeys(order, float("nan"))  # NaN: not tried
     if k >= 2:
-        part = np.arange(len(expert)) % k
-        for fold in range(k):
-            train, held = z_e[part != fold].mean(axis=0), z_e[part == fold]
-            w = np.zeros(z_e.shape[1])
-            for l2 in order:
-                w, _, _ = _re_l2_solve(train, z_n, l2, w)
-                scores[l2] += _log_likelihood(w, held, z_n) / k
-    if k >= 2:
-        best = max(order, key=lambda l2: (scores[l2], l2))
-    else:  # one expert rally: nothing to hold out
-        best = min(order, key=lambda l2: abs(np.log(l2)))
+        part_e, part_n = np.arange(len(expert)) % k, np.arange(len(nonexpert)) % k
+        splits = [
+            (z_e[part_e != f].mean(axis=0), z_e[part_e == f], z_n[part_n != f], z_n[part_n == f])
+            for f in range(k)
+        ]
+        starts = [np.zeros(z_e.shape[1]) for _ in range(k)]
+        falling = 0
+        for l2 in order:  # weaker and weaker; past the best, two worse ones end the search
+            score = 0.0
+            for f, (train_e, held_e, train_n, held_n) in enumerate(splits):
+                starts[f], _, _ = _re_l2_solve(train_e, train_n, l2, starts[f])
+                score += _log_likelihood(starts[f], held_e, held_n) / k
+            scores[l2] = score
+            falling = falling + 1 if score < max(scores[x] for x in order if x >= l2) else 0
+            if falling == 2:
+                break
+        tried = [x for x in order if not np.isnan(scores[x])]
+        best = max(tried, key=lambda l2: (scores[l2], l2))
+    else:  # too few rallies to hold any out: the grid's middle
+        best = order[len(order) // 2]
     w = np.zeros(z_e.shape[1])
     for l2 in (x for x in order if x >= best):
         w, converged, iterations = _re_l2_solve(z_e.mean(axis=0), z_n, l2, w)
     weights = np.zeros(counts_e.shape[1])
     weights[used] = w / scale[used]
     return RegularisedFit(
-        weights, float(best), tuple(scores[x] for x in grid), converged, iterations
+        weights=weights,
+        l2=float(best),
+        held_out=tuple(scores[x] for x in grid),
+        folds=k if k >= 2 else 0,
+        at_edge=k >= 2 and best in (min(grid), max(grid)),
+        converged=converged,
+        iterations=iterations,
     )
 
 
@@ -510,8 +537,14 @@ def learn(
     if method == "mms":
         params = {"horizon": horizon, "k": k, "norm": mms_norm}
     if method == "re" and l1 is None:
+        chosen = (
+            f"{regularised.folds}-fold held-out likelihood"
+            + (" (at the grid's edge)" if regularised.at_edge else "")
+            if regularised.folds
+            else "the grid's middle (too few rallies to hold any out)"
+        )
         params = {
-            "regularisation": "l2, standardised counts, weight by 5-fold held-out likelihood",
+            "regularisation": f"l2 on standardised counts, its weight by {chosen}",
             "l2": regularised.l2,
             "converged": regularised.converged,
             "iterations": regularised.iterations,

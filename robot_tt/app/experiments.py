@@ -129,9 +129,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(report.to_list()), flush=True)
     else:
-        for text in report.lines():
-            for line in text.split("\n"):
-                print(plain(line))
+        for line in report.lines():
+            print(plain(line))
         sys.stdout.flush()
     # The results are out before the plots are drawn: a failed plot loses no point.
     for path in plot_evaluation(results, args.plot) if args.plot else []:

@@ -137,7 +137,7 @@ class LosoReport:
     def lines(self) -> Iterator[str]:
         from strategy.evaluation import format_tables
 
-        yield format_tables(self.result, self.scores)
+        yield from format_tables(self.result, self.scores).split("\n")  # one line each
 
 
 def run_loso(args: argparse.Namespace) -> int:
@@ -214,14 +214,16 @@ def run_figures(args: argparse.Namespace) -> int:
 
     check_output_folder(args.out, "--out")
     demos = load_demonstrations(args.demos)
-    rallies = rallies_of(demos)
-    learned = {m: learn(rallies, args.expert, m) for m in METHODS}
-    rows = features(demos.states, demos.actions)
     competitive = demos.condition == "competitive"
     naive = competitive & np.char.startswith(demos.subject.astype(str), args.naive)
     expert = competitive & (demos.subject == args.expert)
     if not naive.any():
         raise UsageError(f"--naive {args.naive!r}: no competitive strokes of such a subject")
+    if not expert.any():
+        raise UsageError(f"--expert {args.expert!r}: no competitive strokes of that subject")
+    rallies = rallies_of(demos)
+    learned = {m: learn(rallies, args.expert, m) for m in METHODS}
+    rows = features(demos.states, demos.actions)
     from pathlib import Path
 
     out = Path(args.out)

@@ -35,9 +35,8 @@ def emit(report: Report, as_json: bool) -> int:
     if as_json:
         print(json.dumps(report.to_dict()))
     else:
-        for text in report.lines():
-            for line in text.split("\n"):  # names and paths the user gave are escaped
-                print(plain(line))
+        for line in report.lines():  # one line each: what the user gave is escaped
+            print(plain(line))
     return 0
 
 

@@ -89,11 +89,13 @@ class ServesReport:
 
 SERVE_LABELS = {
     "legal_serves": "legal (server's court, then the receiver's)",
-    "net": "touched the net after the first bounce",
-    "long": "off the table beyond the receiver's end line",
-    "wide": "off the table beside it",
+    "let": "a let (the net, then the receiver's court)",
+    "net": "touched the net, then not the receiver's court",
+    "long": "on the floor beyond the receiver's end line",
+    "out": "off the table elsewhere",
     "double_bounce": "bounced twice on the server's court",
     "first_bounce_fault": "first bounce not on the server's court",
+    "no_second_contact": "nothing after the first bounce within 3 s",
 }
 """The text name of each serve category (``sim.landing.SERVE_CATEGORIES``)."""
 

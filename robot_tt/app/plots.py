@@ -17,7 +17,9 @@ from strategy.features import FEATURE_NAMES
 from strategy.weights import RewardWeights
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
+    from matplotlib.image import AxesImage
 
 
 def plot_weights(weights: RewardWeights, path: Path | str, title: str | None = None) -> Path:
@@ -47,15 +49,7 @@ def plot_weights(weights: RewardWeights, path: Path | str, title: str | None = N
     bars.set_xlabel("weight")
     bars.set_title("reward weights (blue: table cells)")
 
-    cells = w[:9].reshape(3, 3) - w[:9].mean()  # rows short..long, columns backhand..forehand
-    view = seen_from_the_robot(cells)
-    limit = max(float(np.abs(view).max()), 1e-9)
-    image = heat.imshow(view, cmap="RdBu_r", vmin=-limit, vmax=limit)
-    heat.set_xticks(range(3), list(CELL_COLUMNS[::-1]))
-    heat.set_yticks(range(3), list(CELL_ROWS[::-1]))
-    for (r, c), value in np.ndenumerate(view):
-        colour = "white" if abs(value) > 0.6 * limit else "black"
-        heat.text(c, r, f"{value:+.2f}", ha="center", va="center", fontsize=9, color=colour)
+    image = _cell_map(heat, w)
     heat.set_title("table-cell preference\n(opponent's court, net at the bottom)")
     fig.colorbar(image, ax=heat, shrink=0.8)
     if title:
@@ -134,6 +128,37 @@ METHOD_COLOURS = {"mmg": "tab:blue", "mms": "tab:green", "re": "gold"}
 """One colour per IRL method in the paper figures (green MMS and yellow RE, as the paper)."""
 
 
+def _cell_map(ax: Axes, w: NDArray[np.float64]) -> AxesImage:
+    """The nine cell weights relative to their mean as a 3 x 3 map of the opponent's
+    court seen from the player (numbers in ink that reads on their colour)."""
+    cells = w[:9].reshape(3, 3) - w[:9].mean()  # rows short..long, columns backhand..forehand
+    view = seen_from_the_robot(cells)
+    limit = max(float(np.abs(view).max()), 1e-9)
+    image = ax.imshow(view, cmap="RdBu_r", vmin=-limit, vmax=limit)
+    ax.set_xticks(range(3), list(CELL_COLUMNS[::-1]))
+    ax.set_yticks(range(3), list(CELL_ROWS[::-1]))
+    for (r, c), value in np.ndenumerate(view):
+        ink = "white" if abs(value) > 0.6 * limit else "black"
+        ax.text(c, r, f"{value:+.2f}", ha="center", va="center", fontsize=9, color=ink)
+    return image
+
+
+def _grouped_bars(ax: Axes, values: dict[str, NDArray[np.float64]], names: Sequence[str]) -> None:
+    """One group of bars per name, one bar per method, in the methods' colours."""
+    width = 0.8 / len(values)
+    x = np.arange(len(names))
+    for k, (method, heights) in enumerate(values.items()):
+        ax.bar(
+            x + (k - (len(values) - 1) / 2) * width,
+            heights,
+            width,
+            label=method.upper(),
+            color=METHOD_COLOURS.get(method, f"C{k}"),
+        )
+    ax.axhline(0.0, color="black", linewidth=0.8)
+    ax.set_xticks(x, list(names), rotation=60, ha="right", fontsize=8)
+
+
 def plot_method_weights(learned: dict[str, RewardWeights], path: Path | str) -> Path:
     """The paper's Fig. 7 (a, b): each method's unit-norm weights side by side, and each
     method's table-cell preference as a 3 x 3 map (relative to the cells' mean)."""
@@ -146,33 +171,13 @@ def plot_method_weights(learned: dict[str, RewardWeights], path: Path | str) -> 
     fig = plt.figure(figsize=(14, 8.5), layout="constrained")
     grid = fig.add_gridspec(2, len(methods), height_ratios=[1.5, 1])
     bars = fig.add_subplot(grid[0, :])
-    width = 0.8 / len(methods)
-    x = np.arange(len(FEATURE_NAMES))
-    for k, method in enumerate(methods):
-        unit = learned[method].normalised().vector
-        bars.bar(
-            x + (k - (len(methods) - 1) / 2) * width,
-            unit,
-            width,
-            label=method.upper(),
-            color=METHOD_COLOURS.get(method, f"C{k}"),
-        )
-    bars.axhline(0.0, color="black", linewidth=0.8)
-    bars.set_xticks(x, FEATURE_NAMES, rotation=60, ha="right", fontsize=8)
+    _grouped_bars(bars, {m: w.normalised().vector for m, w in learned.items()}, FEATURE_NAMES)
     bars.set_ylabel("weight (each method's vector at unit length)")
     bars.legend(title="method")
     bars.set_title("learned reward weights per feature (cf. Muelling et al. 2014, Fig. 7b)")
     for k, method in enumerate(methods):
         ax = fig.add_subplot(grid[1, k])
-        w = learned[method].normalised().vector
-        view = seen_from_the_robot(w[:9].reshape(3, 3) - w[:9].mean())
-        limit = max(float(np.abs(view).max()), 1e-9)
-        image = ax.imshow(view, cmap="RdBu_r", vmin=-limit, vmax=limit)
-        for (r, c), value in np.ndenumerate(view):
-            ink = "white" if abs(value) > 0.6 * limit else "black"
-            ax.text(c, r, f"{value:+.2f}", ha="center", va="center", fontsize=9, color=ink)
-        ax.set_xticks(range(3), list(CELL_COLUMNS[::-1]), fontsize=8)
-        ax.set_yticks(range(3), list(CELL_ROWS[::-1]), fontsize=8)
+        image = _cell_map(ax, learned[method].normalised().vector)
         ax.set_title(
             f"{method.upper()}: table cells, relative to their mean\n"
             "(opponent's court seen from the player, net at the bottom)",
@@ -204,21 +209,9 @@ def plot_feature_differences(
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(13, 5.5), layout="constrained")
-    methods = list(learned)
-    width = 0.8 / len(methods)
-    x = np.arange(len(FEATURE_NAMES) - 1)  # the terminal feature is not a stroke's
-    for k, method in enumerate(methods):
-        unit = learned[method].normalised().vector
-        contribution = (unit * (expert_mean - naive_mean))[:-1]
-        ax.bar(
-            x + (k - (len(methods) - 1) / 2) * width,
-            contribution,
-            width,
-            label=method.upper(),
-            color=METHOD_COLOURS.get(method, f"C{k}"),
-        )
-    ax.axhline(0.0, color="black", linewidth=0.8)
-    ax.set_xticks(x, FEATURE_NAMES[:-1], rotation=60, ha="right", fontsize=8)
+    gap = expert_mean - naive_mean
+    contributions = {m: (w.normalised().vector * gap)[:-1] for m, w in learned.items()}
+    _grouped_bars(ax, contributions, FEATURE_NAMES[:-1])  # the terminal is not a stroke's
     ax.set_ylabel("expert minus naive, average reward per stroke")
     ax.legend(title="reward of")
     ax.set_title(

@@ -34,6 +34,15 @@ MAX_FILE_BYTES = 64 * 1024 * 1024
 _FIELDS = ("pos_x", "pos_y", "pos_z", "vel_x", "vel_y", "vel_z", "w_vel_x", "w_vel_y", "w_vel_z")
 
 
+PLAUSIBLE = (
+    ("position, distance from the table's centre", 10.0, "m"),
+    ("speed", 40.0, "m/s"),
+    ("spin", 1000.0, "rad/s"),
+)
+"""Bounds of a ball state (the fastest smashes are about 30 m/s, the heaviest spin
+about 150 rev/s): a record beyond one is refused, naming it."""
+
+
 class BallDataError(RobotTTError):
     """The ball-state file is missing or malformed."""
 
@@ -150,5 +159,15 @@ def load_real_ball_states(path: Path | str | None = None) -> RealBallStates:
         ) from exc
     if not np.all(np.isfinite(raw)):
         raise BallDataError(f"{file}: ball states contain non-finite numbers")
+    for k, (what, bound, unit) in enumerate(PLAUSIBLE):
+        block = raw[:, 3 * k : 3 * k + 3]
+        size = np.hypot(np.hypot(block[:, 0], block[:, 1]), block[:, 2])  # no overflow
+        bad = np.flatnonzero(size > bound)
+        if bad.size:
+            i = int(bad[0])
+            raise BallDataError(
+                f"{file}: record id {ids[i]}: {what} {size[i]:.4g} {unit}, beyond the "
+                f"{bound:g} {unit} of a table tennis ball"
+            )
     p, v, w = (raw[:, 3 * k : 3 * k + 3] @ R_WORLD_DATA.T for k in range(3))
     return RealBallStates(ids, BallState(p, v, w))

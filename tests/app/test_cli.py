@@ -152,14 +152,9 @@ def test_balls_serves_of_a_file(run_cli, tmp_path) -> None:  # type: ignore[no-u
     assert out.status == 0, out.err
     doc = json.loads(out.out)
     assert doc["n"] == 4 and sum(doc["counts"].values()) == 4 and doc["legal_serves"] >= 0.75
-    assert set(doc["counts"]) == {
-        "legal_serves",
-        "net",
-        "long",
-        "wide",
-        "double_bounce",
-        "first_bounce_fault",
-    }
+    from sim.landing import SERVE_CATEGORIES
+
+    assert set(doc["counts"]) == set(SERVE_CATEGORIES) and "let" in doc["counts"]
     too_many = run_cli("balls", "--file", str(f), "--n", "5")
     assert too_many.status == 2 and "holds 4 ball states" in too_many.err
 

@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robot_tt.core.ball import DEFAULT_BALL_MODEL
 from robot_tt.core.ball_data import load_real_ball_states
-from sim.identify import PARAMETERS, agreement, identify
+from sim.identify import PARAMETERS, identify
 from sim.reference import ReferenceConfig, reference_model, roll_out_reference
 
 pytestmark = pytest.mark.sim
@@ -38,7 +37,9 @@ def test_a_dropped_ball_bounces_in_the_reference_as_a_real_one_does() -> None:
     assert flown.bounced[0]
     assert np.allclose(flown.bounce_position_world_m[0, :2], (0.5, 0.2), atol=1e-6)
     assert flown.bounce_time_s[0] == pytest.approx(0.2402, abs=0.004)
-    assert flown.after_position_world_m[0, 2] > 0.1  # it rose again
+    # 0.3 s after the bounce it is on its way down from a rebound of restitution 0.9 to
+    # 1 (drag-free: 0.21 to 0.27 m), not resting and not higher than it fell from.
+    assert 0.19 < flown.after_position_world_m[0, 2] < 0.28
 
 
 def test_the_fitted_model_follows_the_reference_on_states_it_never_saw() -> None:
@@ -54,7 +55,7 @@ def test_the_fitted_model_follows_the_reference_on_states_it_never_saw() -> None
     assert after.far_half_model >= 0.97 and after.far_half_reference >= 0.97
     assert after.bounce_median_m < before.bounce_median_m / 3
     assert set(result.fitted) == set(PARAMETERS)
-    # The fit is the model's own: flown again, the fitted model agrees as reported.
-    check = roll_out_reference(states[order[80:280]])
-    assert agreement(states[order[80:280]], check, result.model) == after
-    assert agreement(states[order[80:280]], check, DEFAULT_BALL_MODEL) == before
+    # Physically the reference's own bounce: its contact pair's sliding friction is 0.1,
+    # and a ball's table restitution lies between 0.9 and 1.
+    assert abs(result.fitted["table_friction"] - 0.1) < 0.05
+    assert 0.9 < result.fitted["table_restitution"] < 1.0

@@ -75,16 +75,21 @@ def test_serve_classification_by_the_rules() -> None:
 
     t, opp, rob = ITTF_TABLE, Surface.OPPONENT_COURT, Surface.ROBOT_COURT
     server = 1.0  # the opponent serves from x > 0
-    legal = [event(opp, 0.8), event(rob, -0.5), event(Surface.FLOOR, -2.0, z=-0.74)]
+    net, floor = Surface.NET, Surface.FLOOR
+    legal = [event(opp, 0.8), event(rob, -0.5), event(floor, -2.0, z=-0.74)]
     assert classify_serve(legal, server, t) == "legal_serves"
-    assert classify_serve([event(opp, 0.8), event(Surface.NET, 0.0)], server, t) == "net"
+    assert classify_serve([event(opp, 0.8), event(net, 0.0), event(rob, -0.3)], server, t) == "let"
+    assert classify_serve([event(opp, 0.8), event(net, 0.0), event(opp, 0.2)], server, t) == "net"
+    assert classify_serve([event(opp, 0.8), event(net, 0.0)], server, t) == "net"
     assert classify_serve([event(opp, 0.8), event(opp, 0.3)], server, t) == "double_bounce"
-    long = [event(opp, 0.8), event(Surface.FLOOR, -2.0, z=-0.74)]
-    assert classify_serve(long, server, t) == "long"
-    wide = [event(opp, 0.8), event(Surface.FLOOR, -0.5, y=1.1, z=-0.74)]
-    assert classify_serve(wide, server, t) == "wide"
+    assert classify_serve([event(opp, 0.8), event(floor, -2.0, z=-0.74)], server, t) == "long"
+    wide = [event(opp, 0.8), event(floor, -0.5, y=1.1, z=-0.74)]
+    assert classify_serve(wide, server, t) == "out"
+    back = [event(opp, 0.8), event(floor, 2.0, z=-0.74)]  # back over the server's end
+    assert classify_serve(back, server, t) == "out"
     assert classify_serve([event(rob, -0.5)], server, t) == "first_bounce_fault"
-    assert classify_serve([event(Surface.NET, 0.0)], server, t) == "first_bounce_fault"
+    assert classify_serve([event(net, 0.0)], server, t) == "first_bounce_fault"
+    assert classify_serve([event(opp, 0.8)], server, t) == "no_second_contact"
     assert classify_serve([event(rob, -0.8), event(opp, 0.5)], -1.0, t) == "legal_serves"
 
 

@@ -276,6 +276,18 @@ def test_re_chooses_its_l2_weight_inside_the_grid_by_held_out_likelihood() -> No
     players, expert = paper_like_players(rng, expert_cell="cell_mid_backhand")
     split = split_expert(rallies_of(synthesise(players, expert, 143, rng)), "Expert")
     fit = relative_entropy_l2(split.expert, split.nonexpert)
-    assert fit.l2 == RE_L2_GRID[int(np.argmax(fit.held_out))]
-    assert RE_L2_GRID[0] < fit.l2 < RE_L2_GRID[-1]  # an interior optimum: a real choice
-    assert all(s <= 0.0 for s in fit.held_out)  # log-probabilities
+    assert RE_L2_GRID[0] < fit.l2 < RE_L2_GRID[-1] and not fit.at_edge  # a real choice
+    # On the shipped simulated experiment too: the held-out score has an interior best.
+    from strategy.demos import load_demonstrations
+
+    shipped = split_expert(rallies_of(load_demonstrations("sim/data/sim_experiment")), "Expert")
+    assert not relative_entropy_l2(shipped.expert, shipped.nonexpert).at_edge
+
+
+def test_re_with_one_expert_rally_takes_the_grids_middle_and_says_so() -> None:
+    rng = np.random.default_rng(1)
+    players, expert = paper_like_players(rng)
+    split = split_expert(rallies_of(synthesise(players, expert, 30, rng)), "Expert")
+    fit = relative_entropy_l2(split.expert[:1], split.nonexpert)
+    assert fit.folds == 0 and fit.l2 == sorted(RE_L2_GRID)[len(RE_L2_GRID) // 2]
+    assert all(np.isnan(fit.held_out)) and np.all(np.isfinite(fit.weights))
