@@ -13,10 +13,12 @@ model of the game:
   differences) is maximised by ``w = D / ||D||`` for any lambda < ||D||
   (w = 0 beyond), so that is what it returns; an extension measures the margin term in the feature
   covariance instead (see :func:`mms`).
-- :func:`relative_entropy`, relative-entropy IRL (Algorithm 4, eq. 2) with a
-  uniform reference distribution: importance sampling over the non-expert
-  rallies, weights computed in log space, the L1 term handled by a proximal
-  (soft-threshold) step, w never renormalised during the ascent.
+- relative-entropy IRL (Algorithm 4, eq. 2) with a uniform reference
+  distribution: importance sampling over the non-expert rallies, weights
+  computed in log space, w never renormalised during the ascent. The paper's
+  L1 term is :func:`relative_entropy_fit` (split into positive and negative
+  parts for L-BFGS-B); the default, :func:`relative_entropy_l2`, puts an L2
+  term on standardised counts, its weight chosen by held-out likelihood.
 
 A rally's feature count is the sum of its feature rows: its strokes and its
 terminal state (won +1 or lost -1 in the ``terminal`` feature).
@@ -449,12 +451,6 @@ def smallest_bounded_l1(expert: Sequence[Rally], nonexpert: Sequence[Rally]) -> 
     if not result.success:
         raise IRLError(f"could not bound the RE objective ({result.message})")
     return float(result.x[-1])
-
-
-def default_l1(l1_bounding: float) -> float:
-    """RE's default L1 weight: 0.01, or 1.5 times the smallest weight that bounds the
-    objective when the expert lies outside what the non-experts can mix."""
-    return max(0.01, 1.5 * l1_bounding)
 
 
 def relative_entropy(

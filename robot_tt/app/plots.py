@@ -54,12 +54,7 @@ def plot_weights(weights: RewardWeights, path: Path | str, title: str | None = N
     fig.colorbar(image, ax=heat, shrink=0.8)
     if title:
         fig.suptitle(title)
-    out = Path(path)
-    try:
-        _save(fig, out)
-    finally:
-        plt.close(fig)
-    return out
+    return _save(fig, Path(path))
 
 
 def plot_evaluation(results: Sequence[WeightsEvaluation], folder: str) -> list[str]:
@@ -91,10 +86,7 @@ def plot_evaluation(results: Sequence[WeightsEvaluation], folder: str) -> list[s
         )
         fig.tight_layout()
         path = out / f"heat_{stem}.png"
-        try:
-            _save(fig, path)
-        finally:
-            plt.close(fig)
+        _save(fig, path)
         written.append(str(path))
     fig, ax = plt.subplots(figsize=(1.2 + 0.9 * len(results), 3.4))
     rates = [r.win_rate for r in results]
@@ -107,21 +99,24 @@ def plot_evaluation(results: Sequence[WeightsEvaluation], folder: str) -> list[s
     ax.set_ylabel("points won (95 % Wilson)")
     fig.tight_layout()
     path = out / "win_rates.png"
-    try:
-        _save(fig, path)
-    finally:
-        plt.close(fig)
+    _save(fig, path)
     written.append(str(path))
     return written
 
 
-def _save(fig: Figure, path: Path) -> None:
-    """Save a figure atomically (a temporary file renamed into place)."""
+def _save(fig: Figure, path: Path) -> Path:
+    """Save a figure atomically (a temporary file renamed into place) and close it;
+    the path."""
+    import matplotlib.pyplot as plt
+
     try:
         with PendingFile(path) as pending:
             fig.savefig(pending.path, dpi=110, format=path.suffix.lstrip(".") or "png")
     except OSError as exc:
         raise RobotTTError(f"cannot write {path}: {exc.strerror}") from None
+    finally:
+        plt.close(fig)
+    return path
 
 
 METHOD_COLOURS = {"mmg": "tab:blue", "mms": "tab:green", "re": "gold"}
@@ -185,12 +180,7 @@ def plot_method_weights(learned: dict[str, RewardWeights], path: Path | str) -> 
         )
         fig.colorbar(image, ax=ax, shrink=0.8)
     fig.suptitle("What each IRL method learned from the expert (cf. Fig. 7a)")
-    out = Path(path)
-    try:
-        _save(fig, out)
-    finally:
-        plt.close(fig)
-    return out
+    return _save(fig, Path(path))
 
 
 def plot_feature_differences(
@@ -218,9 +208,4 @@ def plot_feature_differences(
         f"Expert minus {naive}: average reward per stroke, feature by feature "
         "(cf. Muelling et al. 2014, Fig. 7c)"
     )
-    out = Path(path)
-    try:
-        _save(fig, out)
-    finally:
-        plt.close(fig)
-    return out
+    return _save(fig, Path(path))
