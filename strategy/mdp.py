@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -122,8 +122,8 @@ class States:
 
     def take(self, index: ArrayLike) -> States:
         """The states at ``index`` (integer indices or a boolean mask)."""
-        idx = np.asarray(index)
-        return States(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
+        idx = np.asarray(index).reshape(-1) if np.ndim(index) == 0 else np.asarray(index)
+        return _rows_of(self, {f.name: getattr(self, f.name)[idx] for f in _STATE_FIELDS})
 
     def vector(self) -> FloatArray:
         """Each state as one numeric vector (N, 16), for nearest-neighbour search.
@@ -155,7 +155,21 @@ class States:
         )
 
 
+_STATE_FIELDS = fields(States)
 _ACTION_WIDTHS = {"target_xy_m": 2, "launch_velocity_mps": 3}
+
+
+_Batch = TypeVar("_Batch")
+
+
+def _rows_of(batch: _Batch, columns: dict[str, Any]) -> _Batch:
+    """A batch of the same kind as ``batch`` with these columns, rows of its own: they
+    passed its checks already, so it is built without them (a decision takes one
+    candidate at a time from hundreds)."""
+    out = object.__new__(type(batch))
+    for name, column in columns.items():
+        object.__setattr__(out, name, column)
+    return out
 
 
 def _rows_at(column: Any, index: NDArray[Any]) -> Any:
@@ -209,8 +223,10 @@ class Actions:
 
     def take(self, index: ArrayLike) -> Actions:
         """The actions at ``index``."""
-        idx = np.asarray(index)
-        return Actions(**{f.name: _rows_at(getattr(self, f.name), idx) for f in fields(self)})
+        idx = np.asarray(index).reshape(-1) if np.ndim(index) == 0 else np.asarray(index)
+        return _rows_of(
+            self, {f.name: _rows_at(getattr(self, f.name), idx) for f in _ACTION_FIELDS}
+        )
 
     @staticmethod
     def concat(parts: list[Actions]) -> Actions:
@@ -218,6 +234,9 @@ class Actions:
         return Actions(
             **{f.name: _joined([getattr(p, f.name) for p in parts]) for f in fields(Actions)}
         )
+
+
+_ACTION_FIELDS = fields(Actions)
 
 
 def mirror_xy(xy: ArrayLike) -> FloatArray:

@@ -220,11 +220,16 @@ def direct_speed_band_mps(
 def _rows(
     hitting_point_m: ArrayLike, target_xy_m: ArrayLike, speed_mps: ArrayLike
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    h = np.atleast_2d(np.asarray(hitting_point_m, dtype=float))
-    b = np.atleast_2d(np.asarray(target_xy_m, dtype=float))
-    v = np.atleast_1d(np.asarray(speed_mps, dtype=float))
+    h = np.asarray(hitting_point_m, dtype=float).reshape(-1, 3)
+    b = np.asarray(target_xy_m, dtype=float).reshape(-1, 2)
+    v = np.asarray(speed_mps, dtype=float).reshape(-1)
     n = max(h.shape[0], b.shape[0], v.shape[0])
-    return np.broadcast_to(h, (n, 3)), np.broadcast_to(b, (n, 2)), np.broadcast_to(v, (n,))
+    # Broadcast only what needs it (np.broadcast_to costs more than the shot of one row).
+    return (
+        h if h.shape[0] == n else np.broadcast_to(h, (n, 3)),
+        b if b.shape[0] == n else np.broadcast_to(b, (n, 2)),
+        v if v.shape[0] == n else np.broadcast_to(v, (n,)),
+    )
 
 
 def _reach(
