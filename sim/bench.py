@@ -10,11 +10,13 @@ and noisy, and only the ratios to the same run's baselines carry over.
   controller: one step at a time (every step's aerodynamics and contact
   checks in Python) and in sync periods (chunks in C where no impact can
   happen, the play's mode).
-- Decision wall time (p50, p99 and max of every planning tick in that play,
-  and p99 of the first searches for a stroke, the costliest), beside the
-  modelled decision latency it must not exceed (the robot's decisions take
-  effect that long after they start, whatever they really cost) and the
-  re-planning period.
+- Decision wall time: p50, p99 and max of what each control tick of that play
+  spent deciding (a long search goes on over several ticks, a few checks a
+  tick), beside the modelled decision latency it must not exceed; and of whole
+  decisions (the first searches for a stroke, the costliest, among them),
+  beside each one's own modelled latency (the robot's decisions take effect
+  that long after they start, whatever they really cost: the model is honest
+  where none took longer), and the re-planning period.
 - A best-of-five match (``robot-tt match``'s defaults: the default weights
   against the nice opponent, seed 0): wall time and simulated time.
 - Evaluation throughput: points per second on one process
@@ -68,9 +70,12 @@ def _bare_step_rate(steps: int) -> tuple[float, float, float, float]:
     return raw, stepped, chunked, world.timestep_s
 
 
-def _play(points: int, seed: int) -> tuple[float, float, list[tuple[float, float]], list[float]]:
+def _play(
+    points: int, seed: int
+) -> tuple[float, float, list[tuple[float, float]], list[float], list[float]]:
     """(simulated s, wall s, (wall, modelled) time of each decision in ms, first searches'
-    wall times in ms) of ``points`` points with the robot."""
+    wall times in ms, each deciding tick's wall time in ms) of ``points`` points with
+    the robot."""
     from robot_tt.core.geometry import Side
     from sim.rally import play_rally
     from sim.scenario import robot_vs_opponent
@@ -85,8 +90,8 @@ def _play(points: int, seed: int) -> tuple[float, float, list[tuple[float, float
         simulated += play_rally(setup.world, setup.players, server, rng).duration_s
     wall = time.perf_counter() - start
     stats = setup.robot.stats
-    searches = list(stats.first_search_ms)
-    return simulated, wall, list(zip(stats.decision_ms, stats.latency_ms, strict=True)), searches
+    decisions = list(zip(stats.decision_ms, stats.latency_ms, strict=True))
+    return simulated, wall, decisions, list(stats.first_search_ms), list(stats.tick_ms)
 
 
 def _match(games: int, points_to_win: int, seed: int) -> MatchTime:
@@ -194,27 +199,33 @@ class DecisionLatency:
     fit in and the re-planning period.
 
     Attributes:
-        p50, p99, max: Of the wall times of every decision.
-        first_search_p99: p99 of the wall times of the first searches for a stroke.
-        count: Decisions.
+        p50, p99, max: Of the wall time each deciding tick spent deciding (a long
+            search is spread over ticks: :class:`robot_tt.robot.agent.RobotAgent`).
+        count: Ticks that decided.
+        decisions: Decisions; ``decision_p99``: p99 of their whole wall times.
+        first_search_p99: p99 of the whole wall times of the first searches for a
+            stroke (a serve's included).
         modelled_latency_ms: The base latency of every decision (a re-plan's,
-            ``AgentConfig.decision_latency_s``); ``p99_within_latency``: p99 <= it (a
-            search may take longer: it is modelled to, see ``over_model_share``).
+            ``AgentConfig.decision_latency_s``); ``p99_within_latency``: the ticks' p99
+            <= it (a whole search may take longer: it is modelled to, see
+            ``over_model_share``).
         check_cost_ms, approach_check_cost_ms, shot_check_cost_ms, search_cost_ms: What
             each further check adds, or one that ends before the follow-through or at
             the shot, and a search's scoring (``AgentConfig.check_cost_s``,
             ``approach_check_cost_s``, ``shot_check_cost_s``, ``search_cost_s``).
         modelled_p99: p99 of the decisions' modelled latencies.
-        over_model_share: Share of the decisions whose wall time exceeded their own
-            modelled latency (the model is honest on this machine where it is 0).
+        over_model_share: Share of the decisions whose whole wall time exceeded their
+            own modelled latency (the model is honest on this machine where it is 0).
         replan_period_ms: The re-planning period.
     """
 
     p50: float
     p99: float
     max: float
-    first_search_p99: float
     count: int
+    decisions: int
+    decision_p99: float
+    first_search_p99: float
     modelled_latency_ms: float
     p99_within_latency: bool
     check_cost_ms: float
@@ -308,7 +319,7 @@ def run_bench(
     # One untimed point first: on a fresh install the compiled kernels of the flight,
     # the tracker and the players are built (and cached) on their first call.
     _play(1, seed + 1)
-    simulated, wall, decisions, searches = _play(points, seed)
+    simulated, wall, decisions, searches, ticks = _play(points, seed)
     match = _match(match_games, match_points_to_win, seed) if match_games else None
     rate = _evaluate_rate(evaluate_points, seed) if evaluate_points else None
     per_update, period = _tracker_cost(2000, seed)
@@ -317,8 +328,9 @@ def run_bench(
     pairs = np.array(decisions) if decisions else np.full((1, 2), np.nan)
     d, modelled = pairs[:, 0], pairs[:, 1]
     first = np.array(searches) if searches else np.full(1, np.nan)
+    tick = np.array(ticks) if ticks else np.full(1, np.nan)
     latency_ms = 1000.0 * agent.decision_latency_s
-    p99 = float(np.percentile(d, 99))
+    p99 = float(np.percentile(tick, 99))
     robot_rtf = simulated / wall
     return BenchReport(
         real_time_factor=RealTimeFactor(
@@ -332,11 +344,13 @@ def run_bench(
             wall_s=round(wall, 2),
         ),
         decision_ms=DecisionLatency(
-            p50=round(float(np.percentile(d, 50)), 3),
+            p50=round(float(np.percentile(tick, 50)), 3),
             p99=round(p99, 3),
-            max=round(float(np.max(d)), 3),
+            max=round(float(np.max(tick)), 3),
+            count=len(ticks),
+            decisions=len(decisions),
+            decision_p99=round(float(np.percentile(d, 99)), 3),
             first_search_p99=round(float(np.percentile(first, 99)), 3),
-            count=len(decisions),
             modelled_latency_ms=round(latency_ms, 3),
             p99_within_latency=bool(p99 <= latency_ms),
             check_cost_ms=round(1000.0 * agent.check_cost_s, 3),

@@ -186,6 +186,66 @@ def score_candidates(
     return reward, p_in * total + (1.0 - p_in) * lose, p_in
 
 
+@dataclass(frozen=True)
+class Ranking:
+    """The candidate returns of one state, best first by expected reward.
+
+    Attributes:
+        actions: The candidates (:func:`candidate_actions`).
+        reward, expected_reward, p_in: Each candidate's (:func:`score_candidates`).
+        order: Candidate indices, best first (ties broken as :func:`rank_candidates` says).
+    """
+
+    actions: Actions
+    reward: FloatArray
+    expected_reward: FloatArray
+    p_in: FloatArray
+    order: NDArray[np.intp]
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    def selection(self, rank: int, checked: int) -> Selection:
+        """The candidate at ``rank`` chosen after ``checked`` feasibility checks."""
+        i = int(self.order[rank])
+        return Selection(
+            self.actions.take([i]),
+            float(self.reward[i]),
+            float(self.expected_reward[i]),
+            float(self.p_in[i]),
+            rank,
+            checked,
+            len(self.actions),
+        )
+
+
+def rank_candidates(
+    state: States,
+    weights: RewardWeights,
+    hitting_point_m: ArrayLike,
+    grid: CandidateGrid = CandidateGrid(),
+    noise: ExecutionNoise | None = None,
+    rng: np.random.Generator | None = None,
+) -> Ranking:
+    """The grid's candidates from one hitting point, scored and ordered best first.
+
+    For a caller that checks them at its own pace (a robot spreads a long search
+    over its control cycles); :func:`select_action` checks them at once.
+    ``rng`` breaks ties between equally rewarded candidates at random (a zero
+    reward then orders them uniformly at random); None keeps the grid's order.
+    """
+    actions = candidate_actions(hitting_point_m, grid)
+    if len(actions) == 0:
+        empty = np.zeros(0)
+        return Ranking(actions, empty, empty, empty, np.zeros(0, dtype=np.intp))
+    reward, expected, p_in = score_candidates(state, actions, weights, noise)
+    if rng is None:
+        order = np.argsort(-expected, kind="stable")
+    else:
+        order = np.lexsort((rng.random(len(actions)), -expected))
+    return Ranking(actions, reward, expected, p_in, order)
+
+
 def select_action(
     state: States,
     weights: RewardWeights,
@@ -211,30 +271,14 @@ def select_action(
             reward then places returns uniformly at random over the feasible
             ones); None keeps the grid's order.
     """
-    actions = candidate_actions(hitting_point_m, grid)
-    if len(actions) == 0:
+    ranking = rank_candidates(state, weights, hitting_point_m, grid, noise, rng)
+    if len(ranking) == 0:
         return None
-    reward, expected, p_in = score_candidates(state, actions, weights, noise)
-    if rng is None:
-        order = np.argsort(-expected, kind="stable")
-    else:
-        order = np.lexsort((rng.random(len(actions)), -expected))
-    checked = 0
-    for rank, i in enumerate(order):
-        if max_checks is not None and checked >= max_checks:
+    if feasible is None:
+        return None if max_checks is not None and max_checks <= 0 else ranking.selection(0, 0)
+    for rank, i in enumerate(ranking.order):
+        if max_checks is not None and rank >= max_checks:
             break
-        candidate = actions.take([i])
-        if feasible is not None:
-            checked += 1
-            if not feasible(candidate):
-                continue
-        return Selection(
-            candidate,
-            float(reward[i]),
-            float(expected[i]),
-            float(p_in[i]),
-            rank,
-            checked,
-            len(actions),
-        )
+        if feasible(ranking.actions.take([i])):
+            return ranking.selection(rank, rank + 1)
     return None

@@ -157,10 +157,11 @@ def bench_lines(report: BenchReport) -> Iterator[str]:
     )
     within = "within" if dec.p99_within_latency else "OVER"
     yield (
-        f"  decision wall time: p50 {dec.p50} ms, p99 {dec.p99} ms, max {dec.max} ms over "
-        f"{dec.count} decisions, first searches p99 {dec.first_search_p99} ms; p99 {within} "
-        f"the base latency of {dec.modelled_latency_ms} ms (re-planning period "
-        f"{dec.replan_period_ms} ms)"
+        f"  decision wall time per tick: p50 {dec.p50} ms, p99 {dec.p99} ms, max {dec.max} ms "
+        f"over {dec.count} ticks; p99 {within} the base latency of {dec.modelled_latency_ms} "
+        f"ms (re-planning period {dec.replan_period_ms} ms); whole decisions (a search "
+        f"goes on over ticks): p99 {dec.decision_p99} ms over {dec.decisions}, first "
+        f"searches p99 {dec.first_search_p99} ms"
     )
     yield (
         f"  modelled latency: {dec.modelled_latency_ms} ms, plus {dec.search_cost_ms} ms for a "

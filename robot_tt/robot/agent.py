@@ -14,7 +14,7 @@ since the last tick) and gets back the joint torques to apply
 2. once a prediction says the ball will bounce once on the robot's court and
    cross a plane within ``decide_margin_s`` (and it is sharp enough), the
    strategy picks the return with the reward weights
-   (:func:`strategy.selection.select_action`, best first), each candidate
+   (:func:`strategy.selection.rank_candidates`, best first), each candidate
    checked by planning its stroke (:mod:`robot_tt.robot.striking`: the shot,
    IK and a Ruckig plan within the joint limits);
 3. the stroke is re-planned as the prediction sharpens, every
@@ -56,7 +56,7 @@ What the agent did is one typed record, :attr:`RobotAgent.stats`.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Generator, Mapping, Sequence
 from dataclasses import dataclass, field
 from itertools import pairwise
 from typing import Protocol
@@ -75,13 +75,13 @@ from robot_tt.robot.planner import JointState, Plan
 from robot_tt.robot.refusal import Reason, Refusal
 from robot_tt.robot.striking import Striker, StrikerConfig, Stroke, StrokeTarget
 from robot_tt.robot.tracking import BallTracker, Crossing, SpinReading, TrackerConfig
-from strategy.mdp import Actions, RallyState, States
+from strategy.mdp import RallyState, States
 from strategy.selection import (
     CandidateGrid,
     ExecutionNoise,
     candidate_actions,
+    rank_candidates,
     score_candidates,
-    select_action,
 )
 from strategy.weights import RewardWeights
 
@@ -335,10 +335,14 @@ class Chosen:
     Attributes:
         state: The strategy's state it chose in.
         stroke: The stroke that plays it (when and where it meets the ball, its target).
+        decided_s: When the decision that chose it began: it was made from what the
+            robot knew then, and takes effect its modelled latency later, s. (A long
+            search is reported when its last check is done, some ticks later.)
     """
 
     state: States
     stroke: Stroke
+    decided_s: float
 
 
 @dataclass(frozen=True)
@@ -369,6 +373,9 @@ class AgentStats:
             plus its search's and checks' costs).
         first_search_ms: Wall time of each ball's first search for a stroke (a
             serve's included), ms: the costliest decisions.
+        tick_ms: Wall time spent deciding in each tick that decided, ms: a decision
+            whose checks are spread over several ticks (see :class:`RobotAgent`)
+            counts in each, so these are what a control cycle spent thinking.
         refusals: Candidate strokes refused, by reason.
         limit_violations: Ticks with a joint past its position limit or its
             velocity limit (read at every agent tick), and servo windows whose
@@ -381,6 +388,7 @@ class AgentStats:
     first_search_ms: tuple[float, ...]
     refusals: Mapping[str, int]
     limit_violations: Mapping[str, int]
+    tick_ms: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -487,6 +495,8 @@ class _Track:
     next_search_s: float = -np.inf
     served: bool = False
     """The robot served this ball: it is not re-planned."""
+    pending: _Decision | None = None
+    """A decision still at work (its checks spread over the ticks), if any."""
 
 
 _OUT_OF_TIME = (Reason.LATE, Reason.POSITION_LIMITS)
@@ -503,11 +513,6 @@ _BEFORE_FOLLOW_THROUGH = (
 def _over_table(plane_x_m: float) -> bool:
     """Whether a hitting plane lies over the robot's court (in front of its end line)."""
     return plane_x_m > -ITTF_TABLE.half_length_m
-
-
-class _PlaneGivenUpError(Exception):
-    """A search of one hitting plane stops: the arm cannot get to this ball there in time
-    (``max_out_of_time``, ``min_lead_s``) or fast enough (``max_too_fast``)."""
 
 
 class _Checks:
@@ -553,6 +558,22 @@ class _Checks:
     def done_s(self) -> float:
         """When the decision's work is done and takes effect, s."""
         return self.start_s + self._extra_s + self._spent_s
+
+
+@dataclass
+class _Decision:
+    """A decision at work: its remaining steps (a generator that pauses before each
+    candidate check, and returns whether it searched for a first stroke), its
+    modelled time, and what its tick knew."""
+
+    steps: Generator[None, None, bool]
+    checks: _Checks
+    started_s: float
+    """The tick it started at: what it knew, s."""
+    arm_at_start: JointState
+    """Where the arm's reference was then (a return chosen is reported from there)."""
+    wall_ms: float = 0.0
+    """Its wall time over the ticks so far, ms."""
 
 
 class RobotAgent:
@@ -605,6 +626,7 @@ class RobotAgent:
         self._decision_ms: list[float] = []
         self._latency_ms: list[float] = []
         self._first_search_ms: list[float] = []
+        self._tick_ms: list[float] = []
         self._violations = {"position": 0, "velocity": 0}
         self._warm_up()
 
@@ -637,6 +659,7 @@ class RobotAgent:
             decision_ms=tuple(self._decision_ms),
             latency_ms=tuple(self._latency_ms),
             first_search_ms=tuple(self._first_search_ms),
+            tick_ms=tuple(self._tick_ms),
             refusals=refusals,
             limit_violations={**self._violations, "torque": self.servo.saturated},
         )
@@ -734,7 +757,9 @@ class RobotAgent:
                 break
         self._struck = False
         self._rally_state = RallyState.PLAYER_SERVE
-        self._record(track, start, checks.done_s - now_s, searched=True)
+        spent_ms = 1000.0 * (time.perf_counter() - start)
+        self._tick_ms.append(spent_ms)
+        self._record(track, spent_ms, checks.done_s - now_s, searched=True)
         track.busy_until_s = checks.done_s
         if isinstance(stroke, Refusal):
             return None
@@ -743,7 +768,7 @@ class RobotAgent:
         track.served = True
         self._track = track
         self._strokes_this_rally += 1
-        return Chosen(state, stroke)
+        return Chosen(state, stroke, now_s)
 
     def step(
         self,
@@ -778,13 +803,15 @@ class RobotAgent:
             track.tracker.expect_spin(reading)
         track.reference.forget_before(now)
         planned = track.stroke
-        if not track.served:
-            self._react(now, track, sensed.detections, rng)
+        decided = (
+            None if track.served else self._react(now, track, sensed.detections, rng, until_s)
+        )
         chosen = None
         if track.stroke is not None and planned is None:  # a return chosen: report it
+            assert decided is not None  # only a decision chooses one
             s = track.stroke
-            state = self._state(track.reference.at(now), s.hit_point_m, self._rally_state)
-            chosen = Chosen(state, s)
+            state = self._state(decided.arm_at_start, s.hit_point_m, self._rally_state)
+            chosen = Chosen(state, s, decided.started_s)
             self._strokes_this_rally += 1
         return Command(self._setpoints(now, sensed.joints, track.reference, until_s), chosen)
 
@@ -810,10 +837,12 @@ class RobotAgent:
         track: _Track,
         detections: Sequence[Detection],
         rng: np.random.Generator | None,
-    ) -> None:
+        until_s: float | None = None,
+    ) -> _Decision | None:
         """Take new camera detections and, while the ball comes (not yet struck),
         move across, plan, or re-plan: every ``replan_every_s`` until
-        ``freeze_before_s`` before the impact."""
+        ``freeze_before_s`` before the impact; a decision at work goes on first.
+        The decision that finished in this tick, if any."""
         c = self.config
         tracker = track.tracker
         for obs in detections:
@@ -825,6 +854,8 @@ class RobotAgent:
                 and abs(p[1]) <= ITTF_TABLE.half_width_m
             ):
                 track.bounced = True
+        if track.pending is not None:
+            return self._work(now, track, until_s)
         stroke = track.stroke
         if (
             self._struck
@@ -833,18 +864,53 @@ class RobotAgent:
             or now < track.busy_until_s - 1e-9
             or (stroke is not None and stroke.impact_time_s - now <= c.freeze_before_s)
         ):
-            return
+            return None
         track.last_plan_s = now
-        t0 = time.perf_counter()
         checks = _Checks(now + c.decision_latency_s, c)
-        searched = self._plan_ahead(now, track, checks, rng)
-        track.busy_until_s = checks.done_s
-        self._record(track, t0, checks.done_s - now, searched)
+        # What the decision needs of the opponent and of chance it takes now, once: its
+        # checks may go on in later ticks, and the world's draws must not depend on that.
+        self._opponent_seen = self._opponent.observe()
+        ties = None if rng is None else np.random.default_rng(int(rng.integers(1 << 62)))
+        steps = self._plan_ahead(now, track, checks, ties)
+        track.pending = _Decision(steps, checks, now, track.reference.at(now))
+        return self._work(now, track, until_s)
 
-    def _record(self, track: _Track, started: float, latency_s: float, searched: bool) -> None:
-        """Note a decision's wall time (since ``started``, perf_counter s) beside its
-        modelled latency."""
-        spent_ms = 1000.0 * (time.perf_counter() - started)
+    def _work(self, now: float, track: _Track, until_s: float | None) -> _Decision | None:
+        """Go on with the decision at work, check by check, while its modelled work
+        reaches no further than the set-points this tick sends the servo (a decision
+        latency ahead, or to ``until_s`` if later: see :meth:`_setpoints`). So its checks
+        keep pace with the simulated time, a few milliseconds of work a tick, and
+        each plans from a time the servo has not been sent yet: spreading a long
+        search over the ticks changes nothing but the wall time of each tick.
+        The decision, if it finished."""
+        c = self.config
+        d = track.pending
+        assert d is not None
+        horizon_s = now + max(c.decision_latency_s, c.control_period_s)
+        if until_s is not None:
+            horizon_s = max(horizon_s, until_s)
+        t0 = time.perf_counter()
+        searched: bool | None = None
+        try:
+            while True:
+                next(d.steps)
+                if d.checks.done_s > horizon_s + 1e-12:
+                    break  # the next check is a later tick's
+        except StopIteration as done:
+            searched = bool(done.value)
+        spent_ms = 1000.0 * (time.perf_counter() - t0)
+        self._tick_ms.append(spent_ms)
+        d.wall_ms += spent_ms
+        if searched is None:
+            return None
+        track.pending = None
+        track.busy_until_s = d.checks.done_s
+        self._record(track, d.wall_ms, d.checks.done_s - d.started_s, searched)
+        return d
+
+    def _record(self, track: _Track, spent_ms: float, latency_s: float, searched: bool) -> None:
+        """Note a decision's wall time (ms, over all its ticks) beside its modelled
+        latency."""
         latency_ms = 1000.0 * latency_s
         track.decision_ms.append(spent_ms)
         self._decision_ms.append(spent_ms)
@@ -857,10 +923,11 @@ class RobotAgent:
 
     def _plan_ahead(
         self, now: float, track: _Track, checks: _Checks, rng: np.random.Generator | None
-    ) -> bool:
-        """One re-planning tick from what is known at ``now``: predict, move across, plan or
+    ) -> Generator[None, None, bool]:
+        """One decision from what is known at ``now``: predict, move across, plan or
         re-plan the stroke; all of it takes effect after the decision's latency
-        (``checks``). True if it searched for a first stroke."""
+        (``checks``). It pauses before each candidate check (see :meth:`_work`), and
+        returns True if it searched for a first stroke."""
         c = self.config
         effect = checks.start_s
         stroke = track.stroke
@@ -903,7 +970,7 @@ class RobotAgent:
                 continue
             if stroke is None and option.time_s - checks.next_s() - c.search_cost_s < c.min_lead_s:
                 continue  # a search whose first check could not start in time (a re-plan may)
-            new = self._decide(checks, reference, option, stroke, rng)
+            new = yield from self._decide(checks, reference, option, stroke, rng)
             if new is not None:
                 track.stroke, track.plane = new, x
                 reference.switch(new.plan.start_time_s, new)
@@ -997,39 +1064,52 @@ class RobotAgent:
         crossing: Crossing,
         stroke: Stroke | None,
         rng: np.random.Generator | None,
-    ) -> Stroke | None:
+    ) -> Generator[None, None, Stroke | None]:
         """Plan (or re-plan) the stroke for the predicted crossing; each candidate from
-        where the arm will be on ``reference`` when its check is done (``checks``);
-        None keeps the old one."""
+        where the arm will be on ``reference`` when its check is done (``checks``),
+        pausing before each check; None keeps the old one."""
         hit, v_in, t_hit = crossing.position_world_m, crossing.velocity_world_mps, crossing.time_s
         w_in = crossing.spin_world_radps
         striker = self.striker
+        c = self.config
         if stroke is not None:
-            tol = self.config.replan_tolerance_m
+            tol = c.replan_tolerance_m
             drift_m = abs(t_hit - stroke.impact_time_s) * float(np.linalg.norm(v_in))
             if np.linalg.norm(hit - stroke.hit_point_m) < tol and drift_m < tol:
                 return None  # the prediction has barely moved: the stroke stands
-        if stroke is not None:  # keep the return chosen first, from where the arm will be
+            # Keep the return chosen first, from where the arm will be.
+            yield
             now = checks.next_s()
-            current = reference.at(now)
             again = striker.plan_stroke(
-                current, now, t_hit, hit, v_in, [stroke.target], stroke, ball_spin_radps=w_in
+                reference.at(now),
+                now,
+                t_hit,
+                hit,
+                v_in,
+                [stroke.target],
+                stroke,
+                ball_spin_radps=w_in,
             )
             checks.count(again)
             if isinstance(again, Refusal):  # too late to move the gantry: let the wrist turn
+                yield
                 now = checks.next_s()  # a check of its own
                 again = striker.correct_stroke(stroke, reference.at(now), now, hit, v_in, w_in)
                 checks.count(again)
             if isinstance(again, Stroke):
                 return again
-            if np.linalg.norm(hit - stroke.hit_point_m) < self.config.moved_m:
+            if np.linalg.norm(hit - stroke.hit_point_m) < c.moved_m:
                 return None
             # The ball is far from where the stroke meets it: another return may still fit.
-        planned: Stroke | None = None
+        state = self._state(reference.at(checks.start_s), hit, self._rally_state)
+        checks.add(c.search_cost_s)
+        ranking = rank_candidates(state, self.weights, hit, c.grid, c.noise, rng)
         out_of_time = too_fast = 0
-
-        def feasible(candidate: Actions) -> bool:
-            nonlocal planned, out_of_time, too_fast
+        for rank, i in enumerate(ranking.order):
+            if c.max_checks is not None and rank >= c.max_checks:
+                break
+            yield
+            candidate = ranking.actions.take([i])
             launch = candidate.launch_velocity_mps  # the drag-free shot it was screened with
             target = StrokeTarget(
                 candidate.target_xy_m[0].copy(),
@@ -1037,41 +1117,19 @@ class RobotAgent:
                 launch_velocity_mps=None if launch is None else launch[0],
             )
             at = checks.next_s()
-            if t_hit - at < self.config.min_lead_s:
-                raise _PlaneGivenUpError
-            s = striker.plan_stroke(
+            if t_hit - at < c.min_lead_s:
+                return None  # too late for this plane
+            planned = striker.plan_stroke(
                 reference.at(at), at, t_hit, hit, v_in, [target], ball_spin_radps=w_in
             )
-            checks.count(s)
-            if isinstance(s, Refusal):
-                out_of_time += s.reason in _OUT_OF_TIME
-                too_fast += s.reason is Reason.TOO_FAST
-                if (
-                    out_of_time >= self.config.max_out_of_time
-                    or too_fast >= self.config.max_too_fast
-                ):
-                    raise _PlaneGivenUpError
-                return False
-            planned = s
-            return True
-
-        self._opponent_seen = self._opponent.observe()
-        state = self._state(reference.at(checks.start_s), hit, self._rally_state)
-        checks.add(self.config.search_cost_s)
-        try:
-            chosen = select_action(
-                state,
-                self.weights,
-                hit,
-                feasible=feasible,
-                grid=self.config.grid,
-                noise=self.config.noise,
-                max_checks=self.config.max_checks,
-                rng=rng,
-            )
-        except _PlaneGivenUpError:
-            return None
-        return planned if chosen is not None else None
+            checks.count(planned)
+            if isinstance(planned, Stroke):
+                return planned
+            out_of_time += planned.reason in _OUT_OF_TIME
+            too_fast += planned.reason is Reason.TOO_FAST
+            if out_of_time >= c.max_out_of_time or too_fast >= c.max_too_fast:
+                return None  # the arm cannot get to this ball here in time or fast enough
+        return None
 
     def _state(self, current: JointState, hit_point_m: FloatArray, rally: RallyState) -> States:
         """The strategy's state (the robot's view is the world's: its court is x < 0)."""

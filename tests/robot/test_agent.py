@@ -3,8 +3,9 @@ model, seen at the camera's rate and latency, the arm's encoders at ready.
 
 The agent must choose one return per ball and report it once, meet the ball
 where it really is, keep re-planning until it is struck, command torques at
-the controller's rate, ask the opponent view once per fresh choice and know an
-opponent's serve from a rally return.
+the controller's rate, ask the opponent view once per decision, spread a long
+search over the ticks without changing what it decides, and know an opponent's
+serve from a rally return.
 """
 
 from __future__ import annotations
@@ -72,24 +73,34 @@ def play(
     first_events: tuple[ContactEvent, ...] = (),
     struck_at_s: float | None = None,
     references: list[NDArray[np.float64]] | None = None,
+    every: int = 1,
+    sent_before: list[float] | None = None,
 ) -> tuple[list[tuple[float, Chosen]], int, NDArray[np.float64]]:
-    """Feed one ball (perfect detections, camera rate and latency) to ``agent``: what it
-    chose (tick time, choice), the times of the servo's set-points, and the ball's positions."""
+    """Feed one ball (perfect detections, camera rate and latency) to ``agent``, asked every
+    ``every`` physics steps (a rally runner's sync period): what it chose (tick time,
+    choice), the times of the servo's set-points, and the ball's positions; in
+    ``sent_before``, for each choice, the last set-point time sent before its tick."""
     positions, _ = sample_trajectory(ball, TIMES)
     ready = JointState.at_rest(agent.ready_posture(0.0))
     per_frame = round(CAMERA_PERIOD_S / TICK_S)
     late = round(CAMERA_LATENCY_S / TICK_S)
     chosen: list[tuple[float, Chosen]] = []
     ticks: list[float] = []
+    detections: list[Detection] = []
     for k, now in enumerate(TIMES):
         seen = k - late
-        detections = (
-            [Detection(TIMES[seen], positions[seen])] if seen >= 0 and seen % per_frame == 0 else []
-        )
+        if seen >= 0 and seen % per_frame == 0:
+            detections.append(Detection(TIMES[seen], positions[seen]))
+        if k % every:
+            continue
         events = list(first_events) if k == 0 else []
         if struck_at_s is not None and abs(now - struck_at_s) < TICK_S / 2:
             events.append(contact(now, Surface.ROBOT_RACKET, positions[k]))
-        command = agent.step(Sensed(float(now), ready, detections, events))
+        until = None if every == 1 else float(now) + every * TICK_S
+        command = agent.step(Sensed(float(now), ready, detections, events), until_s=until)
+        detections = []
+        if command.chosen is not None and sent_before is not None:
+            sent_before.append(ticks[-1] if ticks else -np.inf)
         if command.setpoints is not None:
             sp = command.setpoints
             ticks.extend(sp.start_time_s + sp.period_s * np.arange(sp.ticks))
@@ -115,8 +126,9 @@ def test_one_return_per_ball_met_where_the_ball_really_is(
         agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
         chosen, ticks, positions = play(agent, balls[i])
         assert len(chosen) == 1, "one return chosen, and reported once"
-        decided_s, choice = chosen[0]
-        stroke = choice.stroke
+        reported_s, choice = chosen[0]
+        stroke, decided_s = choice.stroke, choice.decided_s
+        assert decided_s <= reported_s < stroke.plan.start_time_s  # known before it acts
         assert 0.0 < stroke.impact_time_s - decided_s <= c.decide_margin_s + 1e-9
         # Thinking costs time: the stroke starts after the decision's latency, the base
         # latency and the search's scoring at least, and more for each further check.
@@ -150,7 +162,7 @@ def test_one_return_per_ball_met_where_the_ball_really_is(
     assert set(agent.stats.refusals) <= {r.value for r in Reason}  # counted by reason
 
 
-def test_the_opponent_is_read_once_per_fresh_choice_and_a_serve_is_known(
+def test_the_opponent_is_read_once_per_decision_and_a_serve_is_known(
     robot: RobotModel, balls: BallState
 ) -> None:
     opponent = CountingOpponent()
@@ -163,7 +175,8 @@ def test_the_opponent_is_read_once_per_fresh_choice_and_a_serve_is_known(
     state = chosen[0][1].state
     assert state.rally_state[0] == int(RallyState.OPPONENT_SERVE)
     assert np.allclose(state.opponent_xy_m[0], [1.8, -0.4])
-    assert 1 <= opponent.reads <= agent.stats.decisions  # re-plans keep the chosen return
+    # Once per decision, when it starts: what it knew then, however many ticks it takes.
+    assert opponent.reads == agent.stats.decisions
     # The next ball of the same rally is a rally return, not a serve.
     again, _, _ = play(agent, balls[1], first_events=(struck,))
     assert len(again) == 1
@@ -300,7 +313,8 @@ def test_a_search_that_checks_more_takes_longer_to_take_effect(
         assert len(chosen) == 1
         speed = np.abs(np.diff(np.array(references), axis=0)) / config.control_period_s
         assert np.all(speed <= 1.02 * robot.limits.velocity)
-        decided_s, choice = chosen[0]
+        _, choice = chosen[0]
+        decided_s = choice.decided_s
         summary = agent.track_summary()
         for latency in summary.search_latency_ms:
             # One search per hitting plane tried (a first decision falls back to the
@@ -425,3 +439,50 @@ def test_a_plane_is_given_up_after_max_too_fast_refusals(
     assert np.mean(per_plane == max_too_fast) > 0.5
     with pytest.raises(AgentError):
         AgentConfig(max_too_fast=0)
+
+
+class _AllAtOnce(RobotAgent):
+    """An agent that does every decision's checks in the tick it starts."""
+
+    def _work(self, now, track, until_s):  # type: ignore[no-untyped-def]
+        return super()._work(now, track, np.inf)
+
+
+def test_a_search_spread_over_ticks_decides_as_if_done_at_once(
+    robot: RobotModel, balls: BallState
+) -> None:
+    # The fixture's balls, and one whose first search checks 59 ms worth of candidates.
+    long = load_real_ball_states().mirrored_towards_robot().sample(12, np.random.default_rng(5))
+    weights = resolve_weights("mms")[0]
+    spread, at_once = (
+        cls(robot, weights, StandingOpponent(), 0.0) for cls in (RobotAgent, _AllAtOnce)
+    )
+    for ball in [*(balls[i] for i in range(balls.batch_size or 1)), long.states[0]]:
+        runs = []
+        for agent in (spread, at_once):
+            agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
+            references: list[NDArray[np.float64]] = []
+            sent: list[float] = []
+            chosen, ticks, _ = play(agent, ball, references=references, every=10, sent_before=sent)
+            # Its checks planned from times the servo had not been sent when it chose.
+            assert all(
+                c.stroke.plan.start_time_s > t for (_, c), t in zip(chosen, sent, strict=True)
+            )
+            runs.append((chosen, (ticks, np.array(references)), agent.track_summary()))
+        (a, sent_a, sa), (b, sent_b, sb) = runs
+        assert len(a) == len(b) == 1
+        (reported_a, ca), (reported_b, cb) = a[0], b[0]
+        assert ca.decided_s == cb.decided_s == reported_b <= reported_a
+        for s, t in ((ca.stroke, cb.stroke), (sa.stroke, sb.stroke)):
+            assert s is not None and t is not None
+            assert np.array_equal(s.target.target_xy_m, t.target.target_xy_m)
+            assert s.impact_time_s == t.impact_time_s
+            assert s.plan.start_time_s == t.plan.start_time_s
+            assert np.array_equal(s.q_impact, t.q_impact)
+        assert np.array_equal(ca.state.self_xy_m, cb.state.self_xy_m)
+        assert sa.search_latency_ms == sb.search_latency_ms
+        for x, y in zip(sent_a, sent_b, strict=True):  # the servo got the same set-points
+            assert np.array_equal(x, y)
+    # Long searches did go on over several ticks, a few checks a tick.
+    assert len(spread.stats.tick_ms) > len(spread.stats.decision_ms)
+    assert len(at_once.stats.tick_ms) == len(at_once.stats.decision_ms)
