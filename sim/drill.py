@@ -91,6 +91,8 @@ class BallOutcome:
             from the prediction made 100 and 300 ms before the true crossing, m.
         decision_ms: Wall time of every decision (first and re-plans), ms.
         search_ms: Those that searched for a first stroke, ms.
+        tick_ms: What each control tick that decided spent on it, ms (a long search
+            goes on over several ticks).
         limit_violations: Control steps with a joint past its position limit,
             past its velocity limit, or a torque demand past its effort limit
             (clipped before it reaches the arm), by kind.
@@ -111,6 +113,7 @@ class BallOutcome:
     )
     decision_ms: list[float] = field(default_factory=list)
     search_ms: list[float] = field(default_factory=list)
+    tick_ms: list[float] = field(default_factory=list)
     limit_violations: dict[str, int] = field(
         default_factory=lambda: {"position": 0, "velocity": 0, "torque": 0}
     )
@@ -225,6 +228,7 @@ class DrillRobot:
         track = agent.track_summary()
         out.decision_ms = list(track.decision_ms)
         out.search_ms = list(track.search_ms)
+        out.tick_ms = list(after.tick_ms[len(before.tick_ms) :])
         if track.stroke is not None:
             out.target_xy_m = track.stroke.target.target_xy_m
             out.hit_point_m = track.stroke.hit_point_m
@@ -422,7 +426,8 @@ class DrillSummary:
         robot_table_contacts, robot_body_hits: Contacts of the robot with the table, and
             balls that hit its links.
         tracker_error_m: RMS tracker error of the impact point, 100 ms and 300 ms before.
-        decision_ms: Decision time percentiles and count.
+        decision_ms: Decision time percentiles (whole decisions, the first per ball, and
+            what each control tick that decided spent on it) and count.
         rejected_candidates: Candidate strokes refused, per reason.
         heat_map: ``rows``, ``columns`` and ``counts`` of the returns' bounces per cell.
     """
@@ -480,6 +485,7 @@ def drill_summary(outcomes: list[BallOutcome]) -> DrillSummary:
             **_percentiles(decisions, (50, 99)),
             "first_p50": _percentiles(first, (50,))["p50"],
             "first_p99": _percentiles(first, (99,))["p99"],
+            "tick_p99": _percentiles([t for o in outcomes for t in o.tick_ms], (99,))["p99"],
             "count": len(decisions),
         },
         rejected_candidates=dict(sorted(rejected.items())),

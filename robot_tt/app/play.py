@@ -5,7 +5,7 @@ scripted opponent)."""
 from __future__ import annotations
 
 import argparse
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -363,7 +363,9 @@ class MatchReport:
         seed, weights, opponent, best_of: How it was played.
         summary: The score and the figures from the robot's seat.
         limit_violations: Control steps past a position, velocity or torque limit.
-        decision_ms: p50 and p99 of the robot's decision times (None without decisions).
+        decision_ms: p50 and p99 of the wall times of the robot's whole decisions (None
+            without decisions; a long search goes on over several control ticks).
+        tick_ms: p50 and p99 of what each control tick that decided spent on it.
         wall_s: Wall time, s.
         real_time_factor: Simulated seconds per wall second (None for no wall time).
         video: The film, if one was made.
@@ -376,6 +378,7 @@ class MatchReport:
     summary: MatchSummary
     limit_violations: dict[str, int]
     decision_ms: dict[str, float | None]
+    tick_ms: dict[str, float | None]
     wall_s: float
     real_time_factor: float | None
     video: VideoFile | None = None
@@ -389,6 +392,7 @@ class MatchReport:
             **self.summary.to_dict(),
             "limit_violations": dict(self.limit_violations),
             "decision_ms": dict(self.decision_ms),
+            "tick_ms": dict(self.tick_ms),
             "wall_s": self.wall_s,
             "real_time_factor": self.real_time_factor,
         }
@@ -420,8 +424,10 @@ class MatchReport:
         for side in ("robot", "opponent"):
             text = ", ".join(f"{k} {v}" for k, v in s.end_reasons[side].items()) or "none"
             yield f"  points the {side} lost: {text}"
+        yield f"  limit violations: {self.limit_violations}"
         yield (
-            f"  limit violations: {self.limit_violations}; decision time p50 "
+            f"  decision time per control tick: p50 {self.tick_ms['p50']} ms, p99 "
+            f"{self.tick_ms['p99']} ms; whole decisions (a search goes on over ticks): p50 "
             f"{self.decision_ms['p50']} ms, p99 {self.decision_ms['p99']} ms"
         )
         if self.video is not None:
@@ -508,14 +514,8 @@ def run_match(args: argparse.Namespace) -> int:
         best_of=args.games,
         summary=match_summary(record),
         limit_violations=dict(figures.limit_violations),
-        decision_ms={
-            f"p{q}": (
-                round(float(np.percentile(figures.decision_ms, q)), 3)
-                if figures.decision_ms
-                else None
-            )
-            for q in (50, 99)
-        },
+        decision_ms=_percentiles(figures.decision_ms),
+        tick_ms=_percentiles(figures.tick_ms),
         wall_s=round(wall, 1),
         real_time_factor=round(record.play_time_s / wall, 3) if wall > 0 else None,
         video=None if video is None else VideoFile.of(video),
@@ -602,3 +602,13 @@ def add_parsers(sub: Subcommands) -> None:
         "--viewer", action="store_true", help="watch it in MuJoCo's viewer (needs a display)"
     )
     match.set_defaults(func=run_match)
+
+
+def _percentiles(values_ms: Sequence[float]) -> dict[str, float | None]:
+    """p50 and p99 of some wall times, ms (None for none)."""
+    import numpy as np
+
+    return {
+        f"p{q}": round(float(np.percentile(values_ms, q)), 3) if values_ms else None
+        for q in (50, 99)
+    }
