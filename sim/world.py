@@ -376,6 +376,16 @@ class _Collider:
 
 
 @dataclass(frozen=True)
+class _Horizons:
+    """The horizons a free check weighs (see :meth:`TableWorld._lookahead`)."""
+
+    steps: NDArray[np.int64]  # steps ahead, rising
+    times_s: FloatArray  # the same in time
+    times_squared_s2: FloatArray
+    last_s: float  # the furthest
+
+
+@dataclass(frozen=True)
 class _Penetration:
     collider: _Collider
     normal: FloatArray
@@ -435,6 +445,8 @@ class TableWorld:
         self._ball_velocity_mps = d.qvel[self._qvel : self._qvel + 3]
         self._ball_spin_body_radps = d.qvel[self._qvel + 3 : self._qvel + 6]
         self._ball_force_n = d.xfrc_applied[self._ball_body, :3]
+        self._ball_acceleration = d.qacc[self._qvel : self._qvel + 3]
+        self._ctrl = d.ctrl
         self._spin_world_radps = np.zeros(3)
         self._rackets: dict[Surface, _Racket] = {}
         racket_list: list[_Racket] = []
@@ -490,7 +502,10 @@ class TableWorld:
         self._events: list[ContactEvent] = []
         self._mass = config.ball_model.ball.mass_kg
         self._radius = config.ball_model.ball.radius_m
+        self._drag_k_per_m = config.ball_model.drag_k_per_m
+        self._magnus_k_per_rad = config.ball_model.magnus_k_per_rad
         self._bad_qacc = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        self._dt = float(m.opt.timestep)
         self._half_dt2 = 0.5 * m.opt.timestep**2
         self._rbound = rbound
         # Which colliders MuJoCo moves (a robot's links): their speed is read from MuJoCo.
@@ -504,12 +519,13 @@ class TableWorld:
         self._link_body = m.geom_bodyid[self._collider_geoms[self._link_index]]
         self._link_root = m.body_rootid[self._link_body]
         self._ctrl_rows = np.zeros((0, m.nu))
+        self._ctrl_last = -1  # the schedule's last row (-1: no schedule)
         self._ctrl_steps = 1
         self._ctrl_start = 0
         self._ctrl_row = -1
         self.steps_taken = 0
         self._free_until = 0  # the ball surely touches nothing before this step
-        self._horizons: dict[int, NDArray[np.int64]] = {}
+        self._horizons: dict[int, _Horizons] = {}
         self.chunked_steps = 0
         """Steps advanced in chunks (the rest ran one by one), for the benchmark."""
         mujoco.mj_forward(m, self.data)
@@ -532,7 +548,7 @@ class TableWorld:
     @property
     def timestep_s(self) -> float:
         """Physics step, s."""
-        return float(self.model.opt.timestep)
+        return self._dt
 
     @property
     def sync_steps(self) -> int:
@@ -638,21 +654,22 @@ class TableWorld:
         if a.ndim != 2 or a.shape[1] != self.model.nu or len(a) == 0 or steps_per_row < 1:
             raise SimError(f"a ctrl schedule has rows of {self.model.nu} values")
         self._ctrl_rows, self._ctrl_steps = a, int(steps_per_row)
+        self._ctrl_last = len(a) - 1
         self._ctrl_start, self._ctrl_row = self.steps_taken, -1
 
     def _apply_ctrl(self, step: int) -> int:
         """Set the scheduled ctrl for absolute step ``step``; the number of steps it holds
         from there (a large number when it holds to the end)."""
-        rows = self._ctrl_rows
-        if not len(rows):
+        last = self._ctrl_last
+        if last < 0:
             return 1 << 30
         k = (step - self._ctrl_start) // self._ctrl_steps
-        if k >= len(rows) - 1:
-            k, left = len(rows) - 1, 1 << 30
+        if k >= last:
+            k, left = last, 1 << 30
         else:
             left = self._ctrl_start + (k + 1) * self._ctrl_steps - step
         if k != self._ctrl_row:
-            self.data.ctrl[:] = rows[k]
+            self._ctrl[:] = self._ctrl_rows[k]
             self._ctrl_row = k
         return left
 
@@ -690,13 +707,13 @@ class TableWorld:
                 self._blade_previous[c.blade] = self._ball_in_blade_frame(c, self._ball_position_m)
         self._apply_ctrl(self.steps_taken)
         mujoco.mj_step1(m, d)
-        d.xfrc_applied[self._ball_body, :3] = self._aerodynamic_force()
+        self._ball_force_n[:] = self._aerodynamic_force()
         mujoco.mj_step2(m, d)
         # Semi-implicit Euler puts a free body dt^2 a / 2 too far along its acceleration
         # each step (2.5 mm per second of flight under gravity at 0.5 ms); take it back,
         # which makes the ball's position update exact for a constant acceleration.
-        d.qpos[self._qpos : self._qpos + 3] -= self._half_dt2 * d.qacc[self._qvel : self._qvel + 3]
-        dt = m.opt.timestep
+        self._ball_position_m -= self._half_dt2 * self._ball_acceleration
+        dt = self._dt
         for racket in self._racket_list:
             self._advance_mocap(racket, dt)
         # Poses at the new time, so that contacts are found and resolved before anyone
@@ -725,20 +742,20 @@ class TableWorld:
         the longest of 1 to ``n`` steps, or of ``FREE_LOOKAHEAD_PERIODS`` sync periods
         when all ``n`` are free, for which the bound holds; 0 if none."""
         m, d = self.model, self.data
-        dt = m.opt.timestep
-        steps = self._lookahead_steps(n)
-        horizon = steps * dt
-        model = self.config.ball_model
+        dt = self._dt
+        horizons = self._lookahead(n)
+        steps, horizon = horizons.steps, horizons.times_s
+        g = self.config.ball_model.gravity_mps2
         v, w = self._ball_velocity_mps, self._ball_spin_body_radps  # |w| is the same in any frame
         speed = math.sqrt(float(v @ v))
         # The ball's speed can grow by gravity alone (drag slows it, lift is across it);
         # its acceleration is at most gravity plus the aerodynamics at that speed.
-        top = speed + model.gravity_mps2 * horizon[-1]
+        top = speed + g * horizons.last_s
         accel = (
-            model.gravity_mps2
-            + (model.drag_k_per_m * top + model.magnus_k_per_rad * math.sqrt(float(w @ w))) * top
+            g + (self._drag_k_per_m * top + self._magnus_k_per_rad * math.sqrt(float(w @ w))) * top
         )
-        bend = 0.5 * accel * horizon**2 + _CHUNK_MARGIN_M  # off the straight line, at most
+        # Off the straight line, at most.
+        bend = 0.5 * accel * horizons.times_squared_s2 + _CHUNK_MARGIN_M
         # How far each surface can come: a mocap racket at its commanded twist; a robot
         # link at most at its speed (of the last step: MuJoCo's com-based body twists,
         # one step old, hence the step added) plus what it can gain. Then a first, coarse
@@ -787,27 +804,29 @@ class TableWorld:
                 return 0
         return int(steps[free - 1])
 
-    def _lookahead_steps(self, n: int) -> NDArray[np.int64]:
-        """The horizons a free check weighs, steps: 1 to ``n``, then whole sync periods up
+    def _lookahead(self, n: int) -> _Horizons:
+        """The horizons a free check weighs: 1 to ``n`` steps, then whole sync periods up
         to ``FREE_LOOKAHEAD_PERIODS`` of them (cached per ``n``)."""
         got = self._horizons.get(n)
         if got is None:
             periods = np.arange(2, FREE_LOOKAHEAD_PERIODS + 1) * self.sync_steps
-            got = np.concatenate([np.arange(1, n + 1), periods[periods > n]])
+            steps = np.concatenate([np.arange(1, n + 1), periods[periods > n]])
+            times = steps * self._dt
+            got = _Horizons(steps, times, times**2, float(times[-1]))
             self._horizons[n] = got
         return got
 
     def _free_steps(self, n: int) -> None:
         """``n`` steps with no impact possible: the arm in C, the ball by the flight model."""
         m, d = self.model, self.data
-        duration = n * m.opt.timestep
+        duration = n * self._dt
         p0, v0 = self._ball_position_m.copy(), self._ball_velocity_mps.copy()
         self._ball_force_n[:] = 0.0
-        done = 0
-        while done < n:
-            k = min(n - done, self._apply_ctrl(self.steps_taken + done))
+        step, end = self.steps_taken, self.steps_taken + n
+        while step < end:  # a call per ctrl row
+            k = min(end - step, self._apply_ctrl(step))
             mujoco.mj_step(m, d, k)
-            done += k
+            step += k
         model = self.config.ball_model
         # The spin is left as MuJoCo keeps it: the same (see _spin_world).
         self._ball_position_m[:], self._ball_velocity_mps[:] = free_flight(
@@ -821,7 +840,7 @@ class TableWorld:
         self.steps_taken += n
         self.chunked_steps += n
 
-    def _aerodynamic_force(self) -> FloatArray:
+    def _aerodynamic_force(self) -> tuple[float, float, float]:
         """Drag and Magnus force on the ball for the coming step, N.
 
         Evaluated at the step's midpoint velocity (estimated with the current
@@ -830,10 +849,9 @@ class TableWorld:
         ``-k_d |v| v + k_m (w x v)`` (:func:`robot_tt.core.ball.aerodynamic_acceleration`) on
         plain floats, as this runs every step; the tests hold the two flights equal.
         """
-        model = self.config.ball_model
-        kd, km = model.drag_k_per_m, model.magnus_k_per_rad
-        vx, vy, vz = self.data.qvel[self._qvel : self._qvel + 3].tolist()
-        wx, wy, wz = self._spin_world().tolist()
+        kd, km = self._drag_k_per_m, self._magnus_k_per_rad
+        vx, vy, vz = self._ball_velocity_mps.tolist()
+        wx, wy, wz = self._spin_world_radps.tolist()
 
         def aero(ux: float, uy: float, uz: float) -> tuple[float, float, float]:
             s = math.sqrt(ux * ux + uy * uy + uz * uz)
@@ -844,9 +862,10 @@ class TableWorld:
             )
 
         ax, ay, az = aero(vx, vy, vz)
-        h = 0.5 * self.model.opt.timestep
-        fx, fy, fz = aero(vx + h * ax, vy + h * ay, vz + h * (az - model.gravity_mps2))
-        return np.array([self._mass * fx, self._mass * fy, self._mass * fz])
+        h = 0.5 * self._dt
+        g = self.config.ball_model.gravity_mps2
+        fx, fy, fz = aero(vx + h * ax, vy + h * ay, vz + h * (az - g))
+        return self._mass * fx, self._mass * fy, self._mass * fz
 
     def _forget_blades(self) -> None:
         """Where the ball was in each blade's frame is unknown (no swept test next step)."""
@@ -979,7 +998,7 @@ class TableWorld:
         one step).
         """
         d = self.data
-        dt = self.model.opt.timestep
+        dt = self._dt
         ball = self.config.ball_model.ball
         qp = slice(self._qpos, self._qpos + 3)
         qv = slice(self._qvel, self._qvel + 3)

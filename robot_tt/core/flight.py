@@ -35,6 +35,7 @@ apply.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -1149,7 +1150,7 @@ def free_flight(
     """Where one ball is (position, velocity) after ``duration_s`` of flight that touches
     nothing: the model's RK4 in steps of at most ``max_step_s`` (the spin is constant in
     flight). The caller guarantees no impact; nothing is checked here."""
-    n = max(1, int(np.ceil(duration_s / max_step_s - 1e-9)))
+    n = max(1, math.ceil(duration_s / max_step_s - 1e-9))
     return _free_kernel(
         kernel_array(position_world_m),
         kernel_array(velocity_world_mps),
