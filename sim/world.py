@@ -312,12 +312,30 @@ def build_spec(config: WorldConfig) -> mujoco.MjSpec:
 
 @kernel
 def _coarse_counts(
-    centres, p, rbound, radius, speed_bound, links, twists, coms, horizon, bend, speed, dt, a_max
+    geom_xpos,
+    geoms,
+    p,
+    rbound,
+    radius,
+    speed_bound,
+    links,
+    cvel,
+    link_body,
+    subtree_com,
+    link_root,
+    horizon,
+    bend,
+    speed,
+    dt,
+    a_max,
 ):  # pragma: no cover - compiled
     """The free check's coarse part (see TableWorld._free_steps_ahead), in one loop: how
-    far each collider can come in each horizon, the ball's coarse reach towards it, and
-    how many horizons its bounding sphere keeps clear (0 for a plane)."""
-    k, h = centres.shape[0], horizon.shape[0]
+    far each collider (geom ``geoms[i]``) can come in each horizon, the ball's coarse reach
+    towards it, how many horizons its bounding sphere keeps clear (0 for a plane), the
+    colliders in the order of those counts (stable) and the least count of a link (of
+    ``geoms[links[m]]``, its body's twist ``cvel[link_body[m]]`` about its tree's centre
+    of mass ``subtree_com[link_root[m]]``; the number of horizons if there is none)."""
+    k, h = geoms.shape[0], horizon.shape[0]
     other = np.empty((k, h))
     for i in range(k):
         for j in range(h):
@@ -325,13 +343,14 @@ def _coarse_counts(
     half = 0.5 * a_max
     for m in range(links.shape[0]):
         i = links[m]
+        c, b, r = geoms[i], link_body[m], link_root[m]
         lever = np.sqrt(
-            (centres[i, 0] - coms[m, 0]) ** 2
-            + (centres[i, 1] - coms[m, 1]) ** 2
-            + (centres[i, 2] - coms[m, 2]) ** 2
+            (geom_xpos[c, 0] - subtree_com[r, 0]) ** 2
+            + (geom_xpos[c, 1] - subtree_com[r, 1]) ** 2
+            + (geom_xpos[c, 2] - subtree_com[r, 2]) ** 2
         )
-        turn = np.sqrt(twists[m, 0] ** 2 + twists[m, 1] ** 2 + twists[m, 2] ** 2)
-        move = np.sqrt(twists[m, 3] ** 2 + twists[m, 4] ** 2 + twists[m, 5] ** 2)
+        turn = np.sqrt(cvel[b, 0] ** 2 + cvel[b, 1] ** 2 + cvel[b, 2] ** 2)
+        move = np.sqrt(cvel[b, 3] ** 2 + cvel[b, 4] ** 2 + cvel[b, 5] ** 2)
         link = move + turn * (lever + rbound[i])
         for j in range(h):
             lead = horizon[j] + dt
@@ -341,11 +360,12 @@ def _coarse_counts(
     coarse = np.empty((k, h))
     counts = np.zeros(k, dtype=np.int64)
     for i in range(k):
+        c = geoms[i]
         gap = (
             np.sqrt(
-                (centres[i, 0] - p[0]) ** 2
-                + (centres[i, 1] - p[1]) ** 2
-                + (centres[i, 2] - p[2]) ** 2
+                (geom_xpos[c, 0] - p[0]) ** 2
+                + (geom_xpos[c, 1] - p[1]) ** 2
+                + (geom_xpos[c, 2] - p[2]) ** 2
             )
             - rbound[i]
             - radius
@@ -354,7 +374,10 @@ def _coarse_counts(
             coarse[i, j] = speed * horizon[j] + bend[j] + other[i, j]
             if rbound[i] > 0.0 and coarse[i, j] < gap:
                 counts[i] += 1
-    return coarse, counts, other
+    link_free = h
+    for m in range(links.shape[0]):
+        link_free = min(link_free, counts[links[m]])
+    return coarse, counts, other, np.argsort(counts, kind="mergesort"), link_free
 
 
 @dataclass
@@ -447,6 +470,7 @@ class TableWorld:
         self._ball_force_n = d.xfrc_applied[self._ball_body, :3]
         self._ball_acceleration = d.qacc[self._qvel : self._qvel + 3]
         self._ctrl = d.ctrl
+        self._geom_xpos, self._cvel, self._subtree_com = d.geom_xpos, d.cvel, d.subtree_com
         self._spin_world_radps = np.zeros(3)
         self._rackets: dict[Surface, _Racket] = {}
         racket_list: list[_Racket] = []
@@ -746,14 +770,15 @@ class TableWorld:
         horizons = self._lookahead(n)
         steps, horizon = horizons.steps, horizons.times_s
         g = self.config.ball_model.gravity_mps2
-        v, w = self._ball_velocity_mps, self._ball_spin_body_radps  # |w| is the same in any frame
-        speed = math.sqrt(float(v @ v))
+        v = self._ball_velocity_mps
+        vx, vy, vz = v.tolist()
+        wx, wy, wz = self._ball_spin_body_radps.tolist()  # |w| is the same in any frame
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         # The ball's speed can grow by gravity alone (drag slows it, lift is across it);
         # its acceleration is at most gravity plus the aerodynamics at that speed.
         top = speed + g * horizons.last_s
-        accel = (
-            g + (self._drag_k_per_m * top + self._magnus_k_per_rad * math.sqrt(float(w @ w))) * top
-        )
+        spin = math.sqrt(wx * wx + wy * wy + wz * wz)
+        accel = g + (self._drag_k_per_m * top + self._magnus_k_per_rad * spin) * top
         # Off the straight line, at most.
         bend = 0.5 * accel * horizons.times_squared_s2 + _CHUNK_MARGIN_M
         # How far each surface can come: a mocap racket at its commanded twist; a robot
@@ -761,31 +786,33 @@ class TableWorld:
         # one step old, hence the step added) plus what it can gain. Then a first, coarse
         # count of each surface's free horizons, from its bounding sphere (none for a
         # plane: MuJoCo gives it no bound) and the ball at its full speed.
-        coarse, counts, other = _coarse_counts(
-            d.geom_xpos[self._collider_geoms],
+        coarse, counts, other, order, link_free = _coarse_counts(
+            self._geom_xpos,
+            self._collider_geoms,
             self._ball_position_m,
             self._rbound,
             self._radius,
             self._speed_bound_mps,
             self._link_index,
-            d.cvel[self._link_body],
-            d.subtree_com[self._link_root],
+            self._cvel,
+            self._link_body,
+            self._subtree_com,
+            self._link_root,
             horizon,
             bend,
             speed,
             dt,
             LINK_ACCELERATION_BOUND_MPS2,
         )
-        moving = self._moving
         free = len(steps)
-        if (counts[moving] < free).any():
+        if link_free < free:
             # A link near enough to matter: its bounds are what the arm's drive allows,
             # not physics, so they are not leant on beyond the steps asked for.
             free = n
         fromto = self._fromto
         # Then the exact distance, and the ball's speed towards the surface, for each that
         # may end the free stretch sooner than the others, the tightest first.
-        for i in np.argsort(counts, kind="stable").tolist():
+        for i in order.tolist():
             if counts[i] >= free:
                 break
             far = float(coarse[i, free - 1])
