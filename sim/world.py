@@ -380,6 +380,25 @@ def _coarse_counts(
     return coarse, counts, other, np.argsort(counts, kind="mergesort"), link_free
 
 
+@kernel
+def _near_colliders(geom_xpos, geoms, p, far):  # pragma: no cover - compiled
+    """The indices of the colliders (geom ``geoms[i]``) whose centre the ball's centre
+    ``p`` is within ``far[i]`` of, rising."""
+    near = np.empty(geoms.shape[0], dtype=np.int64)
+    n = 0
+    for i in range(geoms.shape[0]):
+        c = geoms[i]
+        dist = np.sqrt(
+            (geom_xpos[c, 0] - p[0]) ** 2
+            + (geom_xpos[c, 1] - p[1]) ** 2
+            + (geom_xpos[c, 2] - p[2]) ** 2
+        )
+        if far[i] - dist >= 0.0:
+            near[n] = i
+            n += 1
+    return near[:n]
+
+
 @dataclass
 class _Racket:
     """Commanded twist of a mocap racket, integrated each step."""
@@ -1028,12 +1047,11 @@ class TableWorld:
         dt = self._dt
         ball = self.config.ball_model.ball
         qp = slice(self._qpos, self._qpos + 3)
-        qv = slice(self._qvel, self._qvel + 3)
+        colliders = self._colliders
         for _ in range(4):
-            p, v = d.qpos[qp].copy(), d.qvel[qv].copy()
-            gap = self._far_m - np.linalg.norm(d.geom_xpos[self._collider_geoms] - p, axis=1)
-            near = [c for c, g in zip(self._colliders, gap, strict=True) if g >= 0.0]
-            hits = [h for c in near if (h := self._penetration(c, p, v)) is not None]
+            p, v = self._ball_position_m.copy(), self._ball_velocity_mps.copy()
+            near = _near_colliders(self._geom_xpos, self._collider_geoms, p, self._far_m).tolist()
+            hits = [h for i in near if (h := self._penetration(colliders[i], p, v)) is not None]
             leaving = [h for h in hits if h.approach_speed_mps <= 0.0]
             for h in leaving:  # only undo the overlap
                 d.qpos[qp] += h.depth_m * h.normal
