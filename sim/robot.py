@@ -76,7 +76,7 @@ class RobotInterface:
     def observe(self) -> RobotObservation:
         """The joints now."""
         d = self.world.data
-        return RobotObservation(float(d.time), d.qpos[self._qpos].copy(), d.qvel[self._qvel].copy())
+        return RobotObservation(float(d.time), d.qpos[self._qpos], d.qvel[self._qvel])  # copies
 
     def command(self, torque: ArrayLike) -> None:
         """Joint torques (forces for the gantry) from now on, clipped to the limits
@@ -115,8 +115,10 @@ class RobotInterface:
 
     def _set_gains(self, stiffness: FloatArray, damping: FloatArray) -> None:
         bias = self.world.model.actuator_biasprm
-        if np.array_equal(bias[self._act, 1], -stiffness) and np.array_equal(
-            bias[self._act, 2], -damping
+        # As plain lists: the same equality as numpy's, at a fraction of its cost.
+        if (
+            bias[self._act, 1].tolist() == (-stiffness).tolist()
+            and bias[self._act, 2].tolist() == (-damping).tolist()
         ):
             return
         bias[self._act, 1] = -stiffness

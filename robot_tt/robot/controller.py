@@ -20,6 +20,7 @@ simulator.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -127,7 +128,7 @@ class JointServo:
         """The set-points of the ticks from ``start_time_s`` (included) to ``end_time_s``
         (excluded; at least one tick), with ``measured`` (the encoders now) for the
         saturation count."""
-        ticks = max(1, int(np.ceil((end_time_s - start_time_s) / self.period_s - 1e-6)))
+        ticks = max(1, math.ceil((end_time_s - start_time_s) / self.period_s - 1e-6))
         pos, vel, acc = reference.sample(start_time_s + self.period_s * np.arange(ticks))
         ff = self.robot.inverse_dynamics_many(pos, vel, acc)
         out = ServoSetpoints(

@@ -359,7 +359,11 @@ class BallTracker:
         or one outside the gate is rejected (and counted).
         """
         z = np.asarray(position_world_m, dtype=float).reshape(-1)
-        if z.shape != (3,) or not np.isfinite(z).all() or not math.isfinite(capture_time_s):
+        if (
+            z.shape != (3,)
+            or not all(map(math.isfinite, z.tolist()))
+            or not math.isfinite(capture_time_s)
+        ):
             self.rejected_nonfinite += 1
             return False
         c = self.config
