@@ -488,6 +488,7 @@ class TableWorld:
         self._ball_spin_body_radps = d.qvel[self._qvel + 3 : self._qvel + 6]
         self._ball_force_n = d.xfrc_applied[self._ball_body, :3]
         self._ball_acceleration = d.qacc[self._qvel : self._qvel + 3]
+        # And of what each step reads or sets (read once: each access makes a new view).
         self._ctrl = d.ctrl
         self._geom_xpos, self._cvel, self._subtree_com = d.geom_xpos, d.cvel, d.subtree_com
         self._spin_world_radps = np.zeros(3)
