@@ -312,12 +312,30 @@ def build_spec(config: WorldConfig) -> mujoco.MjSpec:
 
 @kernel
 def _coarse_counts(
-    centres, p, rbound, radius, speed_bound, links, twists, coms, horizon, bend, speed, dt, a_max
+    geom_xpos,
+    geoms,
+    p,
+    rbound,
+    radius,
+    speed_bound,
+    links,
+    cvel,
+    link_body,
+    subtree_com,
+    link_root,
+    horizon,
+    bend,
+    speed,
+    dt,
+    a_max,
 ):  # pragma: no cover - compiled
     """The free check's coarse part (see TableWorld._free_steps_ahead), in one loop: how
-    far each collider can come in each horizon, the ball's coarse reach towards it, and
-    how many horizons its bounding sphere keeps clear (0 for a plane)."""
-    k, h = centres.shape[0], horizon.shape[0]
+    far each collider (geom ``geoms[i]``) can come in each horizon, the ball's coarse reach
+    towards it, how many horizons its bounding sphere keeps clear (0 for a plane), the
+    colliders in the order of those counts (stable) and the least count of a link (of
+    ``geoms[links[m]]``, its body's twist ``cvel[link_body[m]]`` about its tree's centre
+    of mass ``subtree_com[link_root[m]]``; the number of horizons if there is none)."""
+    k, h = geoms.shape[0], horizon.shape[0]
     other = np.empty((k, h))
     for i in range(k):
         for j in range(h):
@@ -325,13 +343,14 @@ def _coarse_counts(
     half = 0.5 * a_max
     for m in range(links.shape[0]):
         i = links[m]
+        c, b, r = geoms[i], link_body[m], link_root[m]
         lever = np.sqrt(
-            (centres[i, 0] - coms[m, 0]) ** 2
-            + (centres[i, 1] - coms[m, 1]) ** 2
-            + (centres[i, 2] - coms[m, 2]) ** 2
+            (geom_xpos[c, 0] - subtree_com[r, 0]) ** 2
+            + (geom_xpos[c, 1] - subtree_com[r, 1]) ** 2
+            + (geom_xpos[c, 2] - subtree_com[r, 2]) ** 2
         )
-        turn = np.sqrt(twists[m, 0] ** 2 + twists[m, 1] ** 2 + twists[m, 2] ** 2)
-        move = np.sqrt(twists[m, 3] ** 2 + twists[m, 4] ** 2 + twists[m, 5] ** 2)
+        turn = np.sqrt(cvel[b, 0] ** 2 + cvel[b, 1] ** 2 + cvel[b, 2] ** 2)
+        move = np.sqrt(cvel[b, 3] ** 2 + cvel[b, 4] ** 2 + cvel[b, 5] ** 2)
         link = move + turn * (lever + rbound[i])
         for j in range(h):
             lead = horizon[j] + dt
@@ -341,11 +360,12 @@ def _coarse_counts(
     coarse = np.empty((k, h))
     counts = np.zeros(k, dtype=np.int64)
     for i in range(k):
+        c = geoms[i]
         gap = (
             np.sqrt(
-                (centres[i, 0] - p[0]) ** 2
-                + (centres[i, 1] - p[1]) ** 2
-                + (centres[i, 2] - p[2]) ** 2
+                (geom_xpos[c, 0] - p[0]) ** 2
+                + (geom_xpos[c, 1] - p[1]) ** 2
+                + (geom_xpos[c, 2] - p[2]) ** 2
             )
             - rbound[i]
             - radius
@@ -354,7 +374,29 @@ def _coarse_counts(
             coarse[i, j] = speed * horizon[j] + bend[j] + other[i, j]
             if rbound[i] > 0.0 and coarse[i, j] < gap:
                 counts[i] += 1
-    return coarse, counts, other
+    link_free = h
+    for m in range(links.shape[0]):
+        link_free = min(link_free, counts[links[m]])
+    return coarse, counts, other, np.argsort(counts, kind="mergesort"), link_free
+
+
+@kernel
+def _near_colliders(geom_xpos, geoms, p, far):  # pragma: no cover - compiled
+    """The indices of the colliders (geom ``geoms[i]``) whose centre the ball's centre
+    ``p`` is within ``far[i]`` of, rising."""
+    near = np.empty(geoms.shape[0], dtype=np.int64)
+    n = 0
+    for i in range(geoms.shape[0]):
+        c = geoms[i]
+        dist = np.sqrt(
+            (geom_xpos[c, 0] - p[0]) ** 2
+            + (geom_xpos[c, 1] - p[1]) ** 2
+            + (geom_xpos[c, 2] - p[2]) ** 2
+        )
+        if far[i] - dist >= 0.0:
+            near[n] = i
+            n += 1
+    return near[:n]
 
 
 @dataclass
@@ -373,6 +415,16 @@ class _Collider:
     surface: Surface | None  # None: the table top, classified by where the ball touches it
     mocap: int  # index into the world's rackets, or -1 for a body MuJoCo moves
     blade: int  # index into the swept-test slots for a racket blade (a cylinder), else -1
+
+
+@dataclass(frozen=True)
+class _Horizons:
+    """The horizons a free check weighs (see :meth:`TableWorld._lookahead`)."""
+
+    steps: NDArray[np.int64]  # steps ahead, rising
+    times_s: FloatArray  # the same in time
+    times_squared_s2: FloatArray
+    last_s: float  # the furthest
 
 
 @dataclass(frozen=True)
@@ -435,6 +487,10 @@ class TableWorld:
         self._ball_velocity_mps = d.qvel[self._qvel : self._qvel + 3]
         self._ball_spin_body_radps = d.qvel[self._qvel + 3 : self._qvel + 6]
         self._ball_force_n = d.xfrc_applied[self._ball_body, :3]
+        self._ball_acceleration = d.qacc[self._qvel : self._qvel + 3]
+        # And of what each step reads or sets (read once: each access makes a new view).
+        self._ctrl = d.ctrl
+        self._geom_xpos, self._cvel, self._subtree_com = d.geom_xpos, d.cvel, d.subtree_com
         self._spin_world_radps = np.zeros(3)
         self._rackets: dict[Surface, _Racket] = {}
         racket_list: list[_Racket] = []
@@ -490,7 +546,10 @@ class TableWorld:
         self._events: list[ContactEvent] = []
         self._mass = config.ball_model.ball.mass_kg
         self._radius = config.ball_model.ball.radius_m
+        self._drag_k_per_m = config.ball_model.drag_k_per_m
+        self._magnus_k_per_rad = config.ball_model.magnus_k_per_rad
         self._bad_qacc = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        self._dt = float(m.opt.timestep)
         self._half_dt2 = 0.5 * m.opt.timestep**2
         self._rbound = rbound
         # Which colliders MuJoCo moves (a robot's links): their speed is read from MuJoCo.
@@ -504,12 +563,13 @@ class TableWorld:
         self._link_body = m.geom_bodyid[self._collider_geoms[self._link_index]]
         self._link_root = m.body_rootid[self._link_body]
         self._ctrl_rows = np.zeros((0, m.nu))
+        self._ctrl_last = -1  # the schedule's last row (-1: no schedule)
         self._ctrl_steps = 1
         self._ctrl_start = 0
         self._ctrl_row = -1
         self.steps_taken = 0
         self._free_until = 0  # the ball surely touches nothing before this step
-        self._horizons: dict[int, NDArray[np.int64]] = {}
+        self._horizons: dict[int, _Horizons] = {}
         self.chunked_steps = 0
         """Steps advanced in chunks (the rest ran one by one), for the benchmark."""
         mujoco.mj_forward(m, self.data)
@@ -532,7 +592,7 @@ class TableWorld:
     @property
     def timestep_s(self) -> float:
         """Physics step, s."""
-        return float(self.model.opt.timestep)
+        return self._dt
 
     @property
     def sync_steps(self) -> int:
@@ -638,21 +698,22 @@ class TableWorld:
         if a.ndim != 2 or a.shape[1] != self.model.nu or len(a) == 0 or steps_per_row < 1:
             raise SimError(f"a ctrl schedule has rows of {self.model.nu} values")
         self._ctrl_rows, self._ctrl_steps = a, int(steps_per_row)
+        self._ctrl_last = len(a) - 1
         self._ctrl_start, self._ctrl_row = self.steps_taken, -1
 
     def _apply_ctrl(self, step: int) -> int:
         """Set the scheduled ctrl for absolute step ``step``; the number of steps it holds
         from there (a large number when it holds to the end)."""
-        rows = self._ctrl_rows
-        if not len(rows):
+        last = self._ctrl_last
+        if last < 0:
             return 1 << 30
         k = (step - self._ctrl_start) // self._ctrl_steps
-        if k >= len(rows) - 1:
-            k, left = len(rows) - 1, 1 << 30
+        if k >= last:
+            k, left = last, 1 << 30
         else:
             left = self._ctrl_start + (k + 1) * self._ctrl_steps - step
         if k != self._ctrl_row:
-            self.data.ctrl[:] = rows[k]
+            self._ctrl[:] = self._ctrl_rows[k]
             self._ctrl_row = k
         return left
 
@@ -690,13 +751,13 @@ class TableWorld:
                 self._blade_previous[c.blade] = self._ball_in_blade_frame(c, self._ball_position_m)
         self._apply_ctrl(self.steps_taken)
         mujoco.mj_step1(m, d)
-        d.xfrc_applied[self._ball_body, :3] = self._aerodynamic_force()
+        self._ball_force_n[:] = self._aerodynamic_force()
         mujoco.mj_step2(m, d)
         # Semi-implicit Euler puts a free body dt^2 a / 2 too far along its acceleration
         # each step (2.5 mm per second of flight under gravity at 0.5 ms); take it back,
         # which makes the ball's position update exact for a constant acceleration.
-        d.qpos[self._qpos : self._qpos + 3] -= self._half_dt2 * d.qacc[self._qvel : self._qvel + 3]
-        dt = m.opt.timestep
+        self._ball_position_m -= self._half_dt2 * self._ball_acceleration
+        dt = self._dt
         for racket in self._racket_list:
             self._advance_mocap(racket, dt)
         # Poses at the new time, so that contacts are found and resolved before anyone
@@ -725,50 +786,53 @@ class TableWorld:
         the longest of 1 to ``n`` steps, or of ``FREE_LOOKAHEAD_PERIODS`` sync periods
         when all ``n`` are free, for which the bound holds; 0 if none."""
         m, d = self.model, self.data
-        dt = m.opt.timestep
-        steps = self._lookahead_steps(n)
-        horizon = steps * dt
-        model = self.config.ball_model
-        v, w = self._ball_velocity_mps, self._ball_spin_body_radps  # |w| is the same in any frame
-        speed = math.sqrt(float(v @ v))
+        dt = self._dt
+        horizons = self._lookahead(n)
+        steps, horizon = horizons.steps, horizons.times_s
+        g = self.config.ball_model.gravity_mps2
+        v = self._ball_velocity_mps
+        vx, vy, vz = v.tolist()
+        wx, wy, wz = self._ball_spin_body_radps.tolist()  # |w| is the same in any frame
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         # The ball's speed can grow by gravity alone (drag slows it, lift is across it);
         # its acceleration is at most gravity plus the aerodynamics at that speed.
-        top = speed + model.gravity_mps2 * horizon[-1]
-        accel = (
-            model.gravity_mps2
-            + (model.drag_k_per_m * top + model.magnus_k_per_rad * math.sqrt(float(w @ w))) * top
-        )
-        bend = 0.5 * accel * horizon**2 + _CHUNK_MARGIN_M  # off the straight line, at most
+        top = speed + g * horizons.last_s
+        spin = math.sqrt(wx * wx + wy * wy + wz * wz)
+        accel = g + (self._drag_k_per_m * top + self._magnus_k_per_rad * spin) * top
+        # Off the straight line, at most.
+        bend = 0.5 * accel * horizons.times_squared_s2 + _CHUNK_MARGIN_M
         # How far each surface can come: a mocap racket at its commanded twist; a robot
         # link at most at its speed (of the last step: MuJoCo's com-based body twists,
         # one step old, hence the step added) plus what it can gain. Then a first, coarse
         # count of each surface's free horizons, from its bounding sphere (none for a
         # plane: MuJoCo gives it no bound) and the ball at its full speed.
-        coarse, counts, other = _coarse_counts(
-            d.geom_xpos[self._collider_geoms],
+        coarse, counts, other, order, link_free = _coarse_counts(
+            self._geom_xpos,
+            self._collider_geoms,
             self._ball_position_m,
             self._rbound,
             self._radius,
             self._speed_bound_mps,
             self._link_index,
-            d.cvel[self._link_body],
-            d.subtree_com[self._link_root],
+            self._cvel,
+            self._link_body,
+            self._subtree_com,
+            self._link_root,
             horizon,
             bend,
             speed,
             dt,
             LINK_ACCELERATION_BOUND_MPS2,
         )
-        moving = self._moving
         free = len(steps)
-        if (counts[moving] < free).any():
+        if link_free < free:
             # A link near enough to matter: its bounds are what the arm's drive allows,
             # not physics, so they are not leant on beyond the steps asked for.
             free = n
         fromto = self._fromto
         # Then the exact distance, and the ball's speed towards the surface, for each that
         # may end the free stretch sooner than the others, the tightest first.
-        for i in np.argsort(counts, kind="stable").tolist():
+        for i in order.tolist():
             if counts[i] >= free:
                 break
             far = float(coarse[i, free - 1])
@@ -787,27 +851,29 @@ class TableWorld:
                 return 0
         return int(steps[free - 1])
 
-    def _lookahead_steps(self, n: int) -> NDArray[np.int64]:
-        """The horizons a free check weighs, steps: 1 to ``n``, then whole sync periods up
+    def _lookahead(self, n: int) -> _Horizons:
+        """The horizons a free check weighs: 1 to ``n`` steps, then whole sync periods up
         to ``FREE_LOOKAHEAD_PERIODS`` of them (cached per ``n``)."""
         got = self._horizons.get(n)
         if got is None:
             periods = np.arange(2, FREE_LOOKAHEAD_PERIODS + 1) * self.sync_steps
-            got = np.concatenate([np.arange(1, n + 1), periods[periods > n]])
+            steps = np.concatenate([np.arange(1, n + 1), periods[periods > n]])
+            times = steps * self._dt
+            got = _Horizons(steps, times, times**2, float(times[-1]))
             self._horizons[n] = got
         return got
 
     def _free_steps(self, n: int) -> None:
         """``n`` steps with no impact possible: the arm in C, the ball by the flight model."""
         m, d = self.model, self.data
-        duration = n * m.opt.timestep
+        duration = n * self._dt
         p0, v0 = self._ball_position_m.copy(), self._ball_velocity_mps.copy()
         self._ball_force_n[:] = 0.0
-        done = 0
-        while done < n:
-            k = min(n - done, self._apply_ctrl(self.steps_taken + done))
+        step, end = self.steps_taken, self.steps_taken + n
+        while step < end:  # a call per ctrl row
+            k = min(end - step, self._apply_ctrl(step))
             mujoco.mj_step(m, d, k)
-            done += k
+            step += k
         model = self.config.ball_model
         # The spin is left as MuJoCo keeps it: the same (see _spin_world).
         self._ball_position_m[:], self._ball_velocity_mps[:] = free_flight(
@@ -821,7 +887,7 @@ class TableWorld:
         self.steps_taken += n
         self.chunked_steps += n
 
-    def _aerodynamic_force(self) -> FloatArray:
+    def _aerodynamic_force(self) -> tuple[float, float, float]:
         """Drag and Magnus force on the ball for the coming step, N.
 
         Evaluated at the step's midpoint velocity (estimated with the current
@@ -830,10 +896,9 @@ class TableWorld:
         ``-k_d |v| v + k_m (w x v)`` (:func:`robot_tt.core.ball.aerodynamic_acceleration`) on
         plain floats, as this runs every step; the tests hold the two flights equal.
         """
-        model = self.config.ball_model
-        kd, km = model.drag_k_per_m, model.magnus_k_per_rad
-        vx, vy, vz = self.data.qvel[self._qvel : self._qvel + 3].tolist()
-        wx, wy, wz = self._spin_world().tolist()
+        kd, km = self._drag_k_per_m, self._magnus_k_per_rad
+        vx, vy, vz = self._ball_velocity_mps.tolist()
+        wx, wy, wz = self._spin_world_radps.tolist()
 
         def aero(ux: float, uy: float, uz: float) -> tuple[float, float, float]:
             s = math.sqrt(ux * ux + uy * uy + uz * uz)
@@ -844,9 +909,10 @@ class TableWorld:
             )
 
         ax, ay, az = aero(vx, vy, vz)
-        h = 0.5 * self.model.opt.timestep
-        fx, fy, fz = aero(vx + h * ax, vy + h * ay, vz + h * (az - model.gravity_mps2))
-        return np.array([self._mass * fx, self._mass * fy, self._mass * fz])
+        h = 0.5 * self._dt
+        g = self.config.ball_model.gravity_mps2
+        fx, fy, fz = aero(vx + h * ax, vy + h * ay, vz + h * (az - g))
+        return self._mass * fx, self._mass * fy, self._mass * fz
 
     def _forget_blades(self) -> None:
         """Where the ball was in each blade's frame is unknown (no swept test next step)."""
@@ -979,15 +1045,14 @@ class TableWorld:
         one step).
         """
         d = self.data
-        dt = self.model.opt.timestep
+        dt = self._dt
         ball = self.config.ball_model.ball
         qp = slice(self._qpos, self._qpos + 3)
-        qv = slice(self._qvel, self._qvel + 3)
+        colliders = self._colliders
         for _ in range(4):
-            p, v = d.qpos[qp].copy(), d.qvel[qv].copy()
-            gap = self._far_m - np.linalg.norm(d.geom_xpos[self._collider_geoms] - p, axis=1)
-            near = [c for c, g in zip(self._colliders, gap, strict=True) if g >= 0.0]
-            hits = [h for c in near if (h := self._penetration(c, p, v)) is not None]
+            p, v = self._ball_position_m.copy(), self._ball_velocity_mps.copy()
+            near = _near_colliders(self._geom_xpos, self._collider_geoms, p, self._far_m).tolist()
+            hits = [h for i in near if (h := self._penetration(colliders[i], p, v)) is not None]
             leaving = [h for h in hits if h.approach_speed_mps <= 0.0]
             for h in leaving:  # only undo the overlap
                 d.qpos[qp] += h.depth_m * h.normal
