@@ -64,7 +64,11 @@ def test_the_robot_serves_returns_and_is_scored_within_its_limits(robot_match) -
     for r in served:  # a serve bounces on its own court, then on the opponent's
         surfaces = [e.surface for e in r.events[:3]]
         assert surfaces == [Surface.ROBOT_RACKET, Surface.ROBOT_COURT, Surface.OPPONENT_COURT]
-    assert summary["returned"] >= 1 and summary["points_robot"] >= 1
+    assert summary["returned"] >= 1
+    # The games' scores add up to the points each side won (the robot wins about 1 in
+    # 10 against the nice opponent: a match this short may give it none).
+    assert sum(a for a, _ in record.games) == summary["points_robot"]
+    assert sum(b for _, b in record.games) == summary["points_opponent"]
     assert summary["points_robot"] + summary["points_opponent"] == len(record.rallies)
     assert robot.stats.limit_violations == {"position": 0, "velocity": 0, "torque": 0}
 
