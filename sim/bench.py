@@ -37,6 +37,7 @@ from robot_tt.core.ball import BallState, sample_trajectory
 from robot_tt.robot.agent import AgentConfig
 from robot_tt.robot.tracking import BallTracker, TrackerConfig
 from sim.camera import Camera, CameraConfig
+from sim.world import WorldConfig
 
 
 def _bare_step_rate(steps: int) -> tuple[float, float, float, float]:
@@ -199,16 +200,20 @@ class DecisionLatency:
     fit in and the re-planning period.
 
     Attributes:
-        p50, p99, max: Of the wall time each deciding tick spent deciding (a long
-            search is spread over ticks: :class:`robot_tt.robot.agent.RobotAgent`).
-        count: Ticks that decided.
-        decisions: Decisions; ``decision_p99``: p99 of their whole wall times.
+        p50, p99, max: Of the whole wall times of the decisions (a long search's over
+            all the ticks it went on in); ``count``: decisions.
+        tick_p50, tick_p99, tick_max: Of what each of the agent's ticks that decided
+            spent on it (a long search goes on over the ticks, a few checks a tick:
+            :class:`robot_tt.robot.agent.RobotAgent`); ``ticks``: those ticks.
         first_search_p99: p99 of the whole wall times of the first searches for a
             stroke (a serve's included).
         modelled_latency_ms: The base latency of every decision (a re-plan's,
-            ``AgentConfig.decision_latency_s``); ``p99_within_latency``: the ticks' p99
-            <= it (a whole search may take longer: it is modelled to, see
-            ``over_model_share``).
+            ``AgentConfig.decision_latency_s``). ``p99_within_latency``: the whole
+            decisions' p99 <= it (a search may take longer: it is modelled to, see
+            ``over_model_share``); ``tick_p99_within_latency``: the ticks' p99 <= it.
+        tick_period_ms: How often the agent is asked (the world's sync period);
+            ``tick_p99_within_period``: the ticks' p99 <= it (a robot whose every
+            tick thinks no longer than the tick lasts never falls behind).
         check_cost_ms, approach_check_cost_ms, shot_check_cost_ms, search_cost_ms: What
             each further check adds, or one that ends before the follow-through or at
             the shot, and a search's scoring (``AgentConfig.check_cost_s``,
@@ -223,11 +228,16 @@ class DecisionLatency:
     p99: float
     max: float
     count: int
-    decisions: int
-    decision_p99: float
+    tick_p50: float
+    tick_p99: float
+    tick_max: float
+    ticks: int
     first_search_p99: float
     modelled_latency_ms: float
     p99_within_latency: bool
+    tick_p99_within_latency: bool
+    tick_period_ms: float
+    tick_p99_within_period: bool
     check_cost_ms: float
     approach_check_cost_ms: float
     shot_check_cost_ms: float
@@ -330,7 +340,8 @@ def run_bench(
     first = np.array(searches) if searches else np.full(1, np.nan)
     tick = np.array(ticks) if ticks else np.full(1, np.nan)
     latency_ms = 1000.0 * agent.decision_latency_s
-    p99 = float(np.percentile(tick, 99))
+    period_ms = 1000.0 * WorldConfig().sync_period_s
+    p99, tick_p99 = float(np.percentile(d, 99)), float(np.percentile(tick, 99))
     robot_rtf = simulated / wall
     return BenchReport(
         real_time_factor=RealTimeFactor(
@@ -344,15 +355,20 @@ def run_bench(
             wall_s=round(wall, 2),
         ),
         decision_ms=DecisionLatency(
-            p50=round(float(np.percentile(tick, 50)), 3),
+            p50=round(float(np.percentile(d, 50)), 3),
             p99=round(p99, 3),
-            max=round(float(np.max(tick)), 3),
-            count=len(ticks),
-            decisions=len(decisions),
-            decision_p99=round(float(np.percentile(d, 99)), 3),
+            max=round(float(np.max(d)), 3),
+            count=len(decisions),
+            tick_p50=round(float(np.percentile(tick, 50)), 3),
+            tick_p99=round(tick_p99, 3),
+            tick_max=round(float(np.max(tick)), 3),
+            ticks=len(ticks),
             first_search_p99=round(float(np.percentile(first, 99)), 3),
             modelled_latency_ms=round(latency_ms, 3),
             p99_within_latency=bool(p99 <= latency_ms),
+            tick_p99_within_latency=bool(tick_p99 <= latency_ms),
+            tick_period_ms=round(period_ms, 3),
+            tick_p99_within_period=bool(tick_p99 <= period_ms),
             check_cost_ms=round(1000.0 * agent.check_cost_s, 3),
             approach_check_cost_ms=round(1000.0 * agent.approach_check_cost_s, 3),
             shot_check_cost_ms=round(1000.0 * agent.shot_check_cost_s, 3),

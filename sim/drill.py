@@ -22,7 +22,7 @@ serves, of one style or its mix (:func:`served_balls`).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -400,9 +400,15 @@ def _rms(values: list[float]) -> float | None:
     return None if v.size == 0 else round(float(np.sqrt(np.mean(v**2))), 4)
 
 
-def _percentiles(values: list[float], qs: tuple[int, ...]) -> dict[str, float | None]:
+def percentiles(
+    values: Sequence[float], qs: tuple[int, ...], digits: int = 4
+) -> dict[str, float | None]:
+    """``{"p50": ...}`` for each percentile in ``qs`` of the finite values, rounded to
+    ``digits`` (None where there are none)."""
     v = np.array([x for x in values if np.isfinite(x)])
-    return {f"p{q}": (None if v.size == 0 else round(float(np.percentile(v, q)), 4)) for q in qs}
+    return {
+        f"p{q}": (None if v.size == 0 else round(float(np.percentile(v, q)), digits)) for q in qs
+    }
 
 
 @dataclass(frozen=True)
@@ -458,7 +464,7 @@ def drill_summary(outcomes: list[BallOutcome]) -> DrillSummary:
     returned = sum(o.returned for o in legal)
     decisions = [d for o in outcomes for d in o.decision_ms]
     first = [o.search_ms[0] for o in outcomes if o.search_ms]
-    landing = _percentiles([o.landing_error_m for o in outcomes if o.returned], (50, 90))
+    landing = percentiles([o.landing_error_m for o in outcomes if o.returned], (50, 90))
     violations = {
         k: sum(o.limit_violations[k] for o in outcomes) for k in ("position", "velocity", "torque")
     }
@@ -482,10 +488,10 @@ def drill_summary(outcomes: list[BallOutcome]) -> DrillSummary:
             "300ms": _rms([o.tracker_error_m["300ms"] for o in outcomes]),
         },
         decision_ms={
-            **_percentiles(decisions, (50, 99)),
-            "first_p50": _percentiles(first, (50,))["p50"],
-            "first_p99": _percentiles(first, (99,))["p99"],
-            "tick_p99": _percentiles([t for o in outcomes for t in o.tick_ms], (99,))["p99"],
+            **percentiles(decisions, (50, 99)),
+            "first_p50": percentiles(first, (50,))["p50"],
+            "first_p99": percentiles(first, (99,))["p99"],
+            "tick_p99": percentiles([t for o in outcomes for t in o.tick_ms], (99,))["p99"],
             "count": len(decisions),
         },
         rejected_candidates=dict(sorted(rejected.items())),

@@ -122,7 +122,7 @@ class States:
 
     def take(self, index: ArrayLike) -> States:
         """The states at ``index`` (integer indices or a boolean mask)."""
-        idx = np.asarray(index).reshape(-1) if np.ndim(index) == 0 else np.asarray(index)
+        idx = _index(index)
         return _rows_of(self, {f.name: getattr(self, f.name)[idx] for f in _STATE_FIELDS})
 
     def vector(self) -> FloatArray:
@@ -160,6 +160,18 @@ _ACTION_WIDTHS = {"target_xy_m": 2, "launch_velocity_mps": 3}
 
 
 _Batch = TypeVar("_Batch")
+
+
+def _index(index: ArrayLike) -> NDArray[Any]:
+    """``index`` as rows to take: integers (one or a list) or a mask over the rows."""
+    idx = np.asarray(index)
+    if idx.ndim == 0 and idx.dtype.kind in "iu":
+        return idx.reshape(1)
+    if idx.ndim == 1 and idx.size == 0:
+        return idx.astype(np.intp)
+    if idx.ndim != 1 or idx.dtype.kind not in "iub":
+        raise StrategyError(f"take rows by integers or a mask, not {idx.dtype} {idx.shape}")
+    return idx
 
 
 def _rows_of(batch: _Batch, columns: dict[str, Any]) -> _Batch:
@@ -223,7 +235,7 @@ class Actions:
 
     def take(self, index: ArrayLike) -> Actions:
         """The actions at ``index``."""
-        idx = np.asarray(index).reshape(-1) if np.ndim(index) == 0 else np.asarray(index)
+        idx = _index(index)
         return _rows_of(
             self, {f.name: _rows_at(getattr(self, f.name), idx) for f in _ACTION_FIELDS}
         )

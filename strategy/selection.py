@@ -186,7 +186,7 @@ def score_candidates(
     return reward, p_in * total + (1.0 - p_in) * lose, p_in
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Ranking:
     """The candidate returns of one state, best first by expected reward.
 
@@ -229,15 +229,14 @@ def rank_candidates(
 ) -> Ranking:
     """The grid's candidates from one hitting point, scored and ordered best first.
 
-    For a caller that checks them at its own pace (a robot spreads a long search
-    over its control cycles); :func:`select_action` checks them at once.
+    For a caller that checks them at its own pace; :func:`select_action` checks
+    them in turn, at once.
     ``rng`` breaks ties between equally rewarded candidates at random (a zero
     reward then orders them uniformly at random); None keeps the grid's order.
     """
     actions = candidate_actions(hitting_point_m, grid)
     if len(actions) == 0:
-        empty = np.zeros(0)
-        return Ranking(actions, empty, empty, empty, np.zeros(0, dtype=np.intp))
+        return Ranking(actions, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.intp))
     reward, expected, p_in = score_candidates(state, actions, weights, noise)
     if rng is None:
         order = np.argsort(-expected, kind="stable")

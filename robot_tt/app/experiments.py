@@ -155,13 +155,22 @@ def bench_lines(report: BenchReport) -> Iterator[str]:
         f"{rtf.world_in_sync_periods} in sync periods, {rtf.world_one_step_at_a_time} "
         "one step at a time"
     )
-    within = "within" if dec.p99_within_latency else "OVER"
+
+    def within(ok: bool) -> str:
+        return "within" if ok else "OVER"
+
     yield (
-        f"  decision wall time per tick: p50 {dec.p50} ms, p99 {dec.p99} ms, max {dec.max} ms "
-        f"over {dec.count} ticks; p99 {within} the base latency of {dec.modelled_latency_ms} "
-        f"ms (re-planning period {dec.replan_period_ms} ms); whole decisions (a search "
-        f"goes on over ticks): p99 {dec.decision_p99} ms over {dec.decisions}, first "
-        f"searches p99 {dec.first_search_p99} ms"
+        f"  decision wall time per tick of the agent: p50 {dec.tick_p50} ms, p99 "
+        f"{dec.tick_p99} ms, max {dec.tick_max} ms over {dec.ticks} ticks; p99 "
+        f"{within(dec.tick_p99_within_latency)} the base latency of "
+        f"{dec.modelled_latency_ms} ms, {within(dec.tick_p99_within_period)} the tick "
+        f"period of {dec.tick_period_ms} ms"
+    )
+    yield (
+        f"  whole decisions (a search goes on over ticks): p50 {dec.p50} ms, p99 {dec.p99} "
+        f"ms, max {dec.max} ms over {dec.count}; p99 {within(dec.p99_within_latency)} the "
+        f"base latency; first searches p99 {dec.first_search_p99} ms (re-planning period "
+        f"{dec.replan_period_ms} ms)"
     )
     yield (
         f"  modelled latency: {dec.modelled_latency_ms} ms, plus {dec.search_cost_ms} ms for a "

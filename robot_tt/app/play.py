@@ -5,7 +5,7 @@ scripted opponent)."""
 from __future__ import annotations
 
 import argparse
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -365,7 +365,7 @@ class MatchReport:
         limit_violations: Control steps past a position, velocity or torque limit.
         decision_ms: p50 and p99 of the wall times of the robot's whole decisions (None
             without decisions; a long search goes on over several control ticks).
-        tick_ms: p50 and p99 of what each control tick that decided spent on it.
+        tick_ms: p50 and p99 of what each tick of the agent that decided spent on it.
         wall_s: Wall time, s.
         real_time_factor: Simulated seconds per wall second (None for no wall time).
         video: The film, if one was made.
@@ -426,7 +426,7 @@ class MatchReport:
             yield f"  points the {side} lost: {text}"
         yield f"  limit violations: {self.limit_violations}"
         yield (
-            f"  decision time per control tick: p50 {self.tick_ms['p50']} ms, p99 "
+            f"  decision time per tick of the agent: p50 {self.tick_ms['p50']} ms, p99 "
             f"{self.tick_ms['p99']} ms; whole decisions (a search goes on over ticks): p50 "
             f"{self.decision_ms['p50']} ms, p99 {self.decision_ms['p99']} ms"
         )
@@ -451,6 +451,7 @@ def run_match(args: argparse.Namespace) -> int:
     import numpy as np
 
     from robot_tt.core.rules import ITTF_RULES
+    from sim.drill import percentiles
     from sim.match import match_summary, play_match
     from sim.scenario import robot_vs_opponent
 
@@ -514,8 +515,8 @@ def run_match(args: argparse.Namespace) -> int:
         best_of=args.games,
         summary=match_summary(record),
         limit_violations=dict(figures.limit_violations),
-        decision_ms=_percentiles(figures.decision_ms),
-        tick_ms=_percentiles(figures.tick_ms),
+        decision_ms=percentiles(figures.decision_ms, (50, 99), digits=3),
+        tick_ms=percentiles(figures.tick_ms, (50, 99), digits=3),
         wall_s=round(wall, 1),
         real_time_factor=round(record.play_time_s / wall, 3) if wall > 0 else None,
         video=None if video is None else VideoFile.of(video),
@@ -602,13 +603,3 @@ def add_parsers(sub: Subcommands) -> None:
         "--viewer", action="store_true", help="watch it in MuJoCo's viewer (needs a display)"
     )
     match.set_defaults(func=run_match)
-
-
-def _percentiles(values_ms: Sequence[float]) -> dict[str, float | None]:
-    """p50 and p99 of some wall times, ms (None for none)."""
-    import numpy as np
-
-    return {
-        f"p{q}": round(float(np.percentile(values_ms, q)), 3) if values_ms else None
-        for q in (50, 99)
-    }

@@ -220,9 +220,15 @@ def direct_speed_band_mps(
 def _rows(
     hitting_point_m: ArrayLike, target_xy_m: ArrayLike, speed_mps: ArrayLike
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    h = np.asarray(hitting_point_m, dtype=float).reshape(-1, 3)
-    b = np.asarray(target_xy_m, dtype=float).reshape(-1, 2)
-    v = np.asarray(speed_mps, dtype=float).reshape(-1)
+    h, b = np.asarray(hitting_point_m, dtype=float), np.asarray(target_xy_m, dtype=float)
+    v = np.asarray(speed_mps, dtype=float)
+    if h.ndim not in (1, 2) or h.shape[-1] != 3 or b.ndim not in (1, 2) or b.shape[-1] != 2:
+        raise ShootingError(
+            f"hitting points (N, 3) and targets (N, 2), not {h.shape} and {b.shape}"
+        )
+    if v.ndim > 1:
+        raise ShootingError(f"bounce speeds (N,), not {v.shape}")
+    h, b, v = h.reshape(-1, 3), b.reshape(-1, 2), v.reshape(-1)
     n = max(h.shape[0], b.shape[0], v.shape[0])
     # Broadcast only what needs it (np.broadcast_to costs more than the shot of one row).
     return (

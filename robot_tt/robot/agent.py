@@ -42,6 +42,14 @@ speed; the wall time each decision really took is recorded beside its modelled
 latency (:attr:`AgentStats.decision_ms`,
 :attr:`AgentStats.latency_ms`), and ``robot-tt bench`` compares the two.
 
+A long search does not hold up a tick: it goes on over the ticks, at least one
+check a tick and more while its modelled work reaches no further than the
+set-points that tick sends the servo, so each check plans from a time the servo
+has not been sent yet and the search chooses exactly what it would done at once
+(:meth:`RobotAgent._work`). What a decision knows it takes when it starts: one
+reading of the opponent and one draw for its tie-breaks. What each tick spent
+deciding is :attr:`AgentStats.tick_ms`.
+
 What the strategy needs of the opponent (where its hand and elbow are, how
 fast it moves) comes from an :class:`OpponentView` given to the constructor:
 a body tracker in a match, a nominal opponent in the return drill. Whether an
@@ -79,9 +87,7 @@ from strategy.mdp import RallyState, States
 from strategy.selection import (
     CandidateGrid,
     ExecutionNoise,
-    candidate_actions,
     rank_candidates,
-    score_candidates,
 )
 from strategy.weights import RewardWeights
 
@@ -335,14 +341,14 @@ class Chosen:
     Attributes:
         state: The strategy's state it chose in.
         stroke: The stroke that plays it (when and where it meets the ball, its target).
-        decided_s: When the decision that chose it began: it was made from what the
-            robot knew then, and takes effect its modelled latency later, s. (A long
-            search is reported when its last check is done, some ticks later.)
+        decision_started_s: When the decision that chose it began: it was made from
+            what the robot knew then and takes effect its modelled latency later, s.
+            (A long search is reported in the tick its last check is done in.)
     """
 
     state: States
     stroke: Stroke
-    decided_s: float
+    decision_started_s: float
 
 
 @dataclass(frozen=True)
@@ -352,8 +358,9 @@ class Command:
     Attributes:
         setpoints: The joint servo's set-points from this tick to the next one asked
             for, or None when no servo tick falls due (the servo holds the last ones).
-        chosen: The return chosen at this tick, if one was (it takes effect after
-            the decision latency).
+        chosen: The return chosen by a decision that finished in this tick, if one
+            did (it takes effect after that decision's latency, counted from when
+            it began: :attr:`Chosen.decision_started_s`).
     """
 
     setpoints: ServoSetpoints | None
@@ -366,16 +373,20 @@ class AgentStats:
 
     Attributes:
         decisions: Decisions taken (first plans and re-plans).
-        decision_ms: Wall time of every decision (the prediction, the move across and
-            the stroke's planning of one re-planning tick), ms: each must fit in its
-            modelled latency for the model to be honest.
+        decision_ms: Wall time of every decision that finished (the prediction, the
+            move across and the stroke's planning; a long search's over all the
+            ticks it went on in), ms: each must fit in its modelled latency for the
+            model to be honest.
         latency_ms: The modelled latency of each of them, ms (``decision_latency_s``
             plus its search's and checks' costs).
         first_search_ms: Wall time of each ball's first search for a stroke (a
             serve's included), ms: the costliest decisions.
-        tick_ms: Wall time spent deciding in each tick that decided, ms: a decision
-            whose checks are spread over several ticks (see :class:`RobotAgent`)
-            counts in each, so these are what a control cycle spent thinking.
+        tick_ms: Wall time spent deciding in each tick that decided (a serve's
+            included), ms: a decision whose checks go on over several ticks (see
+            :class:`RobotAgent`) counts in each, so these are what one of the
+            agent's ticks spent thinking.
+        abandoned: Decisions dropped unfinished (their ball's track was let go: a
+            new ball, a reset), not in ``decisions``.
         refusals: Candidate strokes refused, by reason.
         limit_violations: Ticks with a joint past its position limit or its
             velocity limit (read at every agent tick), and servo windows whose
@@ -389,6 +400,7 @@ class AgentStats:
     refusals: Mapping[str, int]
     limit_violations: Mapping[str, int]
     tick_ms: tuple[float, ...] = ()
+    abandoned: int = 0
 
 
 @dataclass(frozen=True)
@@ -498,6 +510,9 @@ class _Track:
     pending: _Decision | None = None
     """A decision still at work (its checks spread over the ticks), if any."""
 
+
+_TIME_TOL_S = 1e-9
+"""Times this close are the same time (sums of steps and costs differ in their last bits)."""
 
 _OUT_OF_TIME = (Reason.LATE, Reason.POSITION_LIMITS)
 _BEFORE_FOLLOW_THROUGH = (
@@ -627,6 +642,7 @@ class RobotAgent:
         self._latency_ms: list[float] = []
         self._first_search_ms: list[float] = []
         self._tick_ms: list[float] = []
+        self._abandoned = 0
         self._violations = {"position": 0, "velocity": 0}
         self._warm_up()
 
@@ -660,6 +676,7 @@ class RobotAgent:
             latency_ms=tuple(self._latency_ms),
             first_search_ms=tuple(self._first_search_ms),
             tick_ms=tuple(self._tick_ms),
+            abandoned=self._abandoned,
             refusals=refusals,
             limit_violations={**self._violations, "torque": self.servo.saturated},
         )
@@ -691,6 +708,7 @@ class RobotAgent:
         track, nothing planned; ``ball_coming``: a ball is on its way already (the drill)
         rather than the robot waiting for a serve or a strike; ``serve``: that ball is
         the opponent's serve."""
+        self._let_go()
         self._track = self._fresh_track(JointState.at_rest(joints.position), now_s)
         self._next_tick_s = -np.inf
         self._struck = not ball_coming
@@ -720,7 +738,8 @@ class RobotAgent:
         on the robot's court and then on the opponent's
         (:func:`robot_tt.core.shooting.serve_velocity`); the target is chosen by the
         weights with the rally state of a serve. None: no serve can be played (the
-        ball drops and the point is lost).
+        ball drops and the point is lost). It is planned at once, in the tick of
+        the toss (at most ``serve_candidates`` checks), and charged as a search.
         """
         start = time.perf_counter()
         c = self.config
@@ -731,13 +750,11 @@ class RobotAgent:
         v_in = at_strike.velocity_world_mps
         track = self._track or self._fresh_track(JointState.at_rest(joints.position), now_s)
         state = self._state(track.reference.at(now_s), hit, RallyState.PLAYER_SERVE)
-        actions = candidate_actions(hit, c.grid)
-        _, expected, _ = score_candidates(state, actions, self.weights, None)
-        tie = np.zeros(len(actions)) if rng is None else rng.random(len(actions))
-        order = np.lexsort((tie, -expected))
+        ranking = rank_candidates(state, self.weights, hit, c.grid, None, rng)
+        actions = ranking.actions
         targets: list[StrokeTarget] = []
         seen: set[tuple[float, float]] = set()  # a serve's speed is its own: one per target
-        for i in order:
+        for i in ranking.order:
             xy = actions.target_xy_m[i]
             key = (round(float(xy[0]), 6), round(float(xy[1]), 6))
             if key not in seen:
@@ -796,6 +813,7 @@ class RobotAgent:
                 self._rally_state = RallyState.OPPONENT_SERVE if served else RallyState.NOT_SERVED
                 fresh = self._fresh_track(JointState.at_rest(sensed.joints.position), now)
                 fresh.reference = track.reference.released(now)
+                self._let_go()
                 self._track = track = fresh
                 self._next_tick_s = -np.inf  # set-points from what it still follows
                 self._struck = False
@@ -803,9 +821,7 @@ class RobotAgent:
             track.tracker.expect_spin(reading)
         track.reference.forget_before(now)
         planned = track.stroke
-        decided = (
-            None if track.served else self._react(now, track, sensed.detections, rng, until_s)
-        )
+        decided = None if track.served else self._react(now, track, sensed.detections, rng, until_s)
         chosen = None
         if track.stroke is not None and planned is None:  # a return chosen: report it
             assert decided is not None  # only a decision chooses one
@@ -860,8 +876,8 @@ class RobotAgent:
         if (
             self._struck
             or not tracker.tracking
-            or now - track.last_plan_s < c.replan_every_s - 1e-9
-            or now < track.busy_until_s - 1e-9
+            or now - track.last_plan_s < c.replan_every_s - _TIME_TOL_S
+            or now < track.busy_until_s - _TIME_TOL_S
             or (stroke is not None and stroke.impact_time_s - now <= c.freeze_before_s)
         ):
             return None
@@ -876,28 +892,30 @@ class RobotAgent:
         return self._work(now, track, until_s)
 
     def _work(self, now: float, track: _Track, until_s: float | None) -> _Decision | None:
-        """Go on with the decision at work, check by check, while its modelled work
-        reaches no further than the set-points this tick sends the servo (a decision
-        latency ahead, or to ``until_s`` if later: see :meth:`_setpoints`). So its checks
-        keep pace with the simulated time, a few milliseconds of work a tick, and
-        each plans from a time the servo has not been sent yet: spreading a long
-        search over the ticks changes nothing but the wall time of each tick.
-        The decision, if it finished."""
-        c = self.config
+        """Go on with the decision at work: at least one check a tick (the one it
+        paused before), and more while its modelled work reaches no further than
+        the set-points this tick sends the servo (:meth:`_window_end_s`). So its
+        checks keep pace with the simulated time, a few milliseconds of work a
+        tick, and each plans from a time the servo has not been sent yet:
+        spreading a long search over the ticks changes nothing but the wall time
+        of each tick. What it read when it began stays as it was until it ends:
+        whatever would change it (a new ball, a reset) lets the decision go
+        (:meth:`_let_go`). The decision, if it finished."""
         d = track.pending
         assert d is not None
-        horizon_s = now + max(c.decision_latency_s, c.control_period_s)
-        if until_s is not None:
-            horizon_s = max(horizon_s, until_s)
+        window_end_s = self._window_end_s(now, until_s)
         t0 = time.perf_counter()
         searched: bool | None = None
         try:
             while True:
                 next(d.steps)
-                if d.checks.done_s > horizon_s + 1e-12:
+                if d.checks.done_s > window_end_s + _TIME_TOL_S:
                     break  # the next check is a later tick's
         except StopIteration as done:
             searched = bool(done.value)
+        except BaseException:
+            track.pending = None  # a check that failed leaves nothing to go on with
+            raise
         spent_ms = 1000.0 * (time.perf_counter() - t0)
         self._tick_ms.append(spent_ms)
         d.wall_ms += spent_ms
@@ -907,6 +925,23 @@ class RobotAgent:
         track.busy_until_s = d.checks.done_s
         self._record(track, d.wall_ms, d.checks.done_s - d.started_s, searched)
         return d
+
+    def _window_end_s(self, now: float, until_s: float | None) -> float:
+        """How far ahead the servo's set-points sent at ``now`` reach: a decision latency
+        (nothing decided from now on takes effect before then), at least one control
+        period, or to ``until_s`` (when the agent is asked next) if that is later."""
+        c = self.config
+        end = now + max(c.control_period_s, c.decision_latency_s)
+        return end if until_s is None else max(end, until_s)
+
+    def _let_go(self) -> None:
+        """Drop the decision at work on the ball tracked now, if any (counted as
+        abandoned): its ball's track is let go."""
+        track = self._track
+        if track is not None and track.pending is not None:
+            track.pending.steps.close()
+            track.pending = None
+            self._abandoned += 1
 
     def _record(self, track: _Track, spent_ms: float, latency_s: float, searched: bool) -> None:
         """Note a decision's wall time (ms, over all its ticks) beside its modelled
@@ -962,7 +997,7 @@ class RobotAgent:
         )
         if not (legal and sharp and ahead <= decide_s):
             return False
-        if stroke is None and now < track.next_search_s - 1e-9:
+        if stroke is None and now < track.next_search_s - _TIME_TOL_S:
             return False
         # A first decision falls back to the other planes the ball crosses legally.
         for x, option, ok in ranked if stroke is None else ranked[:1]:
@@ -1009,14 +1044,11 @@ class RobotAgent:
         self._violations["position"] += bool(((q < lim.lower) | (q > lim.upper)).any())
         self._violations["velocity"] += bool((np.abs(qd) > lim.velocity).any())
         period = self.config.control_period_s
-        if now < self._next_tick_s - 1e-9 and (
-            until_s is None or until_s <= self._next_tick_s + 1e-9
+        if now < self._next_tick_s - _TIME_TOL_S and (
+            until_s is None or until_s <= self._next_tick_s + _TIME_TOL_S
         ):
             return None  # the last set-points reach the next ask
-        end = max(now + period, now + self.config.decision_latency_s)
-        if until_s is not None:
-            end = max(end, until_s)
-        out = self.servo.setpoints(reference, now, end, joints)
+        out = self.servo.setpoints(reference, now, self._window_end_s(now, until_s), joints)
         self._next_tick_s = now + out.ticks * period
         return out
 
@@ -1106,7 +1138,7 @@ class RobotAgent:
         ranking = rank_candidates(state, self.weights, hit, c.grid, c.noise, rng)
         out_of_time = too_fast = 0
         for rank, i in enumerate(ranking.order):
-            if c.max_checks is not None and rank >= c.max_checks:
+            if rank >= c.max_checks:
                 break
             yield
             candidate = ranking.actions.take([i])

@@ -11,6 +11,7 @@ serve from a rally return.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -75,6 +76,7 @@ def play(
     references: list[NDArray[np.float64]] | None = None,
     every: int = 1,
     sent_before: list[float] | None = None,
+    rng: np.random.Generator | None = None,
 ) -> tuple[list[tuple[float, Chosen]], int, NDArray[np.float64]]:
     """Feed one ball (perfect detections, camera rate and latency) to ``agent``, asked every
     ``every`` physics steps (a rally runner's sync period): what it chose (tick time,
@@ -97,7 +99,7 @@ def play(
         if struck_at_s is not None and abs(now - struck_at_s) < TICK_S / 2:
             events.append(contact(now, Surface.ROBOT_RACKET, positions[k]))
         until = None if every == 1 else float(now) + every * TICK_S
-        command = agent.step(Sensed(float(now), ready, detections, events), until_s=until)
+        command = agent.step(Sensed(float(now), ready, detections, events), rng, until)
         detections = []
         if command.chosen is not None and sent_before is not None:
             sent_before.append(ticks[-1] if ticks else -np.inf)
@@ -127,7 +129,7 @@ def test_one_return_per_ball_met_where_the_ball_really_is(
         chosen, ticks, positions = play(agent, balls[i])
         assert len(chosen) == 1, "one return chosen, and reported once"
         reported_s, choice = chosen[0]
-        stroke, decided_s = choice.stroke, choice.decided_s
+        stroke, decided_s = choice.stroke, choice.decision_started_s
         assert decided_s <= reported_s < stroke.plan.start_time_s  # known before it acts
         assert 0.0 < stroke.impact_time_s - decided_s <= c.decide_margin_s + 1e-9
         # Thinking costs time: the stroke starts after the decision's latency, the base
@@ -314,7 +316,7 @@ def test_a_search_that_checks_more_takes_longer_to_take_effect(
         speed = np.abs(np.diff(np.array(references), axis=0)) / config.control_period_s
         assert np.all(speed <= 1.02 * robot.limits.velocity)
         _, choice = chosen[0]
-        decided_s = choice.decided_s
+        decided_s = choice.decision_started_s
         summary = agent.track_summary()
         for latency in summary.search_latency_ms:
             # One search per hitting plane tried (a first decision falls back to the
@@ -444,12 +446,13 @@ def test_a_plane_is_given_up_after_max_too_fast_refusals(
 class _AllAtOnce(RobotAgent):
     """An agent that does every decision's checks in the tick it starts."""
 
-    def _work(self, now, track, until_s):  # type: ignore[no-untyped-def]
+    def _work(self, now: float, track: Any, until_s: float | None) -> Any:
         return super()._work(now, track, np.inf)
 
 
+@pytest.mark.parametrize("every", [10, 60])  # asked every 5 ms, or 30 ms (past a latency)
 def test_a_search_spread_over_ticks_decides_as_if_done_at_once(
-    robot: RobotModel, balls: BallState
+    robot: RobotModel, balls: BallState, every: int
 ) -> None:
     # The fixture's balls, and one whose first search checks 59 ms worth of candidates.
     long = load_real_ball_states().mirrored_towards_robot().sample(12, np.random.default_rng(5))
@@ -462,17 +465,27 @@ def test_a_search_spread_over_ticks_decides_as_if_done_at_once(
         for agent in (spread, at_once):
             agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
             references: list[NDArray[np.float64]] = []
-            sent: list[float] = []
-            chosen, ticks, _ = play(agent, ball, references=references, every=10, sent_before=sent)
+            sent_before: list[float] = []
+            ticks_before = len(agent.stats.tick_ms)
+            chosen, ticks, _ = play(
+                agent,
+                ball,
+                references=references,
+                every=every,
+                sent_before=sent_before,
+                rng=np.random.default_rng(7),  # ties broken alike
+            )
             # Its checks planned from times the servo had not been sent when it chose.
             assert all(
-                c.stroke.plan.start_time_s > t for (_, c), t in zip(chosen, sent, strict=True)
+                c.stroke.plan.start_time_s > t
+                for (_, c), t in zip(chosen, sent_before, strict=True)
             )
-            runs.append((chosen, (ticks, np.array(references)), agent.track_summary()))
-        (a, sent_a, sa), (b, sent_b, sb) = runs
+            spent = len(agent.stats.tick_ms) - ticks_before
+            runs.append((chosen, (ticks, np.array(references)), agent.track_summary(), spent))
+        (a, servo_a, sa, ticks_a), (b, servo_b, sb, ticks_b) = runs
         assert len(a) == len(b) == 1
         (reported_a, ca), (reported_b, cb) = a[0], b[0]
-        assert ca.decided_s == cb.decided_s == reported_b <= reported_a
+        assert ca.decision_started_s == cb.decision_started_s == reported_b <= reported_a
         for s, t in ((ca.stroke, cb.stroke), (sa.stroke, sb.stroke)):
             assert s is not None and t is not None
             assert np.array_equal(s.target.target_xy_m, t.target.target_xy_m)
@@ -481,8 +494,8 @@ def test_a_search_spread_over_ticks_decides_as_if_done_at_once(
             assert np.array_equal(s.q_impact, t.q_impact)
         assert np.array_equal(ca.state.self_xy_m, cb.state.self_xy_m)
         assert sa.search_latency_ms == sb.search_latency_ms
-        for x, y in zip(sent_a, sent_b, strict=True):  # the servo got the same set-points
+        for x, y in zip(servo_a, servo_b, strict=True):  # the servo got the same set-points
             assert np.array_equal(x, y)
-    # Long searches did go on over several ticks, a few checks a tick.
-    assert len(spread.stats.tick_ms) > len(spread.stats.decision_ms)
-    assert len(at_once.stats.tick_ms) == len(at_once.stats.decision_ms)
+        if ball is long.states[0]:  # its first search went on over several ticks
+            assert max(sa.search_latency_ms) > 1000.0 * every * TICK_S + 30.0
+            assert ticks_a > ticks_b

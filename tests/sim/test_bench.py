@@ -24,6 +24,10 @@ def test_bench_json_gives_every_figure_with_its_baseline(run_cli) -> None:  # ty
     assert {"p50", "p99", "max", "first_search_p99", "replan_period_ms"} <= set(dec)
     assert dec["modelled_latency_ms"] == 20.0
     assert dec["p99_within_latency"] == (dec["p99"] <= dec["modelled_latency_ms"])
+    assert dec["tick_p99_within_latency"] == (dec["tick_p99"] <= dec["modelled_latency_ms"])
+    assert dec["tick_p99_within_period"] == (dec["tick_p99"] <= dec["tick_period_ms"] == 5.0)
+    # A decision's checks go on over ticks: no tick decides longer than a whole decision.
+    assert dec["ticks"] >= dec["count"] and dec["tick_max"] <= dec["max"] + 1e-9
     assert dec["check_cost_ms"] == 5.0 and 0.0 <= dec["over_model_share"] <= 1.0
     assert dec["modelled_p99"] >= dec["modelled_latency_ms"]
     assert doc["match"]["best_of"] == 1 and doc["match"]["points"] >= 1

@@ -14,6 +14,7 @@ from strategy.selection import (
     CandidateGrid,
     ExecutionNoise,
     candidate_actions,
+    rank_candidates,
     score_candidates,
     select_action,
 )
@@ -146,3 +147,55 @@ def test_a_drag_allowance_admits_the_slow_short_returns() -> None:
     assert len(allowed) > 0 and np.all(allowed.speed_mps == 4.3)
     with pytest.raises(StrategyError, match="drag_allowance"):
         CandidateGrid(drag_allowance=1.5)
+
+
+def test_a_ranking_checked_in_turn_chooses_what_select_action_chooses() -> None:
+    states = random_states(12, np.random.default_rng(3))
+    w = expert_weights()
+    noise = ExecutionNoise()
+    for i in range(len(states)):
+        s = states.take([i])
+        hit = hitting_points(s)[0]
+
+        # Feasible: only returns to the forehand half (y > 0); at most 15 checks.
+        def feasible(a: Actions) -> bool:
+            return bool(a.target_xy_m[0, 1] > 0.0)
+
+        chosen = select_action(
+            s, w, hit, feasible, noise=noise, max_checks=15, rng=np.random.default_rng(i)
+        )
+        ranking = rank_candidates(s, w, hit, noise=noise, rng=np.random.default_rng(i))
+        first = next(
+            (
+                r
+                for r, k in enumerate(ranking.order[:15])
+                if ranking.actions.target_xy_m[k, 1] > 0.0
+            ),
+            None,
+        )
+        if first is None:
+            assert chosen is None
+            continue
+        assert chosen is not None and chosen.rank == first and chosen.checked == first + 1
+        expected = ranking.selection(first, first + 1)
+        assert np.array_equal(chosen.action.target_xy_m, expected.action.target_xy_m)
+        assert chosen.expected_reward == expected.expected_reward
+        # Best first: no candidate ranked before it has a higher expected reward.
+        assert np.all(np.diff(ranking.expected_reward[ranking.order]) <= 1e-12)
+
+
+def test_rows_taken_are_the_rows_a_checked_batch_holds() -> None:
+    a = candidate_actions(HIT)
+    even = np.arange(len(a)) % 2 == 0
+    cases = [([3], [3]), (3, [3]), ([0, 2, 2], [0, 2, 2]), (even, np.flatnonzero(even)), ([], [])]
+    names = ("target_xy_m", "speed_mps", "angle_y_rad", "angle_z_rad", "launch_velocity_mps")
+    for index, rows in cases:
+        taken = a.take(index)
+        rows = np.asarray(rows, dtype=int)
+        checked = Actions(*(getattr(a, name)[rows] for name in names))
+        for name in names:
+            got, want = getattr(taken, name), getattr(checked, name)
+            assert got.shape == want.shape and np.array_equal(got, want), name
+    for bad in ([[0], [1]], 0.5, True):
+        with pytest.raises(StrategyError):
+            a.take(bad)
