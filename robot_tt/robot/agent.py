@@ -42,13 +42,13 @@ speed; the wall time each decision really took is recorded beside its modelled
 latency (:attr:`AgentStats.decision_ms`,
 :attr:`AgentStats.latency_ms`), and ``robot-tt bench`` compares the two.
 
-A long search does not hold up a tick: it goes on over the ticks, at least one
-check a tick and more while its modelled work reaches no further than the
-set-points that tick sends the servo, so each check plans from a time the servo
-has not been sent yet and the search chooses exactly what it would done at once
-(:meth:`RobotAgent._work`). What a decision knows it takes when it starts: one
-reading of the opponent and one draw for its tie-breaks. What each tick spent
-deciding is :attr:`AgentStats.tick_ms`.
+A long search does not hold up a tick: it goes on over the ticks, its scoring a
+tick's work of its own, then at least one check a tick and more while its
+modelled work reaches no further than the set-points that tick sends the servo,
+so each check plans from a time the servo has not been sent yet and the search
+chooses exactly what it would done at once (:meth:`RobotAgent._work`). What a
+decision knows it takes when it starts: one reading of the opponent and one draw
+for its tie-breaks. What each tick spent deciding is :attr:`AgentStats.tick_ms`.
 
 What the strategy needs of the opponent (where its hand and elbow are, how
 fast it moves) comes from an :class:`OpponentView` given to the constructor:
@@ -577,9 +577,9 @@ class _Checks:
 
 @dataclass
 class _Decision:
-    """A decision at work: its remaining steps (a generator that pauses before each
-    candidate check, and returns whether it searched for a first stroke), its
-    modelled time, and what its tick knew."""
+    """A decision at work: its remaining steps (a generator that pauses before a
+    search's scoring and each candidate check, and returns whether it searched for
+    a first stroke), its modelled time, and what its tick knew."""
 
     steps: Generator[None, None, bool]
     checks: _Checks
@@ -892,9 +892,10 @@ class RobotAgent:
         return self._work(now, track, until_s)
 
     def _work(self, now: float, track: _Track, until_s: float | None) -> _Decision | None:
-        """Go on with the decision at work: at least one check a tick (the one it
-        paused before), and more while its modelled work reaches no further than
-        the set-points this tick sends the servo (:meth:`_window_end_s`). So its
+        """Go on with the decision at work: at least one step a tick (the one it
+        paused before: a search's scoring of its candidates, or a check), and more
+        while its modelled work reaches no further than the set-points this tick
+        sends the servo (:meth:`_window_end_s`). So its
         checks keep pace with the simulated time, a few milliseconds of work a
         tick, and each plans from a time the servo has not been sent yet:
         spreading a long search over the ticks changes nothing but the wall time
@@ -961,8 +962,9 @@ class RobotAgent:
     ) -> Generator[None, None, bool]:
         """One decision from what is known at ``now``: predict, move across, plan or
         re-plan the stroke; all of it takes effect after the decision's latency
-        (``checks``). It pauses before each candidate check (see :meth:`_work`), and
-        returns True if it searched for a first stroke."""
+        (``checks``). It pauses before a search's scoring and before each candidate
+        check (see :meth:`_work`), and returns True if it searched for a first
+        stroke."""
         c = self.config
         effect = checks.start_s
         stroke = track.stroke
@@ -1099,7 +1101,8 @@ class RobotAgent:
     ) -> Generator[None, None, Stroke | None]:
         """Plan (or re-plan) the stroke for the predicted crossing; each candidate from
         where the arm will be on ``reference`` when its check is done (``checks``),
-        pausing before each check; None keeps the old one."""
+        pausing before a search's scoring and before each check; None keeps the old
+        one."""
         hit, v_in, t_hit = crossing.position_world_m, crossing.velocity_world_mps, crossing.time_s
         w_in = crossing.spin_world_radps
         striker = self.striker
@@ -1133,8 +1136,9 @@ class RobotAgent:
             if np.linalg.norm(hit - stroke.hit_point_m) < c.moved_m:
                 return None
             # The ball is far from where the stroke meets it: another return may still fit.
-        state = self._state(reference.at(checks.start_s), hit, self._rally_state)
         checks.add(c.search_cost_s)
+        yield  # the scoring is a tick's work of its own
+        state = self._state(reference.at(checks.start_s), hit, self._rally_state)
         ranking = rank_candidates(state, self.weights, hit, c.grid, c.noise, rng)
         out_of_time = too_fast = 0
         for rank, i in enumerate(ranking.order):
