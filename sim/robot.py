@@ -76,7 +76,8 @@ class RobotInterface:
     def observe(self) -> RobotObservation:
         """The joints now."""
         d = self.world.data
-        return RobotObservation(float(d.time), d.qpos[self._qpos], d.qvel[self._qvel])  # copies
+        # Indexing by the joints' index arrays copies: the reading is the robot's own.
+        return RobotObservation(float(d.time), d.qpos[self._qpos], d.qvel[self._qvel])
 
     def command(self, torque: ArrayLike) -> None:
         """Joint torques (forces for the gantry) from now on, clipped to the limits
