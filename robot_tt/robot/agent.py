@@ -881,6 +881,7 @@ class RobotAgent:
             or (stroke is not None and stroke.impact_time_s - now <= c.freeze_before_s)
         ):
             return None
+        started = time.perf_counter()  # its wall time counts from here
         track.last_plan_s = now
         checks = _Checks(now + c.decision_latency_s, c)
         # What the decision needs of the opponent and of chance it takes now, once: its
@@ -889,23 +890,26 @@ class RobotAgent:
         ties = None if rng is None else np.random.default_rng(int(rng.integers(1 << 62)))
         steps = self._plan_ahead(now, track, checks, ties)
         track.pending = _Decision(steps, checks, now, track.reference.at(now))
-        return self._work(now, track, until_s)
+        return self._work(now, track, until_s, started)
 
-    def _work(self, now: float, track: _Track, until_s: float | None) -> _Decision | None:
+    def _work(
+        self, now: float, track: _Track, until_s: float | None, started: float | None = None
+    ) -> _Decision | None:
         """Go on with the decision at work: at least one step a tick (the one it
         paused before: a search's scoring of its candidates, or a check), and more
         while its modelled work reaches no further than the set-points this tick
-        sends the servo (:meth:`_window_end_s`). So its
-        checks keep pace with the simulated time, a few milliseconds of work a
-        tick, and each plans from a time the servo has not been sent yet:
-        spreading a long search over the ticks changes nothing but the wall time
-        of each tick. What it read when it began stays as it was until it ends:
-        whatever would change it (a new ball, a reset) lets the decision go
-        (:meth:`_let_go`). The decision, if it finished."""
+        sends the servo (:meth:`_window_end_s`). So its checks keep pace with the
+        simulated time, a few milliseconds of work a tick, and each plans from a
+        time the servo has not been sent yet: spreading a long search over the
+        ticks changes nothing but the wall time of each tick. What it read when it
+        began stays as it was until it ends: whatever would change it (a new ball,
+        a reset) lets the decision go (:meth:`_let_go`). This tick's wall time
+        counts from ``started`` (perf_counter s; None: now). The decision, if it
+        finished."""
         d = track.pending
         assert d is not None
         window_end_s = self._window_end_s(now, until_s)
-        t0 = time.perf_counter()
+        t0 = time.perf_counter() if started is None else started
         searched: bool | None = None
         try:
             while True:
@@ -1141,9 +1145,7 @@ class RobotAgent:
         state = self._state(reference.at(checks.start_s), hit, self._rally_state)
         ranking = rank_candidates(state, self.weights, hit, c.grid, c.noise, rng)
         out_of_time = too_fast = 0
-        for rank, i in enumerate(ranking.order):
-            if rank >= c.max_checks:
-                break
+        for i in ranking.order[: c.max_checks]:
             yield
             candidate = ranking.actions.take([i])
             launch = candidate.launch_velocity_mps  # the drag-free shot it was screened with

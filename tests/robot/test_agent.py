@@ -446,8 +446,10 @@ def test_a_plane_is_given_up_after_max_too_fast_refusals(
 class _AllAtOnce(RobotAgent):
     """An agent that does every decision's checks in the tick it starts."""
 
-    def _work(self, now: float, track: Any, until_s: float | None) -> Any:
-        return super()._work(now, track, np.inf)
+    def _work(
+        self, now: float, track: Any, until_s: float | None, started: float | None = None
+    ) -> Any:
+        return super()._work(now, track, np.inf, started)
 
 
 @pytest.mark.parametrize("every", [10, 60])  # asked every 5 ms, or 30 ms (past a latency)
