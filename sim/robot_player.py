@@ -42,7 +42,14 @@ from numpy.typing import NDArray
 
 from robot_tt.core.contact import ContactEvent, Surface
 from robot_tt.core.geometry import Side
-from robot_tt.robot.agent import AgentConfig, AgentStats, OpponentEstimate, RobotAgent, Sensed
+from robot_tt.robot.agent import (
+    AgentConfig,
+    AgentStats,
+    OpponentEstimate,
+    ReturnChooser,
+    RobotAgent,
+    Sensed,
+)
 from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState
 from sim import SimError
@@ -120,6 +127,8 @@ class RobotPlayer:
         weights: The reward that picks its returns and serves.
         config: How it plays.
         name: For records.
+        chooser: What ranks its candidate returns (None: ``weights``; see
+            :class:`robot_tt.robot.agent.ReturnChooser`).
     """
 
     side = Side.ROBOT
@@ -131,11 +140,17 @@ class RobotPlayer:
         weights: RewardWeights,
         config: RobotPlayerConfig = RobotPlayerConfig(),
         name: str = "robot",
+        chooser: ReturnChooser | None = None,
     ) -> None:
         self.robot, self.arm, self.config, self.name = robot, arm, config, name
         self._body_tracker = BodyTracker(config.opponent_sigma_m)
         self.agent = RobotAgent(
-            robot, weights, self._body_tracker, config.camera.noise_sigma_m, config.agent
+            robot,
+            weights,
+            self._body_tracker,
+            config.camera.noise_sigma_m,
+            config.agent,
+            chooser,
         )
         self.strokes: list[StrokeRecord] = []
         self._camera: Camera | None = None

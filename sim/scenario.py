@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from robot_tt.core.geometry import Side
+from robot_tt.robot.agent import ReturnChooser
 from robot_tt.robot.kinematics import RobotModel
 from sim.player import VirtualPlayer, scripted_opponent
 from sim.robot import robot_world
@@ -52,19 +53,20 @@ def robot_vs_opponent(
     *,
     model: RobotModel | None = None,
     config: RobotPlayerConfig | None = None,
+    chooser: ReturnChooser | None = None,
 ) -> RobotMatchSetup:
     """A fresh robot world with the robot playing ``weights`` against an ``opponent_style``
     scripted opponent.
 
     ``model`` is the robot's kinematics and dynamics (loading the description takes a
-    while: pass one to share it between set-ups); a new one by default.
+    while: pass one to share it between set-ups); a new one by default. ``chooser``
+    ranks the robot's candidate returns instead of ``weights`` (the serve stays the
+    weights'; see :class:`robot_tt.robot.agent.ReturnChooser`).
     """
     world, arm = robot_world()
     model = RobotModel() if model is None else model
-    robot = (
-        RobotPlayer(model, arm, weights)
-        if config is None
-        else RobotPlayer(model, arm, weights, config)
+    robot = RobotPlayer(
+        model, arm, weights, RobotPlayerConfig() if config is None else config, chooser=chooser
     )
     opponent = scripted_opponent(opponent_style)
     players: dict[Side, Player] = {Side.ROBOT: robot, Side.OPPONENT: opponent}

@@ -87,6 +87,7 @@ from strategy.mdp import RallyState, States
 from strategy.selection import (
     CandidateGrid,
     ExecutionNoise,
+    Ranking,
     rank_candidates,
 )
 from strategy.weights import RewardWeights
@@ -303,6 +304,44 @@ class StandingOpponent:
         )
 
 
+@dataclass(frozen=True, eq=False)
+class ChoiceRequest:
+    """What the robot's return chooser is asked when a search scores its candidates.
+
+    Attributes:
+        state: The strategy's state (:meth:`RobotAgent._state`: the robot's view).
+        hit_point_m: Where the robot will meet the ball (x, y, z), m.
+        ball_velocity_world_mps, ball_spin_world_radps: The ball predicted there.
+        impact_time_s: When, s (the robot's clock).
+        ball: The ball's number, counted from 1 over the agent's life: each ball the
+            robot tracks afresh gets the next one (so a second search for the same
+            ball asks with the same number).
+    """
+
+    state: States
+    hit_point_m: FloatArray
+    ball_velocity_world_mps: FloatArray
+    ball_spin_world_radps: FloatArray
+    impact_time_s: float
+    ball: int
+
+
+class ReturnChooser(Protocol):
+    """Ranks the robot's candidate returns for a search (by default its reward weights:
+    :func:`strategy.selection.rank_candidates`).
+
+    It may answer None, "not yet": the agent asks again at its next tick, and the
+    search goes on from there as if the answer had come at once (a learner outside
+    the simulation answers between two ticks: :mod:`sim.gym_env`). A chooser that
+    has not answered by then is an error (:class:`AgentError`): the servo would
+    have been sent set-points beyond the time the first check plans from.
+    """
+
+    def __call__(
+        self, request: ChoiceRequest, rng: np.random.Generator | None
+    ) -> Ranking | None: ...
+
+
 class Detection(Protocol):
     """One ball detection of the camera."""
 
@@ -512,6 +551,7 @@ class _Track:
 
 
 _TIME_TOL_S = 1e-9
+_AWAIT = object()  # what a decision yields while its chooser has not answered yet
 """Times this close are the same time (sums of steps and costs differ in their last bits)."""
 
 _OUT_OF_TIME = (Reason.LATE, Reason.POSITION_LIMITS)
@@ -581,7 +621,7 @@ class _Decision:
     search's scoring and each candidate check, and returns whether it searched for
     a first stroke), its modelled time, and what its tick knew."""
 
-    steps: Generator[None, None, bool]
+    steps: Generator[object, None, bool]
     checks: _Checks
     started_s: float
     """The tick it started at: what it knew, s."""
@@ -602,6 +642,8 @@ class RobotAgent:
             axis, m (the tracker's measurement model; a detection this close to
             the table is taken as the bounce).
         config: How it plays.
+        chooser: What ranks the candidate returns of a search (None: ``weights``,
+            with the config's grid and noise). The serve is always the weights'.
     """
 
     def __init__(
@@ -611,6 +653,7 @@ class RobotAgent:
         opponent: OpponentView,
         camera_noise_sigma_m: float,
         config: AgentConfig = AgentConfig(),
+        chooser: ReturnChooser | None = None,
     ) -> None:
         if not camera_noise_sigma_m >= 0.0:
             raise AgentError(f"the camera noise must be non-negative, got {camera_noise_sigma_m}")
@@ -626,6 +669,8 @@ class RobotAgent:
             robot, self.striker.ready_posture(0.0), period_s=config.control_period_s
         )
         self._opponent = opponent
+        self._chooser = self._by_weights if chooser is None else chooser
+        self._balls = 0
         self._opponent_seen: OpponentEstimate | None = None
         self._measurement_sigma_m = max(camera_noise_sigma_m, 1e-4)
         # A detection this low over the robot's court is the ball at its bounce
@@ -836,6 +881,7 @@ class RobotAgent:
     def _fresh_track(self, now: JointState, now_s: float) -> _Track:
         """A fresh track and a hold of the arm's ``now`` posture, for a new ball."""
         c = self.config
+        self._balls += 1
         tracker = BallTracker(TrackerConfig(measurement_sigma_m=self._measurement_sigma_m))
         rest = self.striker.planner.plan(now, now.position, start_time_s=now_s)
         if not isinstance(rest, Plan):
@@ -913,7 +959,14 @@ class RobotAgent:
         searched: bool | None = None
         try:
             while True:
-                next(d.steps)
+                if next(d.steps) is _AWAIT:  # the chooser answers by the next tick
+                    if d.checks.next_s() < window_end_s - _TIME_TOL_S:
+                        raise AgentError(
+                            "the return chooser did not answer by the tick after it was "
+                            "asked: the servo has been sent set-points past the time the "
+                            "search's first check plans from"
+                        )
+                    break
                 if d.checks.done_s > window_end_s + _TIME_TOL_S:
                     break  # the next check is a later tick's
         except StopIteration as done:
@@ -963,7 +1016,7 @@ class RobotAgent:
 
     def _plan_ahead(
         self, now: float, track: _Track, checks: _Checks, rng: np.random.Generator | None
-    ) -> Generator[None, None, bool]:
+    ) -> Generator[object, None, bool]:
         """One decision from what is known at ``now``: predict, move across, plan or
         re-plan the stroke; all of it takes effect after the decision's latency
         (``checks``). It pauses before a search's scoring and before each candidate
@@ -1102,7 +1155,7 @@ class RobotAgent:
         crossing: Crossing,
         stroke: Stroke | None,
         rng: np.random.Generator | None,
-    ) -> Generator[None, None, Stroke | None]:
+    ) -> Generator[object, None, Stroke | None]:
         """Plan (or re-plan) the stroke for the predicted crossing; each candidate from
         where the arm will be on ``reference`` when its check is done (``checks``),
         pausing before a search's scoring and before each check; None keeps the old
@@ -1143,7 +1196,11 @@ class RobotAgent:
         checks.add(c.search_cost_s)
         yield  # the scoring is a tick's work of its own
         state = self._state(reference.at(checks.start_s), hit, self._rally_state)
-        ranking = rank_candidates(state, self.weights, hit, c.grid, c.noise, rng)
+        request = ChoiceRequest(state, hit, v_in, w_in, t_hit, self._balls)
+        ranking = self._chooser(request, rng)
+        while ranking is None:  # not yet: it answers at the next tick (see _work)
+            yield _AWAIT
+            ranking = self._chooser(request, rng)
         out_of_time = too_fast = 0
         for i in ranking.order[: c.max_checks]:
             yield
@@ -1168,6 +1225,13 @@ class RobotAgent:
             if out_of_time >= c.max_out_of_time or too_fast >= c.max_too_fast:
                 return None  # the arm cannot get to this ball here in time or fast enough
         return None
+
+    def _by_weights(self, request: ChoiceRequest, rng: np.random.Generator | None) -> Ranking:
+        """The default chooser: the candidates by the expected reward of the weights."""
+        c = self.config
+        return rank_candidates(
+            request.state, self.weights, request.hit_point_m, c.grid, c.noise, rng
+        )
 
     def _state(self, current: JointState, hit_point_m: FloatArray, rally: RallyState) -> States:
         """The strategy's state (the robot's view is the world's: its court is x < 0)."""

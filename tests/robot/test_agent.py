@@ -4,8 +4,9 @@ model, seen at the camera's rate and latency, the arm's encoders at ready.
 The agent must choose one return per ball and report it once, meet the ball
 where it really is, keep re-planning until it is struck, command torques at
 the controller's rate, ask the opponent view once per decision, spread a long
-search over the ticks without changing what it decides, and know an opponent's
-serve from a rally return.
+search over the ticks without changing what it decides (also while its chooser
+of returns answers at the next tick), and know an opponent's serve from a rally
+return.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from robot_tt.core.geometry import DEFAULT_RACKET, ITTF_TABLE
 from robot_tt.robot.agent import (
     AgentConfig,
     AgentError,
+    ChoiceRequest,
     Chosen,
     OpponentEstimate,
     RobotAgent,
@@ -34,7 +36,7 @@ from robot_tt.robot.kinematics import RobotModel
 from robot_tt.robot.planner import JointState
 from robot_tt.robot.refusal import Reason, Refusal
 from strategy.mdp import RallyState
-from strategy.selection import CandidateGrid
+from strategy.selection import CandidateGrid, Ranking, rank_candidates
 from strategy.weights import resolve_weights
 
 pytestmark = pytest.mark.unit
@@ -501,3 +503,59 @@ def test_a_search_spread_over_ticks_decides_as_if_done_at_once(
         if ball is long.states[0]:  # its first search went on over several ticks
             assert max(sa.search_latency_ms) > 1000.0 * every * TICK_S + 30.0
             assert ticks_a > ticks_b
+
+
+class _NextTick:
+    """A chooser that answers each ball's first request at the agent's next tick (as a
+    learner outside the simulation does), with the weights' ranking; or never."""
+
+    def __init__(self, answers: bool = True) -> None:
+        self.weights, self.config, self.answers = resolve_weights("mms")[0], AgentConfig(), answers
+        self.waited: dict[int, int] = {}
+
+    def __call__(self, request: ChoiceRequest, rng: np.random.Generator | None) -> Ranking | None:
+        if not self.answers or request.ball not in self.waited:
+            self.waited[request.ball] = self.waited.get(request.ball, 0) + 1
+            return None
+        c = self.config
+        return rank_candidates(
+            request.state, self.weights, request.hit_point_m, c.grid, c.noise, rng
+        )
+
+
+@pytest.mark.parametrize("every", [10, 60])
+def test_a_chooser_answering_at_the_next_tick_changes_nothing(
+    robot: RobotModel, balls: BallState, every: int
+) -> None:
+    weights = resolve_weights("mms")[0]
+    chooser = _NextTick()
+    own = RobotAgent(robot, weights, StandingOpponent(), 0.0)
+    told = RobotAgent(robot, weights, StandingOpponent(), 0.0, chooser=chooser)
+    for i in range(balls.batch_size or 1):
+        runs = []
+        for agent in (own, told):
+            agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
+            references: list[NDArray[np.float64]] = []
+            chosen, ticks, _ = play(
+                agent, balls[i], references=references, every=every, rng=np.random.default_rng(3)
+            )
+            runs.append((chosen, ticks, np.array(references), agent.track_summary()))
+        (a, ticks_a, ref_a, sa), (b, ticks_b, ref_b, sb) = runs
+        assert len(a) == len(b) == 1
+        assert chooser.waited[max(chooser.waited)] == 1  # it waited for this ball, once
+        sa_stroke, sb_stroke = a[0][1].stroke, b[0][1].stroke
+        assert np.array_equal(sa_stroke.target.target_xy_m, sb_stroke.target.target_xy_m)
+        assert sa_stroke.plan.start_time_s == sb_stroke.plan.start_time_s
+        assert np.array_equal(sa_stroke.q_impact, sb_stroke.q_impact)
+        assert sa.search_latency_ms == sb.search_latency_ms
+        assert np.array_equal(ticks_a, ticks_b) and np.array_equal(ref_a, ref_b)
+
+
+def test_a_chooser_that_does_not_answer_by_the_next_tick_is_an_error(
+    robot: RobotModel, balls: BallState
+) -> None:
+    weights = resolve_weights("mms")[0]
+    agent = RobotAgent(robot, weights, StandingOpponent(), 0.0, chooser=_NextTick(answers=False))
+    agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
+    with pytest.raises(AgentError, match="did not answer by the tick after"):
+        play(agent, balls[0], every=10)
