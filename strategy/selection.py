@@ -123,8 +123,26 @@ def candidate_actions(hitting_point_m: ArrayLike, grid: CandidateGrid = Candidat
     ys = np.array(grid.width_fractions) * t.half_width_m
     speeds = np.array(grid.speeds_mps)
     gx, gy, gv = np.meshgrid(xs, ys, speeds, indexing="ij")
-    targets = np.column_stack([gx.ravel(), gy.ravel()])
-    v = gv.ravel()
+    return screened_actions(
+        hitting_point_m, np.column_stack([gx.ravel(), gy.ravel()]), gv.ravel(), grid
+    )
+
+
+def screened_actions(
+    hitting_point_m: ArrayLike,
+    target_xy_m: ArrayLike,
+    speed_mps: ArrayLike,
+    grid: CandidateGrid = CandidateGrid(),
+) -> Actions:
+    """The returns (bounce points (N, 2), m, and bounce speeds (N,), m/s) that the drag-free
+    shot from one hitting point reaches with the grid's net margin, in their order, each
+    with that shot's angles and launch velocity (see ``CandidateGrid.drag_allowance``)."""
+    targets = np.atleast_2d(np.asarray(target_xy_m, dtype=float))
+    v = np.atleast_1d(np.asarray(speed_mps, dtype=float))
+    if targets.shape != (v.shape[0], 2):
+        raise StrategyError(
+            f"returns need (N, 2) bounce points and N speeds, got {targets.shape} and {v.shape}"
+        )
     shots = drag_free_shots(hitting_point_m, targets, v, drag_allowance=grid.drag_allowance)
     ok = shots.feasible & (np.nan_to_num(shots.net_clearance_m, nan=-1.0) >= grid.net_margin_m)
     return Actions(
@@ -243,6 +261,39 @@ def rank_candidates(
     else:
         order = np.lexsort((rng.random(len(actions)), -expected))
     return Ranking(actions, reward, expected, p_in, order)
+
+
+SPEED_DISTANCE_M_PER_MPS = 0.2
+"""How :func:`rank_near` weighs a difference in bounce speed against one in bounce point:
+1 m/s counts as 0.2 m."""
+
+
+def rank_near(
+    state: States,
+    weights: RewardWeights,
+    hitting_point_m: ArrayLike,
+    wanted_xy_m: ArrayLike,
+    wanted_speed_mps: float,
+    grid: CandidateGrid = CandidateGrid(),
+    noise: ExecutionNoise | None = None,
+) -> Ranking:
+    """A wanted return first (if its drag-free shot clears the net: :func:`screened_actions`),
+    then the grid's candidates nearest to it: by the distance of their bounce points plus
+    :data:`SPEED_DISTANCE_M_PER_MPS` times the difference of their speeds (ties keep the
+    grid's order). A player told what to play tries that, then what comes closest.
+    Each is scored by ``weights`` as :func:`rank_candidates` scores them."""
+    wanted_xy = np.asarray(wanted_xy_m, dtype=float).reshape(2)
+    wanted = screened_actions(hitting_point_m, wanted_xy[None, :], [float(wanted_speed_mps)], grid)
+    near = candidate_actions(hitting_point_m, grid)
+    if len(wanted) == 0 and len(near) == 0:
+        return Ranking(near, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.intp))
+    actions = Actions.concat([wanted, near])
+    distance = np.linalg.norm(actions.target_xy_m - wanted_xy, axis=1) + (
+        SPEED_DISTANCE_M_PER_MPS * np.abs(actions.speed_mps - float(wanted_speed_mps))
+    )
+    distance[: len(wanted)] = -1.0  # the wanted return itself comes first
+    reward, expected, p_in = score_candidates(state, actions, weights, noise)
+    return Ranking(actions, reward, expected, p_in, np.argsort(distance, kind="stable"))
 
 
 def select_action(

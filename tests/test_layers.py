@@ -29,6 +29,7 @@ LIBRARY_HOMES = {
     "filterpy": ("robot_tt.robot.tracking",),
     "numba": ("robot_tt.core.compiled",),
     "matplotlib": ("robot_tt.app.plots",),
+    "gymnasium": ("sim.gym_env",),
     "example_robot_data": (),
 }
 """Where each outside library may be imported (a prefix ending in '.' is a package)."""

@@ -79,3 +79,11 @@ def test_example_5_serves_every_style_and_the_robot_receives_them() -> None:
     assert out.stdout.count("bounces at x") == 12 and out.stdout.count("robot, ") == 1
     assert "short (twice on the receiver court)" in out.stdout and "-> long" in out.stdout
     assert "legal serves" in out.stdout
+
+
+@pytest.mark.sim
+def test_example_6_plays_the_gymnasium_environment_with_two_policies() -> None:
+    cmd = [sys.executable, str(ROOT / "examples" / "06_gym_policy.py"), "--points", "2"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count("won ") == 2 and out.stdout.count("returns asked for") == 2

@@ -11,11 +11,14 @@ from strategy import StrategyError
 from strategy.features import FEATURE_NAMES
 from strategy.mdp import Actions
 from strategy.selection import (
+    SPEED_DISTANCE_M_PER_MPS,
     CandidateGrid,
     ExecutionNoise,
     candidate_actions,
     rank_candidates,
+    rank_near,
     score_candidates,
+    screened_actions,
     select_action,
 )
 from strategy.synthetic import expert_weights, hitting_points, random_states
@@ -199,3 +202,38 @@ def test_rows_taken_are_the_rows_a_checked_batch_holds() -> None:
     for bad in ([[0], [1]], 0.5, True):
         with pytest.raises(StrategyError):
             a.take(bad)
+
+
+def test_a_wanted_return_comes_first_then_the_grid_nearest_to_it() -> None:
+    state = random_states(1, np.random.default_rng(4))
+    w = expert_weights()
+    wanted_xy, wanted_v = np.array([0.9, 0.35]), 5.3
+    ranking = rank_near(state, w, HIT, wanted_xy, wanted_v)
+    a = ranking.actions
+    first = int(ranking.order[0])
+    assert np.array_equal(a.target_xy_m[first], wanted_xy) and a.speed_mps[first] == wanted_v
+    assert len(a) == len(candidate_actions(HIT)) + 1
+    rest = ranking.order[1:]
+    distance = np.linalg.norm(a.target_xy_m[rest] - wanted_xy, axis=1) + (
+        SPEED_DISTANCE_M_PER_MPS * np.abs(a.speed_mps[rest] - wanted_v)
+    )
+    assert np.all(np.diff(distance) >= 0.0)  # nearest first
+    # Scored as rank_candidates scores them: the same reward for the same candidate.
+    by_weights = rank_candidates(state, w, HIT)
+    k = int(by_weights.order[0])
+    same = np.flatnonzero(
+        np.all(a.target_xy_m == by_weights.actions.target_xy_m[k], axis=1)
+        & (a.speed_mps == by_weights.actions.speed_mps[k])
+    )
+    assert ranking.reward[same[0]] == pytest.approx(by_weights.reward[k])
+
+
+def test_a_wanted_return_into_the_net_is_left_out() -> None:
+    low_hit = np.array([-1.4, 0.0, 0.02])  # barely over the table: a fast short shot nets
+    assert len(screened_actions(low_hit, [[0.3, 0.0]], [6.0])) == 0
+    ranking = rank_near(
+        random_states(1, np.random.default_rng(4)), expert_weights(), low_hit, [0.3, 0.0], 6.0
+    )
+    assert len(ranking.actions) == len(candidate_actions(low_hit))
+    with pytest.raises(StrategyError, match="bounce points and N speeds"):
+        screened_actions(HIT, [[0.3, 0.0], [0.5, 0.1]], [6.0])
