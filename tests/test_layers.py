@@ -30,6 +30,7 @@ LIBRARY_HOMES = {
     "numba": ("robot_tt.core.compiled",),
     "matplotlib": ("robot_tt.app.plots",),
     "gymnasium": ("sim.gym_env",),
+    "tqdm": ("robot_tt.app.progress",),
     "example_robot_data": (),
 }
 """Where each outside library may be imported (a prefix ending in '.' is a package)."""

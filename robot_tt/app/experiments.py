@@ -25,6 +25,7 @@ from robot_tt.app.options import (
     weights_arg,
 )
 from robot_tt.app.output import emit, heat_map_lines, plain
+from robot_tt.app.progress import Progress, add_progress
 
 if TYPE_CHECKING:
     from sim.bench import BenchReport
@@ -91,32 +92,20 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from robot_tt.app.plots import plot_evaluation
     from sim.evaluate import evaluate
 
-    tty = sys.stderr.isatty()
     total = len(specs) * args.points
-    step = max(1, total // 10)
-
-    finished = [0]
-
-    def progress(done: int, n: int) -> None:
-        finished[0] = done
-        spent = time.perf_counter() - start
-        left = f", about {spent * (n - done) / done / 60.0:.0f} min left" if done < n else ""
-        if tty:
-            bar = "#" * (30 * done // n)
-            line = f"\r[{bar:<30}] {done}/{n} points{left}   "
-            print(line, end="", file=sys.stderr, flush=True)
-        elif done % step == 0 or done == n:
-            print(f"{done}/{n} points{left}", file=sys.stderr, flush=True)
-
     start = time.perf_counter()
-    try:
-        results = evaluate(labels, args.opponent, args.points, args.seed, args.jobs, progress)
-    except KeyboardInterrupt:
-        if tty:
-            print(file=sys.stderr)
-        raise Interrupted(f"after {finished[0]} of {total} points; nothing written") from None
-    if tty:
-        print(file=sys.stderr)
+    with Progress(total, "point", args) as bar:
+        try:
+            results = evaluate(
+                labels,
+                args.opponent,
+                args.points,
+                args.seed,
+                args.jobs,
+                lambda done, n: bar.advance(done - bar.done),
+            )
+        except KeyboardInterrupt:
+            raise Interrupted(f"after {bar.done} of {total} points; nothing written") from None
     wall = time.perf_counter() - start
     report = EvaluationReport(
         seed=args.seed,
@@ -299,6 +288,7 @@ def add_parsers(sub: Subcommands) -> None:
     add_seed(evaluate)
     add_jobs(evaluate)
     add_json(evaluate, "list")
+    add_progress(evaluate)
     evaluate.add_argument("--plot", metavar="DIR", help="write heat maps and a win-rate chart")
     evaluate.set_defaults(func=run_evaluate)
 

@@ -30,6 +30,7 @@ from robot_tt.app.options import (
     positive_float,
 )
 from robot_tt.app.output import emit, plain
+from robot_tt.app.progress import Progress, add_progress
 
 if TYPE_CHECKING:
     from sim.experiment import ConditionResult
@@ -263,34 +264,28 @@ def run_demos(args: argparse.Namespace) -> int:
     )
     subjects = paper_subjects(args.seed)
     started = time.perf_counter()
-
-    def progress(r: ConditionResult) -> None:
-        elapsed = time.perf_counter() - started
-        print(
-            f"[{elapsed:6.0f} s] {r.subject:<10} {r.condition:<12} {r.points_subject:3d}:"
-            f"{r.points_opponent:<3d} in {r.rallies} rallies, {r.strokes} strokes recorded",
-            file=sys.stderr,
-            flush=True,
-        )
-
-    games = [0]
     total = len(subjects) * len(config.conditions) + (0 if args.no_swap else len(subjects) - 1)
 
-    def counted(r: ConditionResult) -> None:
-        games[0] += 1
-        progress(r)
+    with Progress(total, "session", args) as bar:
 
-    try:
-        results = run_experiment(subjects, args.seed, config, jobs=args.jobs, progress=counted)
-        swapped = (
-            []
-            if args.no_swap
-            else run_swaps(subjects, args.seed, config, jobs=args.jobs, progress=counted)
-        )
-    except KeyboardInterrupt:
-        raise Interrupted(
-            f"after {games[0]} of {total} sessions; nothing written to {args.out}"
-        ) from None
+        def done(r: ConditionResult) -> None:
+            bar.note(
+                f"{r.subject:<10} {r.condition:<12} {r.points_subject:3d}:"
+                f"{r.points_opponent:<3d} in {r.rallies} rallies, {r.strokes} strokes recorded"
+            )
+            bar.advance()
+
+        try:
+            results = run_experiment(subjects, args.seed, config, jobs=args.jobs, progress=done)
+            swapped = (
+                []
+                if args.no_swap
+                else run_swaps(subjects, args.seed, config, jobs=args.jobs, progress=done)
+            )
+        except KeyboardInterrupt:
+            raise Interrupted(
+                f"after {bar.done} of {total} sessions; nothing written to {args.out}"
+            ) from None
     write_experiment(args.out, results, subjects, args.seed, config, swapped)
     elapsed = time.perf_counter() - started
     print(f"{'subject':<36}{'nice':>10}{'competitive':>13}")
@@ -395,6 +390,7 @@ def add_parsers(sub: Subcommands) -> None:
     demos.add_argument("--out", required=True, help="folder to write")
     add_seed(demos)
     add_jobs(demos)
+    add_progress(demos)
     add_games(demos, "matches are best of N (default 5)")
     add_points_to_win(demos, "a quick check")
     demos.add_argument(

@@ -1,10 +1,9 @@
 """How the ``robot-tt`` commands print: a record as one JSON value or as text lines, the
-shared text pieces (percentages, the heat map) and progress lines on a terminal."""
+shared text pieces (percentages, the heat map)."""
 
 from __future__ import annotations
 
 import json
-import sys
 from collections.abc import Iterable
 from typing import TYPE_CHECKING, Protocol
 
@@ -58,15 +57,3 @@ def heat_map_lines(counts: ArrayLike, indent: str) -> list[str]:
     for row, cells in zip(CELL_ROWS[::-1], seen, strict=True):
         lines.append(f"{indent}  {row:>5}  " + "  ".join(f"{int(c):8d}" for c in cells))
     return lines
-
-
-def tty_progress(enabled: bool, text: str) -> None:
-    """Overwrite the progress line on a terminal's stderr (nothing elsewhere)."""
-    if enabled and sys.stderr.isatty():
-        print(f"\r{text}", end="", file=sys.stderr, flush=True)
-
-
-def end_tty_progress(enabled: bool) -> None:
-    """End the progress line (on a terminal)."""
-    if enabled and sys.stderr.isatty():
-        print(file=sys.stderr)

@@ -25,7 +25,8 @@ from robot_tt.app.options import (
     int_at_least,
     weights_arg,
 )
-from robot_tt.app.output import emit, end_tty_progress, heat_map_lines, percent, tty_progress
+from robot_tt.app.output import emit, heat_map_lines, percent
+from robot_tt.app.progress import Progress, add_progress
 
 if TYPE_CHECKING:
     from sim.drill import DrillSummary
@@ -313,32 +314,25 @@ def run_drill(args: argparse.Namespace) -> int:
                 filmed.append(VideoWriter(world, args.video, camera="behind_robot"))
             filmed[0].maybe_capture()
 
-    balls_done = [0]
-
-    def progress(i: int, outcome: object) -> None:
-        balls_done[0] = i + 1
-        tty_progress(not args.json, f"ball {i + 1}/{count}")
-
     start = time.perf_counter()
-    try:
-        outcomes = run_drill(
-            balls,
-            chosen.weights,
-            args.seed,
-            DrillConfig(serves=serves),
-            progress=progress,
-            on_step=on_step,
-        )
-    except BaseException as exc:  # an interrupted or failed drill leaves no partial video
-        for video in filmed:
-            video.abort()
-        if isinstance(exc, KeyboardInterrupt):
-            end_tty_progress(not args.json)
-            raise Interrupted(f"after {balls_done[0]} of {count} balls") from None
-        raise
+    with Progress(count, "ball", args) as bar:
+        try:
+            outcomes = run_drill(
+                balls,
+                chosen.weights,
+                args.seed,
+                DrillConfig(serves=serves),
+                progress=lambda i, outcome: bar.advance(),
+                on_step=on_step,
+            )
+        except BaseException as exc:  # an interrupted or failed drill leaves no partial video
+            for video in filmed:
+                video.abort()
+            if isinstance(exc, KeyboardInterrupt):
+                raise Interrupted(f"after {bar.done} of {count} balls") from None
+            raise
     for video in filmed:
         video.close()
-    end_tty_progress(not args.json)
     report = DrillReport(
         args.seed,
         chosen.name,
@@ -474,38 +468,31 @@ def run_match(args: argparse.Namespace) -> int:
         for hook in hooks:
             hook()
 
-    played = [0]
-
-    def progress(record: object) -> None:
-        played[0] += 1
-        tty_progress(not args.json, f"points played: {played[0]}")
-
     rules = replace(ITTF_RULES, points_to_win_game=args.points)
     start = time.perf_counter()
-    try:
-        record = play_match(
-            setup.world,
-            setup.players,
-            np.random.default_rng(args.seed),
-            games=args.games,
-            rules=rules,
-            progress=progress,
-            on_step=on_step if hooks else None,
-        )
-    except BaseException as exc:  # an interrupted or failed match leaves no partial video
-        if video is not None:
-            video.abort()
-        if isinstance(exc, KeyboardInterrupt):
-            end_tty_progress(not args.json)
-            raise Interrupted(f"after {played[0]} points") from None
-        raise
-    else:
-        if video is not None:
-            video.close()
-    finally:
-        if viewer is not None:
-            viewer.close()
-    end_tty_progress(not args.json)
+    with Progress(None, "point", args) as bar:  # a match's length is not known ahead
+        try:
+            record = play_match(
+                setup.world,
+                setup.players,
+                np.random.default_rng(args.seed),
+                games=args.games,
+                rules=rules,
+                progress=lambda record: bar.advance(),
+                on_step=on_step if hooks else None,
+            )
+        except BaseException as exc:  # an interrupted or failed match leaves no partial video
+            if video is not None:
+                video.abort()
+            if isinstance(exc, KeyboardInterrupt):
+                raise Interrupted(f"after {bar.done} points") from None
+            raise
+        else:
+            if video is not None:
+                video.close()
+        finally:
+            if viewer is not None:
+                viewer.close()
     wall = time.perf_counter() - start
     figures = setup.robot.stats
     report = MatchReport(
@@ -580,6 +567,7 @@ def add_parsers(sub: Subcommands) -> None:
     add_seed(drill)
     add_weights(drill, f"{SHIPPED_HELP} (default: the synthetic expert's weights)")
     add_json(drill)
+    add_progress(drill)
     add_video(drill, "drill")
     drill.set_defaults(func=run_drill)
 
@@ -598,6 +586,7 @@ def add_parsers(sub: Subcommands) -> None:
     add_points_to_win(match, "a quick match")
     add_seed(match)
     add_json(match)
+    add_progress(match)
     add_video(match, "match")
     match.add_argument(
         "--viewer", action="store_true", help="watch it in MuJoCo's viewer (needs a display)"

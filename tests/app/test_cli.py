@@ -389,3 +389,14 @@ def test_drill_plays_the_virtual_opponents_serves_of_a_style(run_cli, tmp_path) 
         bad = run_cli("drill", *args)
         assert bad.status == 2 and "Traceback" not in bad.err, (args, bad.err)
         assert len(bad.err.strip().splitlines()) == 1, bad.err
+
+
+def test_a_long_command_shows_its_progress_bar_only_when_asked_off_a_terminal(run_cli) -> None:  # type: ignore[no-untyped-def]
+    quiet = run_cli("drill", "--balls", "2", "--seed", "3")
+    assert quiet.status == 0 and quiet.err == ""  # stderr is not a terminal here
+    shown = run_cli("drill", "--balls", "2", "--seed", "3", "--json", "--progress")
+    assert shown.status == 0, shown.err
+    assert "2/2" in shown.err and "ball" in shown.err  # tqdm's bar, on stderr
+    assert json.loads(shown.out)["balls"] == 2  # stdout is still one JSON object
+    for command in ("evaluate", "match", "demos"):
+        assert "--progress" in run_cli(command, "--help").out
