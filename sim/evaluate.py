@@ -29,10 +29,11 @@ from robot_tt.core.contact import Surface
 from robot_tt.core.geometry import CELL_COLUMNS, CELL_ROWS, ITTF_TABLE, Side
 from sim import SimError
 from sim.match import MAX_LETS_IN_A_ROW, returns_of
-from sim.parallel import ordered_map
+from sim.parallel import Backend, LocalBackend
 
 if TYPE_CHECKING:
     from robot_tt.robot.kinematics import RobotModel
+    from strategy.weights import RewardWeights
 
 FloatArray = NDArray[np.float64]
 
@@ -173,14 +174,12 @@ class WeightsEvaluation:
         }
 
 
-def play_point(weights_spec: str, opponent: str, seed: int, k: int) -> PointOutcome:
-    """Point ``k``: a fresh world, the robot with ``weights_spec`` (a shipped name or a
-    path) against the ``opponent`` style, the generator seeded ``[seed, k]``."""
+def play_point(weights: RewardWeights, opponent: str, seed: int, k: int) -> PointOutcome:
+    """Point ``k``: a fresh world, the robot with ``weights`` against the ``opponent``
+    style, the generator seeded ``[seed, k]``."""
     from sim.rally import play_rally
     from sim.scenario import robot_vs_opponent
-    from strategy.weights import resolve_weights
 
-    weights, _ = resolve_weights(weights_spec)
     setup = robot_vs_opponent(weights, opponent, model=_robot_model())
     rng = np.random.default_rng([seed, k])
     server = Side.ROBOT if k % 2 == 0 else Side.OPPONENT
@@ -218,55 +217,74 @@ def _robot_model() -> RobotModel:
     return _MODEL["model"]
 
 
-def _task(args: tuple[str, str, int, int]) -> PointOutcome:
+def _task(args: tuple[RewardWeights, str, int, int]) -> PointOutcome:
     return play_point(*args)
 
 
 def evaluate(
-    weights: Sequence[str],
+    weights: Sequence[str | tuple[str, RewardWeights]],
     opponent: str,
     points: int,
     seed: int,
     jobs: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    backend: Backend | None = None,
+    on_file: Callable[[WeightsEvaluation], None] | None = None,
 ) -> list[WeightsEvaluation]:
-    """Play ``points`` points per weight file (names or paths) over ``jobs`` processes.
+    """Play ``points`` points per weight file, on ``backend`` (None: ``jobs`` local
+    processes); the results do not depend on which, or on how many processes.
 
-    ``progress(done, total)`` is called as points finish.
+    Args:
+        weights: Weight files (shipped names or paths), or (label, weights) pairs.
+        progress: Called with (points done, points in all) as points finish.
+        on_file: Called with each file's evaluation as soon as its last point is in
+            (so a long run can keep what it has: ``robot-tt sweep``); its
+            comparison with the first file, which comes before it, is in.
     """
+    from strategy.weights import resolve_weights
+
     if points < 1:
         raise SimError(f"play at least one point, got {points}")
-    tasks = [(w, opponent, seed, k) for w in weights for k in range(points)]
+    named = [resolve_weights(w) if isinstance(w, str) else (w[1], w[0]) for w in weights]
+    tasks = [(w, opponent, seed, k) for w, _ in named for k in range(points)]
+    outcomes: list[PointOutcome] = []
+    results: list[WeightsEvaluation] = []
 
     def done(i: int, outcome: PointOutcome) -> None:
+        outcomes.append(outcome)
         if progress is not None:
             progress(i + 1, len(tasks))
+        if (i + 1) % points == 0:  # a file's last point: its evaluation is complete
+            j = i // points
+            first = None if j == 0 else (results[0].won_points, results[0].weights)
+            results.append(_summary(named[j][1], outcomes[j * points :], first))
+            if on_file is not None:
+                on_file(results[-1])
 
-    outcomes = ordered_map(_task, tasks, jobs, done)
-    results = []
-    first = tuple(o.won for o in outcomes[:points])
-    for j, name in enumerate(weights):
-        mine = outcomes[j * points : (j + 1) * points]
-        won_points = tuple(o.won for o in mine)
-        won = sum(won_points)
-        heat = ITTF_TABLE.heat_map([xy for o in mine for xy in o.landings_xy_m])
-        reasons: dict[str, dict[str, int]] = {"robot": {}, "opponent": {}}
-        for o in mine:
-            side = "opponent" if o.won else "robot"
-            reasons[side][o.reason] = reasons[side].get(o.reason, 0) + 1
-        results.append(
-            WeightsEvaluation(
-                weights=name,
-                points=points,
-                won=won,
-                ci95=wilson_interval(won, points),
-                to_return=sum(o.to_return for o in mine),
-                returned=sum(o.returned for o in mine),
-                heat_map=heat,
-                end_reasons={k: dict(sorted(v.items())) for k, v in reasons.items()},
-                won_points=won_points,
-                paired=None if j == 0 else paired_difference(won_points, first),
-                against=None if j == 0 else weights[0],
-            )
-        )
+    (LocalBackend(jobs) if backend is None else backend).map(_task, tasks, done)
     return results
+
+
+def _summary(
+    name: str, mine: Sequence[PointOutcome], first: tuple[tuple[bool, ...], str] | None
+) -> WeightsEvaluation:
+    """One file's evaluation from its points (compared with the first file's, if given)."""
+    won_points = tuple(o.won for o in mine)
+    won = sum(won_points)
+    reasons: dict[str, dict[str, int]] = {"robot": {}, "opponent": {}}
+    for o in mine:
+        side = "opponent" if o.won else "robot"
+        reasons[side][o.reason] = reasons[side].get(o.reason, 0) + 1
+    return WeightsEvaluation(
+        weights=name,
+        points=len(mine),
+        won=won,
+        ci95=wilson_interval(won, len(mine)),
+        to_return=sum(o.to_return for o in mine),
+        returned=sum(o.returned for o in mine),
+        heat_map=ITTF_TABLE.heat_map([xy for o in mine for xy in o.landings_xy_m]),
+        end_reasons={k: dict(sorted(v.items())) for k, v in reasons.items()},
+        won_points=won_points,
+        paired=None if first is None else paired_difference(won_points, first[0]),
+        against=None if first is None else first[1],
+    )

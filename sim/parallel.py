@@ -1,4 +1,6 @@
-"""The one way the project spreads work over local processes: :func:`ordered_map`.
+"""The one way the project spreads work over local processes: :func:`ordered_map`;
+and what a command hands its tasks to, a :class:`Backend`: :class:`LocalBackend` (these
+processes) or :class:`sim.cluster.RayBackend` (a Ray cluster).
 
 Every task is seeded by its own arguments, so the results are the same for
 any number of processes. What this module adds to ``concurrent.futures`` is
@@ -26,7 +28,8 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from typing import TypeVar
+from dataclasses import dataclass
+from typing import Protocol, TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -131,3 +134,33 @@ def ordered_map(
         raise
     pool.shutdown(wait=True)
     return results
+
+
+class Backend(Protocol):
+    """Where a batch of tasks runs. Each task is seeded by its own arguments, so the
+    results are the same whatever runs them, and they come back in task order."""
+
+    def map(
+        self,
+        fn: Callable[[T], R],
+        tasks: Sequence[T],
+        on_result: Callable[[int, R], None] | None = None,
+    ) -> list[R]:
+        """``[fn(t) for t in tasks]``; ``on_result(i, result)`` in task order as they arrive."""
+        ...
+
+
+@dataclass(frozen=True)
+class LocalBackend:
+    """The tasks over up to ``jobs`` local processes (:func:`ordered_map`)."""
+
+    jobs: int = 1
+
+    def map(
+        self,
+        fn: Callable[[T], R],
+        tasks: Sequence[T],
+        on_result: Callable[[int, R], None] | None = None,
+    ) -> list[R]:
+        """See :class:`Backend`."""
+        return ordered_map(fn, tasks, self.jobs, on_result)

@@ -68,6 +68,10 @@ class RewardWeights:
         object.__setattr__(self, "vector", v)
         object.__setattr__(self, "metadata", MappingProxyType(dict(self.metadata)))
 
+    def __reduce__(self) -> tuple[type[RewardWeights], tuple[NDArray[np.float64], dict[str, Any]]]:
+        """Sent to another process (a worker's task) as its vector and its plain metadata."""
+        return (RewardWeights, (np.array(self.vector), dict(self.metadata)))
+
     @classmethod
     def from_mapping(cls, weights: dict[str, float], **metadata: Any) -> RewardWeights:
         """Weights from a ``{feature name: value}`` mapping naming every feature."""

@@ -31,6 +31,7 @@ LIBRARY_HOMES = {
     "matplotlib": ("robot_tt.app.plots",),
     "gymnasium": ("sim.gym_env",),
     "tqdm": ("robot_tt.app.progress",),
+    "ray": ("sim.cluster",),
     "example_robot_data": (),
 }
 """Where each outside library may be imported (a prefix ending in '.' is a package)."""

@@ -15,11 +15,13 @@ from robot_tt.app.options import (
     Interrupted,
     Parser,
     Subcommands,
+    add_backend,
     add_jobs,
     add_json,
     add_opponent,
     add_seed,
     add_weights,
+    check_backend,
     check_output_folder,
     int_at_least,
     weights_arg,
@@ -30,6 +32,7 @@ from robot_tt.app.progress import Progress, add_progress
 if TYPE_CHECKING:
     from sim.bench import BenchReport
     from sim.evaluate import WeightsEvaluation
+    from sim.parallel import Backend
 
 # --- evaluate -----------------------------------------------------------------------------
 
@@ -88,6 +91,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     specs = args.weights or [DEFAULT]
     labels = [weights_arg(w, DEFAULT).name for w in specs]  # every file is checked before any point
     check_output_folder(args.plot, "--plot")
+    check_backend(args)
 
     from robot_tt.app.plots import plot_evaluation
     from sim.evaluate import evaluate
@@ -101,8 +105,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
                 args.opponent,
                 args.points,
                 args.seed,
-                args.jobs,
-                lambda done, n: bar.advance(done - bar.done),
+                progress=lambda done, n: bar.advance(done - bar.done),
+                backend=backend_of(args),
             )
         except KeyboardInterrupt:
             raise Interrupted(f"after {bar.done} of {total} points; nothing written") from None
@@ -126,6 +130,17 @@ def run_evaluate(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"  wrote {plain(path)}")
     return 0
+
+
+def backend_of(args: argparse.Namespace) -> Backend:
+    """The backend ``--backend``, ``--address`` and ``--jobs`` ask for."""
+    if args.backend == "ray":
+        from sim.cluster import RayBackend
+
+        return RayBackend(args.address, cpus=None if args.address else args.jobs)
+    from sim.parallel import LocalBackend
+
+    return LocalBackend(args.jobs)
 
 
 # --- bench --------------------------------------------------------------------------------
@@ -287,6 +302,7 @@ def add_parsers(sub: Subcommands) -> None:
     )
     add_seed(evaluate)
     add_jobs(evaluate)
+    add_backend(evaluate)
     add_json(evaluate, "list")
     add_progress(evaluate)
     evaluate.add_argument("--plot", metavar="DIR", help="write heat maps and a win-rate chart")

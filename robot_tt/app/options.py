@@ -123,6 +123,40 @@ def add_jobs(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int_at_least(1), default=1, help="processes to use")
 
 
+BACKENDS = ("local", "ray")
+"""Where ``evaluate`` and ``sweep`` play their points (``sim.parallel``, ``sim.cluster``)."""
+
+
+def add_backend(parser: argparse.ArgumentParser) -> None:
+    """``--backend local|ray`` and ``--address ADDR`` (checked by :func:`backend_of`)."""
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="local: --jobs processes on this machine (default); ray: tasks on a Ray cluster "
+        '(the cluster extra: pip install -e ".[cluster]"), a local Ray instance with --jobs '
+        "CPUs unless --address is given; the results are the same",
+    )
+    parser.add_argument(
+        "--address",
+        metavar="ADDR",
+        help="the Ray cluster's address (host:port, as `ray start --head` prints it, or "
+        "auto); only with --backend ray",
+    )
+
+
+def check_backend(args: argparse.Namespace) -> None:
+    """A Ray address only with the Ray backend, and Ray installed for it: checked before
+    anything loads (a one-line error)."""
+    if args.address is not None and args.backend != "ray":
+        raise UsageError("--address needs --backend ray")
+    if args.backend == "ray":
+        import importlib.util
+
+        if importlib.util.find_spec("ray") is None:
+            raise UsageError('--backend ray needs Ray: pip install -e ".[cluster]"')
+
+
 def add_games(parser: argparse.ArgumentParser, help: str) -> None:
     """``--games N``: a match is best of N (odd, default 5)."""
     parser.add_argument("--games", type=odd_at_least_one, default=5, help=help)
