@@ -8,13 +8,14 @@ import json
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from robot_tt.app.options import (
     SHIPPED_HELP,
     Interrupted,
     Parser,
     Subcommands,
+    UsageError,
     add_backend,
     add_jobs,
     add_json,
@@ -22,6 +23,7 @@ from robot_tt.app.options import (
     add_seed,
     add_weights,
     check_backend,
+    check_output_file,
     check_output_folder,
     int_at_least,
     weights_arg,
@@ -105,7 +107,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
                 args.opponent,
                 args.points,
                 args.seed,
-                progress=lambda done, n: bar.advance(done - bar.done),
+                progress=bar.advance_to,
                 backend=backend_of(args),
             )
         except KeyboardInterrupt:
@@ -129,6 +131,101 @@ def run_evaluate(args: argparse.Namespace) -> int:
     for path in plot_evaluation(results, args.plot) if args.plot else []:
         if not args.json:
             print(f"  wrote {plain(path)}")
+    return 0
+
+
+# --- sweep --------------------------------------------------------------------------------
+
+
+def sweep_lines(
+    lines: list[dict[str, Any]], resumed: int, args: argparse.Namespace
+) -> Iterator[str]:
+    """``robot-tt sweep``'s text: a line per entry, best win rate first."""
+    yield (
+        f"sweep (seed {args.seed}): {len(lines)} weight sets, {args.points} points each against "
+        f"a {args.opponent} opponent, the same points for every set; {resumed} read back from "
+        f"{args.out}, {len(lines) - resumed} played now"
+    )
+    for doc in sorted(lines, key=lambda d: -d["win_rate"]):
+        lo, hi = doc["ci95"]
+        paired = doc["paired_vs_first"]
+        against = (
+            ""
+            if paired is None
+            else f"; against {paired['against']} {100 * paired['difference']:+.1f} % "
+            f"(95 % {100 * paired['ci95'][0]:+.1f} to {100 * paired['ci95'][1]:+.1f} %)"
+        )
+        yield (
+            f"  {doc['label']}: won {doc['won']} of {doc['points']} "
+            f"({100 * doc['win_rate']:.1f} %, 95 % {100 * lo:.1f} to {100 * hi:.1f} %){against}"
+        )
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    from sim import SimError
+    from sim.sweep import SweepEntry, parse_scales, perturbations
+
+    if bool(args.weights) == bool(args.grid):
+        raise UsageError("give the weight sets: --weights (one or more) or --grid, not both")
+    check_output_file(args.out, "--out")
+    check_output_file(args.plot, "--plot")
+    check_backend(args)
+    skipped = 0
+    if args.grid:
+        spec, sep, scales_text = args.grid.rpartition(":")
+        if not sep or not spec:
+            raise UsageError(f"--grid {args.grid}: expected WEIGHTS:SCALES, as mms:-1,0,2")
+        base = weights_arg(spec)
+        try:
+            scales = parse_scales(scales_text)
+            entries, skipped = perturbations(base.name, base.weights, scales)
+        except SimError as exc:
+            raise UsageError(f"--grid {args.grid}: {exc}") from None
+    else:
+        chosen = [weights_arg(w) for w in args.weights]
+        entries = [SweepEntry(c.name, c.weights) for c in chosen]
+        if len({e.label for e in entries}) != len(entries):
+            raise UsageError("--weights: each weight set once")
+
+    from robot_tt.app.plots import plot_sweep
+    from sim.sweep import read_record
+    from sim.sweep import run_sweep as sweep
+
+    try:  # a record of another sweep is refused before any point is played
+        read_record(args.out, {"opponent": args.opponent, "seed": args.seed, "points": args.points})
+    except SimError as exc:
+        raise UsageError(str(exc)) from None
+
+    with Progress(None, "point", args) as bar:
+        try:
+            lines, record = sweep(
+                entries,
+                args.opponent,
+                args.points,
+                args.seed,
+                args.out,
+                backend=backend_of(args),
+                progress=bar.advance_to,
+            )
+        except KeyboardInterrupt:
+            raise Interrupted(
+                f"after {bar.done} points; every weight set finished is in {args.out}: "
+                "the same command resumes from there"
+            ) from None
+    if args.json:
+        print(json.dumps(lines), flush=True)
+    else:
+        if skipped:
+            print(f"({skipped} perturbations left the weights as they were: not played)")
+        if record.cut:
+            print(f"(the last line of {args.out} was cut off: its weight set was played again)")
+        for line in sweep_lines(lines, len(record.done), args):
+            print(plain(line))
+        sys.stdout.flush()
+    if args.plot:
+        path = plot_sweep(lines, args.plot, f"{args.opponent} opponent, {args.points} points each")
+        if not args.json:
+            print(f"  wrote {plain(str(path))}")
     return 0
 
 
@@ -307,6 +404,36 @@ def add_parsers(sub: Subcommands) -> None:
     add_progress(evaluate)
     evaluate.add_argument("--plot", metavar="DIR", help="write heat maps and a win-rate chart")
     evaluate.set_defaults(func=run_evaluate)
+
+    sweep = sub.add_parser(
+        "sweep",
+        help="win rates of many weight sets, resumable: one JSON line per set as it finishes",
+        description="Evaluates many weight files (--weights, repeated), or a grid around one "
+        "(--grid mms:-1,0,2: each feature's weight in turn scaled by each factor), on the same "
+        "points as evaluate plays them. Each weight set's line goes to --out as soon as its "
+        "points are in; the same command started again skips the sets already there.",
+    )
+    add_weights(sweep, f"{SHIPPED_HELP}; repeat for each weight set", repeat=True)
+    sweep.add_argument(
+        "--grid",
+        metavar="WEIGHTS:SCALES",
+        help="a grid around one weight file or shipped name: each feature's weight scaled by "
+        "each of the comma-separated factors (for example mms:-1,0,2)",
+    )
+    sweep.add_argument(
+        "--out", required=True, metavar="SWEEP.jsonl", help="the record (JSON lines), resumed"
+    )
+    add_opponent(sweep, default="competitive")
+    sweep.add_argument(
+        "--points", type=int_at_least(1), default=100, help="points per weight set (default 100)"
+    )
+    add_seed(sweep)
+    add_jobs(sweep)
+    add_backend(sweep)
+    add_json(sweep, "list")
+    add_progress(sweep)
+    sweep.add_argument("--plot", metavar="PNG", help="draw the win rates with their intervals")
+    sweep.set_defaults(func=run_sweep)
 
     bench_all = sub.add_parser(
         "bench",

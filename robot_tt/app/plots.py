@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -102,6 +102,33 @@ def plot_evaluation(results: Sequence[WeightsEvaluation], folder: str) -> list[s
     _save(fig, path)
     written.append(str(path))
     return written
+
+
+def plot_sweep(lines: Sequence[dict[str, Any]], path: Path | str, against: str) -> Path:
+    """Each weight set's share of points won with its 95 % Wilson interval, best first, the
+    sweep's first set (its base) in orange; ``against`` says whom and how long (title)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not lines:
+        raise RobotTTError("a sweep with no weight set finished has nothing to plot")
+    first = lines[0]["label"]
+    ranked = sorted(lines, key=lambda d: d["win_rate"])
+    n = len(ranked)
+    fig, ax = plt.subplots(figsize=(7.0, 1.4 + 0.28 * n))
+    rates = np.array([d["win_rate"] for d in ranked])
+    lo = rates - np.array([d["ci95"][0] for d in ranked])
+    hi = np.array([d["ci95"][1] for d in ranked]) - rates
+    colours = ["tab:orange" if d["label"] == first else "tab:blue" for d in ranked]
+    ax.barh(range(n), rates, xerr=[lo, hi], capsize=3, color=colours)
+    ax.set_yticks(range(n), [d["label"] for d in ranked], fontsize=8)
+    ax.set_xlim(0.0, 1.0)
+    ax.set_xlabel("share of points won (bars: 95 % Wilson interval)")
+    ax.set_title(f"Weight sweep against the {against}\n(orange: {first}, the first set)")
+    fig.tight_layout()
+    return _save(fig, Path(path))
 
 
 def _save(fig: Figure, path: Path) -> Path:

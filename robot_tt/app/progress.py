@@ -59,6 +59,13 @@ class Progress:
         self.done += items
         self._bar.update(items)
 
+    def advance_to(self, done: int, total: int | None = None) -> None:
+        """``done`` items are done in all (of ``total``, if it is known only now)."""
+        if total is not None and self._bar.total != total:
+            self._bar.total = total
+            self._bar.refresh()
+        self.advance(done - self.done)
+
     def note(self, text: str) -> None:
         """A line above the bar (nothing when the bar is not shown)."""
         if self.shown:

@@ -1,0 +1,244 @@
+"""Weight sweeps: many weight files (or perturbations of one) evaluated on the same points,
+one JSON line per file as it finishes, so that an interrupted sweep resumes.
+
+A sweep plays every entry's points as ``robot-tt evaluate`` does (point k seeded
+``[seed, k]`` in a fresh world, on local processes or Ray), so its entries are
+paired: each line after the first also says how the entry did against the first,
+point by point. :func:`perturbations` makes the entries of a grid around one file:
+each feature's weight in turn scaled by each factor.
+
+The record (``--out``, JSON lines; :class:`SweepRecord`) holds one object per entry
+finished: its label and weights, the sweep's settings, and its evaluation. A sweep
+started again with the same settings and ``--out`` skips the entries already there;
+a last line cut off by an interruption is dropped (it is played again). Each line is
+written whole and flushed to disk before the next entry's points count.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robot_tt.core.files import FileError, PendingFile, read_capped
+from sim import SimError
+from sim.evaluate import WeightsEvaluation, evaluate, paired_difference
+from sim.parallel import Backend
+from strategy.features import FEATURE_NAMES
+from strategy.weights import RewardWeights, WeightsError
+
+RECORD_CAP_BYTES = 64 << 20
+"""The largest sweep record read back (about 100,000 entries of 400 points)."""
+
+SETTINGS = ("opponent", "seed", "points")
+"""What must match for a record to be resumed."""
+
+
+@dataclass(frozen=True)
+class SweepEntry:
+    """One set of weights a sweep evaluates.
+
+    Attributes:
+        label: Its name in the record and the plot (unique within a sweep).
+        weights: The weights.
+    """
+
+    label: str
+    weights: RewardWeights
+
+
+def perturbations(
+    base_label: str, base: RewardWeights, scales: Sequence[float]
+) -> tuple[list[SweepEntry], int]:
+    """The base, then each feature's weight scaled by each of ``scales`` in turn (labels
+    ``"<base>: <feature> x <scale>"``); a perturbation that leaves the weights as they
+    are (a zero weight scaled, a scale of 1) is left out. The entries and how many were
+    left out.
+
+    Raises:
+        SimError: if no scale is given, or a scaled weight leaves the weights' bounds.
+    """
+    if not scales:
+        raise SimError("a grid needs at least one scale")
+    entries = [SweepEntry(base_label, base)]
+    seen = {base.vector.tobytes()}
+    skipped = 0
+    for i, name in enumerate(FEATURE_NAMES):
+        for s in scales:
+            v = base.vector.copy()
+            v[i] *= float(s)
+            if v.tobytes() in seen:
+                skipped += 1
+                continue
+            seen.add(v.tobytes())
+            try:
+                w = RewardWeights(v, {"perturbed": base_label, "feature": name, "scale": s})
+            except WeightsError as exc:
+                raise SimError(f"{name} x {s:g}: {exc}") from None
+            entries.append(SweepEntry(f"{base_label}: {name} x {s:g}", w))
+    return entries, skipped
+
+
+def parse_scales(text: str) -> list[float]:
+    """``"-1,0,2"`` -> [-1.0, 0.0, 2.0] (finite numbers, comma-separated)."""
+    try:
+        scales = [float(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise SimError(f"scales must be numbers separated by commas, got {text!r}") from None
+    if not scales or not all(np.isfinite(scales)):
+        raise SimError(f"scales must be finite numbers separated by commas, got {text!r}")
+    return scales
+
+
+@dataclass(frozen=True)
+class SweepRecord:
+    """The entries a record file holds already (see the module).
+
+    Attributes:
+        path: The file.
+        done: Each finished entry's line, by label.
+        won_points: Each finished entry's points won, by label (for the pairing).
+        cut: Whether a last line cut off by an interruption was dropped.
+    """
+
+    path: Path
+    done: dict[str, dict[str, Any]]
+    won_points: dict[str, tuple[bool, ...]]
+    cut: bool
+
+
+def read_record(path: Path | str, settings: dict[str, Any]) -> SweepRecord:
+    """What the record at ``path`` holds (nothing if there is no such file); a cut-off
+    last line is dropped from the file (rewritten in place, atomically).
+
+    Raises:
+        SimError: if the file is not a sweep record, or one of other ``settings``.
+    """
+    path = Path(path)
+    if not path.exists():
+        return SweepRecord(path, {}, {}, False)
+    try:
+        text = read_capped(path, RECORD_CAP_BYTES).decode("utf-8")
+    except (FileError, UnicodeDecodeError) as exc:
+        raise SimError(f"{path}: cannot resume from it ({exc})") from None
+    lines = text.split("\n")
+    cut = lines[-1] != ""  # every line written whole ends in a newline
+    whole = lines[:-1]
+    done: dict[str, dict[str, Any]] = {}
+    won: dict[str, tuple[bool, ...]] = {}
+    for n, line in enumerate(whole, start=1):
+        try:
+            entry = json.loads(line)
+            label = entry["label"]
+            mine = {k: entry[k] for k in SETTINGS}
+            won_points = tuple(bool(x) for x in entry["won_points"])
+        except (ValueError, KeyError, TypeError):
+            raise SimError(f"{path}, line {n}: not a line of a sweep record") from None
+        if mine != settings:
+            raise SimError(
+                f"{path} holds a sweep with other settings ({_settings(mine)}, not "
+                f"{_settings(settings)}): give another --out, or the same settings"
+            )
+        done[str(label)] = entry
+        won[str(label)] = won_points
+    if cut:
+        with PendingFile(path) as pending:
+            pending.path.write_text("".join(line + "\n" for line in whole), encoding="utf-8")
+    return SweepRecord(path, done, won, cut)
+
+
+def _settings(s: dict[str, Any]) -> str:
+    return ", ".join(f"{k} {s[k]}" for k in SETTINGS)
+
+
+def entry_line(
+    entry: SweepEntry,
+    evaluation: WeightsEvaluation,
+    settings: dict[str, Any],
+    first: tuple[str, tuple[bool, ...]] | None,
+) -> dict[str, Any]:
+    """The record's object for one finished entry (paired with the first, if given)."""
+    doc = evaluation.to_dict()
+    doc.pop("weights")
+    if first is None or first[0] == entry.label:
+        doc["paired_vs_first"] = None
+    else:
+        d = paired_difference(evaluation.won_points, first[1])
+        doc["paired_vs_first"] = {
+            "against": first[0],
+            "difference": round(d.difference, 4),
+            "ci95": [round(d.ci95[0], 4), round(d.ci95[1], 4)],
+            "only_this_won": d.only_this,
+            "only_first_won": d.only_other,
+            "mcnemar_p": float(f"{d.mcnemar_p:.3g}"),
+        }
+    return {"label": entry.label, "weights": entry.weights.as_dict(), **settings, **doc}
+
+
+def append_line(path: Path, doc: dict[str, Any]) -> None:
+    """Append one whole line to the record and flush it to disk."""
+    try:
+        with open(path, "a", encoding="utf-8") as out:
+            out.write(json.dumps(doc) + "\n")
+            out.flush()
+            os.fsync(out.fileno())
+    except OSError as exc:
+        raise SimError(f"cannot write {path}: {exc.strerror}") from None
+
+
+def run_sweep(
+    entries: Sequence[SweepEntry],
+    opponent: str,
+    points: int,
+    seed: int,
+    out: Path | str,
+    backend: Backend | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[list[dict[str, Any]], SweepRecord]:
+    """Evaluate every entry not in the record at ``out`` yet, appending a line for each as
+    it finishes; every entry's line (those read back, then the new ones, in entry
+    order) and what the record held before.
+
+    ``progress(done, total)`` counts the points this run plays.
+
+    Raises:
+        SimError: if two entries share a label, or the record cannot be resumed.
+    """
+    labels = [e.label for e in entries]
+    if len(set(labels)) != len(labels):
+        raise SimError("every entry of a sweep needs its own label")
+    settings = {"opponent": opponent, "seed": seed, "points": points}
+    record = read_record(out, settings)
+    todo = [e for e in entries if e.label not in record.done]
+    first_label = entries[0].label
+    first = (
+        (first_label, record.won_points[first_label]) if first_label in record.won_points else None
+    )
+    lines = dict(record.done)
+    path = Path(out)
+
+    def finished(evaluation: WeightsEvaluation) -> None:
+        nonlocal first
+        entry = next(e for e in todo if e.label == evaluation.weights)
+        if first is None and entry.label == first_label:
+            first = (first_label, evaluation.won_points)
+        doc = entry_line(entry, evaluation, settings, first)
+        append_line(path, doc)
+        lines[entry.label] = doc
+
+    if todo:
+        evaluate(
+            [(e.label, e.weights) for e in todo],
+            opponent,
+            points,
+            seed,
+            progress=progress,
+            backend=backend,
+            on_file=finished,
+        )
+    return [lines[label] for label in labels if label in lines], record
