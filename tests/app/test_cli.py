@@ -73,6 +73,7 @@ PROCESSES = {
     "drill": (("drill", "--balls", "1", "--json"), 0),
     "match": (("match", "--weights", "nosuch"), 2),
     "evaluate": (("evaluate", "--weights", "mms", "--weights", "nosuch.json"), 2),
+    "sweep": (("sweep", "--grid", "mms:1e9", "--out", "{tmp}/s.jsonl"), 2),
     "bench": (("bench", "--points", "0"), 2),
     "benchmark": (("benchmark", "irl", "--strokes", "300", "--repeat", "1"), 0),
 }
