@@ -83,17 +83,21 @@ def play_match(
     rules: Rules = ITTF_RULES,
     progress: Progress | None = None,
     on_step: Callable[[], None] | None = None,
+    on_score: Callable[[MatchScore], None] | None = None,
 ) -> MatchRecord:
     """Play a best-of-``games`` match (games to 11, two clear, serve every two points).
 
     ``progress`` is called after every decided rally, ``on_step`` after every
-    world step (to film the match)."""
+    world step (to film the match), ``on_score`` with the score before the first
+    point and after every point (a video's caption)."""
     if games < 1 or games % 2 == 0:
         raise SimError(f"a match is the best of an odd number of games, got {games}")
     score = MatchScore(first_server=first_server, rules=replace(rules, games_per_match=games))
     rallies: list[RallyRecord] = []
     game_of: list[int] = []
     lets, start = 0, world.time_s
+    if on_score is not None:
+        on_score(score)
     while not score.over:
         record, replayed = _decided(world, players, score.server, rng, on_step)
         lets += replayed
@@ -101,6 +105,8 @@ def play_match(
         game_of.append(len(score.finished_games))
         assert record.result.winner is not None
         score = score.after(record.result.winner)
+        if on_score is not None:
+            on_score(score)
         if progress is not None:
             progress(record)
     return MatchRecord(

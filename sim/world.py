@@ -304,8 +304,11 @@ def build_spec(config: WorldConfig) -> mujoco.MjSpec:
             material="wood",
         )
     world.add_camera(name="side", pos=[0.0, -4.2, 1.3], xyaxes=[1.0, 0.0, 0.0, 0.0, 0.3, 1.0])
+    world.add_camera(name="robot", pos=[-3.8, 0.0, 1.4], xyaxes=[0.0, -1.0, 0.0, 0.35, 0.0, 1.0])
+    # Raised beside the table, looking down on it at about 30 degrees: the whole table
+    # and both players, the robot on the left (as in a broadcast of a match).
     world.add_camera(
-        name="behind_robot", pos=[-3.8, 0.0, 1.4], xyaxes=[0.0, -1.0, 0.0, 0.35, 0.0, 1.0]
+        name="broadcast", pos=[0.35, -5.0, 2.3], xyaxes=[1.0, 0.0, 0.0, 0.0, 0.433, 0.902]
     )
     return spec
 

@@ -113,9 +113,22 @@ def add_weights(parser: argparse.ArgumentParser, help: str, repeat: bool = False
         parser.add_argument("--weights", help=help)
 
 
-def add_video(parser: argparse.ArgumentParser, what: str) -> None:
-    """``--video MP4``: also film ``what`` off-screen (checked by :func:`check_video`)."""
+VIDEO_CAMERAS = ("broadcast", "robot", "side")
+"""The world's cameras a video can be filmed from (``sim.render.CAMERAS``)."""
+
+
+def add_video(parser: argparse.ArgumentParser, what: str, camera: str = "broadcast") -> None:
+    """``--video MP4``: also film ``what`` off-screen (checked by :func:`check_video`),
+    and ``--camera`` (default ``camera``)."""
     parser.add_argument("--video", metavar="MP4", help=f"also film the {what} off-screen")
+    parser.add_argument(
+        "--camera",
+        choices=VIDEO_CAMERAS,
+        default=camera,
+        help="the video's camera: broadcast (raised beside the table: the table and both "
+        "players), robot (behind the robot) or side (level with the table) "
+        f"(default {camera})",
+    )
 
 
 def add_jobs(parser: argparse.ArgumentParser) -> None:

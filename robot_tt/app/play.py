@@ -32,6 +32,7 @@ if TYPE_CHECKING:
     from sim.drill import DrillSummary
     from sim.match import MatchSummary
     from sim.player import Player
+    from sim.referee import MatchScore
     from sim.render import LiveViewer, VideoWriter
     from sim.world import TableWorld
 
@@ -307,11 +308,18 @@ def run_drill(args: argparse.Namespace) -> int:
     filmed: list[VideoWriter] = []
     on_step = None
     if args.video:
-        from sim.render import VideoWriter
+        from sim.render import VideoWriter, event_words
+
+        def caption() -> list[str]:
+            events = filmed[0].world.events if filmed else ()
+            return [
+                f"return drill: ball {min(bar.done + 1, count)} of {count}",
+                " / ".join(event_words(e) for e in events[-3:]) or "the ball comes",
+            ]
 
         def on_step(world: TableWorld) -> None:
             if not filmed:
-                filmed.append(VideoWriter(world, args.video, camera="behind_robot"))
+                filmed.append(VideoWriter(world, args.video, camera=args.camera, caption=caption))
             filmed[0].maybe_capture()
 
     start = time.perf_counter()
@@ -450,6 +458,7 @@ def run_match(args: argparse.Namespace) -> int:
     from sim.scenario import robot_vs_opponent
 
     setup = robot_vs_opponent(chosen.weights, args.opponent)
+    scores: list[MatchScore] = []  # the score as it stands (the video's caption)
     hooks: list[Callable[[], None]] = []
     video: VideoWriter | None = None
     viewer: LiveViewer | None = None
@@ -459,9 +468,28 @@ def run_match(args: argparse.Namespace) -> int:
         viewer = LiveViewer(setup.world)
         hooks.append(viewer.sync)
     if args.video:
-        from sim.render import VideoWriter
+        from robot_tt.core.geometry import Side
+        from sim.render import VideoWriter, event_words
 
-        video = VideoWriter(setup.world, args.video, camera="side")
+        def caption() -> list[str]:
+            s = scores[-1] if scores else None
+            lines = [f"robot vs a {args.opponent} opponent ({chosen.name} weights)"]
+            if s is not None:
+                serves = "the robot serves" if s.server is Side.ROBOT else "the opponent serves"
+                lines.append(
+                    f"games {s.games[0]} : {s.games[1]}   points {s.points[0]} : {s.points[1]}"
+                    f"   ({serves})"
+                )
+            lines.append(" / ".join(event_words(e) for e in setup.world.events[-3:]) or " ")
+            return lines
+
+        video = VideoWriter(
+            setup.world,
+            args.video,
+            camera=args.camera,
+            opponent_body_xy_m=lambda: setup.opponent.body_xy_m,
+            caption=caption,
+        )
         hooks.append(video.maybe_capture)
 
     def on_step() -> None:
@@ -480,6 +508,7 @@ def run_match(args: argparse.Namespace) -> int:
                 rules=rules,
                 progress=lambda record: bar.advance(),
                 on_step=on_step if hooks else None,
+                on_score=scores.append,
             )
         except BaseException as exc:  # an interrupted or failed match leaves no partial video
             if video is not None:
@@ -568,7 +597,7 @@ def add_parsers(sub: Subcommands) -> None:
     add_weights(drill, f"{SHIPPED_HELP} (default: the synthetic expert's weights)")
     add_json(drill)
     add_progress(drill)
-    add_video(drill, "drill")
+    add_video(drill, "drill", camera="robot")
     drill.set_defaults(func=run_drill)
 
     match = sub.add_parser(
