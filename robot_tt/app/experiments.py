@@ -382,6 +382,20 @@ def run_benchmark_irl(args: argparse.Namespace) -> int:
 # --- the parsers --------------------------------------------------------------------------
 
 
+def _add_point_options(parser: Parser, per: str) -> None:
+    """What ``evaluate`` and ``sweep`` share: how many points against whom, where they are
+    played, and how the results are printed."""
+    add_opponent(parser, default="competitive")
+    parser.add_argument(
+        "--points", type=int_at_least(1), default=100, help=f"points per {per} (default 100)"
+    )
+    add_seed(parser)
+    add_jobs(parser)
+    add_backend(parser)
+    add_json(parser, "list")
+    add_progress(parser)
+
+
 def add_parsers(sub: Subcommands) -> None:
     """Register ``evaluate``, ``bench`` and ``benchmark irl``."""
     evaluate = sub.add_parser(
@@ -393,15 +407,7 @@ def add_parsers(sub: Subcommands) -> None:
         "return rate and where the returns bounced.",
     )
     add_weights(evaluate, f"{SHIPPED_HELP}; repeat to compare (default: mms)", repeat=True)
-    add_opponent(evaluate, default="competitive")
-    evaluate.add_argument(
-        "--points", type=int_at_least(1), default=100, help="points per file (default 100)"
-    )
-    add_seed(evaluate)
-    add_jobs(evaluate)
-    add_backend(evaluate)
-    add_json(evaluate, "list")
-    add_progress(evaluate)
+    _add_point_options(evaluate, "file")
     evaluate.add_argument("--plot", metavar="DIR", help="write heat maps and a win-rate chart")
     evaluate.set_defaults(func=run_evaluate)
 
@@ -423,15 +429,7 @@ def add_parsers(sub: Subcommands) -> None:
     sweep.add_argument(
         "--out", required=True, metavar="SWEEP.jsonl", help="the record (JSON lines), resumed"
     )
-    add_opponent(sweep, default="competitive")
-    sweep.add_argument(
-        "--points", type=int_at_least(1), default=100, help="points per weight set (default 100)"
-    )
-    add_seed(sweep)
-    add_jobs(sweep)
-    add_backend(sweep)
-    add_json(sweep, "list")
-    add_progress(sweep)
+    _add_point_options(sweep, "weight set")
     sweep.add_argument("--plot", metavar="PNG", help="draw the win rates with their intervals")
     sweep.set_defaults(func=run_sweep)
 
