@@ -21,11 +21,13 @@ from collections.abc import Callable, Sequence
 from types import TracebackType
 from typing import Any, TypeVar
 
+from robot_tt import RobotTTError
 from sim import SimError
+from strategy import StrategyError
 
 try:
     import ray
-    from ray.exceptions import RayTaskError, WorkerCrashedError
+    from ray.exceptions import RayError, RayTaskError
 except ImportError as exc:  # the extra is not installed
     raise SimError('--backend ray needs Ray: pip install -e ".[cluster]"') from exc
 
@@ -129,6 +131,12 @@ class RayBackend:
         tasks: Sequence[T],
         on_result: Callable[[int, R], None] | None,
     ) -> list[R]:
+        cpus = float(ray.cluster_resources().get("CPU", 0.0))
+        if cpus < 1.0:  # every task asks for one: none would ever start
+            raise SimError(
+                f"the Ray cluster has {cpus:g} CPUs: a task needs one (start a node with "
+                "`ray start --address ...` and CPUs to give)"
+            )
         remote = ray.remote(max_retries=self.max_retries, retry_exceptions=False)(fn)
         refs = [remote.remote(task) for task in tasks]
         index = {ref: i for i, ref in enumerate(refs)}
@@ -175,16 +183,25 @@ def _check_reachable(address: str) -> None:
         ) from None
 
 
+_PROJECT_ERRORS = (RobotTTError, SimError, StrategyError)
+
+
 def _get(ref: Any, i: int, max_retries: int) -> Any:
-    """The result of task ``i``, or its own error raised as itself."""
+    """The result of task ``i``; the project's own error of a task raised as itself, any
+    other failure (a worker or node lost more than ``max_retries`` times, a node without
+    the project, memory) as a one-line :class:`SimError`."""
     try:
         return ray.get(ref)
     except RayTaskError as exc:
         cause = exc.cause
-        if isinstance(cause, BaseException):
+        if isinstance(cause, _PROJECT_ERRORS):
             raise cause from None
-        raise SimError(f"task {i} failed on Ray: {exc}") from None
-    except WorkerCrashedError:
+        what = f"{type(cause).__name__}: {cause}" if cause is not None else str(exc)
+        first = what.strip().splitlines()[0] if what.strip() else type(exc).__name__
+        raise SimError(f"task {i} failed on Ray ({first})") from None
+    except RayError as exc:
+        text = str(exc).strip().splitlines()
         raise SimError(
-            f"task {i}: its Ray worker died {max_retries + 1} times; nothing written"
+            f"task {i} could not be finished on Ray after {max_retries} retries "
+            f"({type(exc).__name__}: {text[0] if text else 'no detail'})"
         ) from None

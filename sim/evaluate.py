@@ -85,6 +85,18 @@ def paired_difference(
     return PairedDifference(d, (max(-1.0, d - half), min(1.0, d + half)), b, c, p)
 
 
+def paired_to_dict(d: PairedDifference, against: str) -> dict[str, object]:
+    """A paired comparison as ``--json`` prints it (``paired_vs_first``)."""
+    return {
+        "against": against,
+        "difference": round(d.difference, 4),
+        "ci95": [round(d.ci95[0], 4), round(d.ci95[1], 4)],
+        "only_this_won": d.only_this,
+        "only_first_won": d.only_other,
+        "mcnemar_p": float(f"{d.mcnemar_p:.3g}"),
+    }
+
+
 @dataclass(frozen=True)
 class PointOutcome:
     """One point of an evaluation.
@@ -162,15 +174,8 @@ class WeightsEvaluation:
             "end_reasons": self.end_reasons,
             "won_points": [int(w) for w in self.won_points],
             "paired_vs_first": None
-            if self.paired is None
-            else {
-                "against": self.against,
-                "difference": round(self.paired.difference, 4),
-                "ci95": [round(self.paired.ci95[0], 4), round(self.paired.ci95[1], 4)],
-                "only_this_won": self.paired.only_this,
-                "only_first_won": self.paired.only_other,
-                "mcnemar_p": float(f"{self.paired.mcnemar_p:.3g}"),
-            },
+            if self.paired is None or self.against is None
+            else paired_to_dict(self.paired, self.against),
         }
 
 

@@ -25,8 +25,9 @@ runs on until the robot's next search (the next ball) or the end of the point.
   first and, if it cannot play it (no shot clears the net, the arm cannot get
   there in time or fast enough), the returns of its grid nearest to it
   (:func:`strategy.selection.rank_near`), as it tries its own ranking. Its search
-  costs the same modelled time as with its weights (thinking costs time), so a
-  learner that asks for what the weights would choose plays what they would.
+  costs the same modelled time as with its weights (thinking costs time): a learner
+  that asks for what the weights would choose first plays that return, if the robot
+  can (if not, its fallbacks are the returns nearest to it, not the weights' next).
 - **Observation** (:data:`OBSERVATION_FIELDS`, float32, 25 bounded numbers): the paper's
   MDP state as the robot's strategy sees it (:meth:`strategy.mdp.States.vector`:
   the incoming ball's bounce, zero where the robot's strategy does not use it, its
@@ -43,7 +44,8 @@ runs on until the robot's next search (the next ball) or the end of the point.
 The episode's ``info`` says, after each step, which return the robot planned for
 the action (``planned``: None if none), and at the end who won and why. Points in
 which the robot never gets to choose (a serve it faults, a ball that never comes
-to it) are played out inside ``reset`` and counted in ``info["points_skipped"]``.
+to it) are played out inside ``reset``; ``info["points_skipped"]`` lists how each
+ended.
 
 Seeded through ``reset(seed=...)``: the same seed and the same actions give the
 same episode, bit for bit.
@@ -62,6 +64,7 @@ from robot_tt.robot.agent import AgentConfig, ChoiceRequest
 from sim import SimError
 from sim.match import MAX_LETS_IN_A_ROW
 from sim.rally import Rally
+from sim.robot_player import RobotPlayerConfig
 from sim.scenario import RobotMatchSetup, robot_vs_opponent
 from strategy.features import TERMINAL
 from strategy.mdp import States
@@ -134,9 +137,9 @@ REWARDS = ("point", "irl")
 def action_bounds(config: AgentConfig | None = None) -> tuple[FloatArray, FloatArray]:
     """The action's lower and upper bounds: the hull of the robot's candidate grid
     (``config``'s; None: the default robot's)."""
-    grid, t = (AgentConfig() if config is None else config).grid, ITTF_TABLE
-    low = [min(grid.depth_fractions) * t.half_length_m, -0.85 * t.half_width_m]
-    high = [max(grid.depth_fractions) * t.half_length_m, 0.85 * t.half_width_m]
+    grid, t = (RobotPlayerConfig().agent if config is None else config).grid, ITTF_TABLE
+    low = [min(grid.depth_fractions) * t.half_length_m, min(grid.width_fractions) * t.half_width_m]
+    high = [max(grid.depth_fractions) * t.half_length_m, max(grid.width_fractions) * t.half_width_m]
     return (
         np.array([*low, min(grid.speeds_mps)]),
         np.array([*high, max(grid.speeds_mps)]),
@@ -215,7 +218,7 @@ class StrategyEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise SimError(f"unknown server {server!r} (one of {', '.join(SERVERS)})")
         self.opponent, self.reward_kind, self.server = opponent, reward, server
         self.weights, self.weights_label = resolve_weights(weights)
-        self._config = AgentConfig()
+        self._config = RobotPlayerConfig().agent  # the robot robot_vs_opponent makes
         low, high = action_bounds(self._config)
         self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32))
         n = len(OBSERVATION_FIELDS)
@@ -229,6 +232,7 @@ class StrategyEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._point_server = Side.OPPONENT
         self._lets = 0
         self._last_observation = np.zeros(n, dtype=np.float32)
+        self._earlier_strokes: list[Any] = []  # the robot's, in rallies replayed (lets)
 
     # --- Gymnasium's interface ---------------------------------------------------------
 
@@ -285,6 +289,7 @@ class StrategyEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def _new_point(self) -> None:
         """A fresh world and robot for the next point, served as :attr:`server` says."""
         assert self._rng is not None
+        self._rally = None
         self._chooser = _LearnerChooser(self.weights, self._config)
         self._setup = robot_vs_opponent(
             self.weights, self.opponent, model=self._model, chooser=self._chooser
@@ -294,11 +299,20 @@ class StrategyEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         else:
             self._point_server = Side.ROBOT if self.server == "robot" else Side.OPPONENT
         self._lets = 0
+        self._earlier_strokes = []
+        sync_s = self._setup.world.config.sync_period_s
+        if self._config.search_cost_s < sync_s:  # the learner answers a look later
+            raise SimError(
+                f"the robot's search costs {self._config.search_cost_s} s, less than the "
+                f"{sync_s} s between two looks: its choice of return cannot wait for one"
+            )
         self._start_rally()
 
     def _start_rally(self) -> None:
         setup = self._setup
         assert setup is not None and self._rng is not None
+        if self._rally is not None:  # a replayed rally clears the robot's strokes
+            self._earlier_strokes.extend(setup.robot.strokes)
         self._rally = Rally(setup.world, setup.players, self._point_server, self._rng)
 
     def _run(self) -> tuple[ChoiceRequest | None, dict[str, Any]]:
@@ -337,8 +351,9 @@ class StrategyEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return obs
 
     def _robot_strokes(self) -> list[Any]:
+        """The robot's strokes of this point, in every rally of it (lets included)."""
         assert self._setup is not None
-        return self._setup.robot.strokes
+        return [*self._earlier_strokes, *self._setup.robot.strokes]
 
     def _planned(self, ball: int, strokes_before: int) -> dict[str, Any] | None:
         """The return the robot planned for ``ball`` after the learner's action, with its
@@ -399,7 +414,7 @@ class WeightsPolicy:
 
     def __init__(self, weights: str = DEFAULT) -> None:
         self.weights, self.label = resolve_weights(weights)
-        self._config = AgentConfig()
+        self._config = RobotPlayerConfig().agent
 
     def __call__(self, observation: ArrayLike) -> NDArray[np.float32]:
         """The best return by expected reward from the observed state (the middle of

@@ -27,7 +27,7 @@ import numpy as np
 
 from robot_tt.core.files import FileError, PendingFile, read_capped
 from sim import SimError
-from sim.evaluate import WeightsEvaluation, evaluate, paired_difference
+from sim.evaluate import WeightsEvaluation, evaluate, paired_difference, paired_to_dict
 from sim.parallel import Backend
 from strategy.features import FEATURE_NAMES
 from strategy.weights import RewardWeights, WeightsError
@@ -37,6 +37,11 @@ RECORD_CAP_BYTES = 64 << 20
 
 SETTINGS = ("opponent", "seed", "points")
 """What must match for a record to be resumed."""
+
+
+def sweep_settings(opponent: str, seed: int, points: int) -> dict[str, Any]:
+    """A sweep's settings (:data:`SETTINGS`), as its record holds them."""
+    return {"opponent": opponent, "seed": seed, "points": points}
 
 
 @dataclass(frozen=True)
@@ -72,6 +77,7 @@ def perturbations(
         for s in scales:
             v = base.vector.copy()
             v[i] *= float(s)
+            v += 0.0  # a zero weight scaled by a negative factor is -0.0: the same weights
             if v.tobytes() in seen:
                 skipped += 1
                 continue
@@ -147,9 +153,35 @@ def read_record(path: Path | str, settings: dict[str, Any]) -> SweepRecord:
         done[str(label)] = entry
         won[str(label)] = won_points
     if cut:
-        with PendingFile(path) as pending:
-            pending.path.write_text("".join(line + "\n" for line in whole), encoding="utf-8")
+        try:
+            with PendingFile(path) as pending, pending.open("w", encoding="utf-8") as out:
+                out.write("".join(line + "\n" for line in whole))
+                out.flush()
+                os.fsync(out.fileno())
+        except (OSError, FileError) as exc:
+            raise SimError(f"cannot drop the cut-off last line of {path}: {exc}") from None
     return SweepRecord(path, done, won, cut)
+
+
+def check_resumable(record: SweepRecord, entries: Sequence[SweepEntry]) -> int:
+    """How many of ``entries`` the record holds already.
+
+    Raises:
+        SimError: if it holds one of their labels with other weights (a file edited
+            since, or another file of the same name).
+    """
+    kept = 0
+    for e in entries:
+        doc = record.done.get(e.label)
+        if doc is None:
+            continue
+        if doc["weights"] != e.weights.as_dict():
+            raise SimError(
+                f"{record.path} holds {e.label!r} with other weights: give another --out, or "
+                "the weights it was played with"
+            )
+        kept += 1
+    return kept
 
 
 def _settings(s: dict[str, Any]) -> str:
@@ -165,19 +197,19 @@ def entry_line(
     """The record's object for one finished entry (paired with the first, if given)."""
     doc = evaluation.to_dict()
     doc.pop("weights")
-    if first is None or first[0] == entry.label:
-        doc["paired_vs_first"] = None
-    else:
-        d = paired_difference(evaluation.won_points, first[1])
-        doc["paired_vs_first"] = {
-            "against": first[0],
-            "difference": round(d.difference, 4),
-            "ci95": [round(d.ci95[0], 4), round(d.ci95[1], 4)],
-            "only_this_won": d.only_this,
-            "only_first_won": d.only_other,
-            "mcnemar_p": float(f"{d.mcnemar_p:.3g}"),
-        }
-    return {"label": entry.label, "weights": entry.weights.as_dict(), **settings, **doc}
+    doc = {"label": entry.label, "weights": entry.weights.as_dict(), **settings, **doc}
+    return _paired(doc, first)
+
+
+def _paired(doc: dict[str, Any], first: tuple[str, tuple[bool, ...]] | None) -> dict[str, Any]:
+    """``doc`` with its comparison with the first entry (None for the first itself)."""
+    won = tuple(bool(w) for w in doc["won_points"])
+    paired = (
+        None
+        if first is None or first[0] == doc["label"]
+        else paired_to_dict(paired_difference(won, first[1]), first[0])
+    )
+    return {**doc, "paired_vs_first": paired}
 
 
 def append_line(path: Path, doc: dict[str, Any]) -> None:
@@ -199,21 +231,26 @@ def run_sweep(
     out: Path | str,
     backend: Backend | None = None,
     progress: Callable[[int, int], None] | None = None,
+    record: SweepRecord | None = None,
 ) -> tuple[list[dict[str, Any]], SweepRecord]:
     """Evaluate every entry not in the record at ``out`` yet, appending a line for each as
-    it finishes; every entry's line (those read back, then the new ones, in entry
-    order) and what the record held before.
+    it finishes; every entry's line in entry order (those read back with their pairing
+    against this sweep's first entry) and what the record held before (``record``, if
+    the caller read it already with :func:`read_record`).
 
     ``progress(done, total)`` counts the points this run plays.
 
     Raises:
-        SimError: if two entries share a label, or the record cannot be resumed.
+        SimError: if two entries share a label, or the record cannot be resumed (other
+            settings, or an entry of the same label with other weights).
     """
     labels = [e.label for e in entries]
     if len(set(labels)) != len(labels):
         raise SimError("every entry of a sweep needs its own label")
-    settings = {"opponent": opponent, "seed": seed, "points": points}
-    record = read_record(out, settings)
+    settings = sweep_settings(opponent, seed, points)
+    if record is None:
+        record = read_record(out, settings)
+    check_resumable(record, entries)
     todo = [e for e in entries if e.label not in record.done]
     first_label = entries[0].label
     first = (
@@ -241,4 +278,4 @@ def run_sweep(
             backend=backend,
             on_file=finished,
         )
-    return [lines[label] for label in labels if label in lines], record
+    return [_paired(lines[label], first) for label in labels if label in lines], record

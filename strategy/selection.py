@@ -280,11 +280,17 @@ def rank_near(
     """A wanted return first (if its drag-free shot clears the net: :func:`screened_actions`),
     then the grid's candidates nearest to it: by the distance of their bounce points plus
     :data:`SPEED_DISTANCE_M_PER_MPS` times the difference of their speeds (ties keep the
-    grid's order). A player told what to play tries that, then what comes closest.
-    Each is scored by ``weights`` as :func:`rank_candidates` scores them."""
+    grid's order). A player told what to play tries that, then what comes closest
+    (not the weights' next best). Each is scored by ``weights`` as
+    :func:`rank_candidates` scores them."""
     wanted_xy = np.asarray(wanted_xy_m, dtype=float).reshape(2)
     wanted = screened_actions(hitting_point_m, wanted_xy[None, :], [float(wanted_speed_mps)], grid)
     near = candidate_actions(hitting_point_m, grid)
+    if len(wanted):  # a wanted return that is a grid point is tried once
+        same = np.all(near.target_xy_m == wanted_xy, axis=1) & (
+            near.speed_mps == float(wanted_speed_mps)
+        )
+        near = near.take(np.flatnonzero(~same))
     if len(wanted) == 0 and len(near) == 0:
         return Ranking(near, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.intp))
     actions = Actions.concat([wanted, near])

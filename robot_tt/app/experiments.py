@@ -188,11 +188,12 @@ def run_sweep(args: argparse.Namespace) -> int:
             raise UsageError("--weights: each weight set once")
 
     from robot_tt.app.plots import plot_sweep
-    from sim.sweep import read_record
+    from sim.sweep import check_resumable, read_record, sweep_settings
     from sim.sweep import run_sweep as sweep
 
     try:  # a record of another sweep is refused before any point is played
-        read_record(args.out, {"opponent": args.opponent, "seed": args.seed, "points": args.points})
+        record = read_record(args.out, sweep_settings(args.opponent, args.seed, args.points))
+        kept = check_resumable(record, entries)
     except SimError as exc:
         raise UsageError(str(exc)) from None
 
@@ -206,6 +207,7 @@ def run_sweep(args: argparse.Namespace) -> int:
                 args.out,
                 backend=backend_of(args),
                 progress=bar.advance_to,
+                record=record,
             )
         except KeyboardInterrupt:
             raise Interrupted(
@@ -219,7 +221,7 @@ def run_sweep(args: argparse.Namespace) -> int:
             print(f"({skipped} perturbations left the weights as they were: not played)")
         if record.cut:
             print(f"(the last line of {args.out} was cut off: its weight set was played again)")
-        for line in sweep_lines(lines, len(record.done), args):
+        for line in sweep_lines(lines, kept, args):
             print(plain(line))
         sys.stdout.flush()
     if args.plot:

@@ -141,7 +141,7 @@ BACKENDS = ("local", "ray")
 
 
 def add_backend(parser: argparse.ArgumentParser) -> None:
-    """``--backend local|ray`` and ``--address ADDR`` (checked by :func:`backend_of`)."""
+    """``--backend local|ray`` and ``--address ADDR`` (checked by :func:`check_backend`)."""
     parser.add_argument(
         "--backend",
         choices=BACKENDS,

@@ -332,9 +332,11 @@ class ReturnChooser(Protocol):
 
     It may answer None, "not yet": the agent asks again at its next tick, and the
     search goes on from there as if the answer had come at once (a learner outside
-    the simulation answers between two ticks: :mod:`sim.gym_env`). A chooser that
-    has not answered by then is an error (:class:`AgentError`): the servo would
-    have been sent set-points beyond the time the first check plans from.
+    the simulation answers between two ticks: :mod:`sim.gym_env`). It must answer
+    before the set-points the servo has been sent reach the time the search's first
+    check plans from (its scoring's ``search_cost_s`` after the decision took effect):
+    with the default costs and the agent asked every 5 ms, by its next tick. Waiting
+    longer is an error (:class:`AgentError`).
     """
 
     def __call__(
@@ -551,8 +553,10 @@ class _Track:
 
 
 _TIME_TOL_S = 1e-9
-_AWAIT = object()  # what a decision yields while its chooser has not answered yet
 """Times this close are the same time (sums of steps and costs differ in their last bits)."""
+
+_AWAIT = object()
+"""What a decision yields while its chooser has not answered yet."""
 
 _OUT_OF_TIME = (Reason.LATE, Reason.POSITION_LIMITS)
 _BEFORE_FOLLOW_THROUGH = (
@@ -962,8 +966,8 @@ class RobotAgent:
                 if next(d.steps) is _AWAIT:  # the chooser answers by the next tick
                     if d.checks.next_s() < window_end_s - _TIME_TOL_S:
                         raise AgentError(
-                            "the return chooser did not answer by the tick after it was "
-                            "asked: the servo has been sent set-points past the time the "
+                            "the return chooser did not answer in time: by the tick after "
+                            "this one the servo has been sent set-points past the time the "
                             "search's first check plans from"
                         )
                     break

@@ -557,5 +557,5 @@ def test_a_chooser_that_does_not_answer_by_the_next_tick_is_an_error(
     weights = resolve_weights("mms")[0]
     agent = RobotAgent(robot, weights, StandingOpponent(), 0.0, chooser=_NextTick(answers=False))
     agent.reset(0.0, JointState.at_rest(agent.ready_posture(0.0)), ball_coming=True)
-    with pytest.raises(AgentError, match="did not answer by the tick after"):
+    with pytest.raises(AgentError, match="did not answer in time"):
         play(agent, balls[0], every=10)

@@ -42,6 +42,9 @@ def test_a_grid_scales_each_feature_in_turn_and_leaves_out_what_changes_nothing(
     assert speed.weights.vector[i] == 2.0 * base.vector[i]
     others = np.arange(len(FEATURE_NAMES)) != i
     assert np.array_equal(speed.weights.vector[others], base.vector[others])
+    # A zero weight scaled by -1 is -0.0: the same weights, left out too.
+    negated, skipped = perturbations("mms", base, [-1.0])
+    assert len(negated) == 1 + nonzero and skipped == len(FEATURE_NAMES) - nonzero
     assert parse_scales("-1, 0,2") == [-1.0, 0.0, 2.0]
     for bad in ("", "a,b", "1,nan"):
         with pytest.raises(SimError):
@@ -78,6 +81,10 @@ def test_a_sweep_writes_a_line_per_set_and_resumes_where_it_stopped(tmp_path: Pa
     assert third.handed == []  # type: ignore[attr-defined]
     with pytest.raises(SimError, match="other settings"):
         read_record(out, {"opponent": "nice", "seed": 3, "points": 5})
+    # A set of the same name whose weights changed since is not taken for the old one.
+    edited = [SweepEntry("centre", resolve_weights("random")[0]), *entries[::2]]
+    with pytest.raises(SimError, match="'centre' with other weights"):
+        run_sweep(edited, "nice", 2, 3, out, backend=Counting())
     out.write_text("not json\n")
     with pytest.raises(SimError, match="line 1: not a line of a sweep record"):
         read_record(out, {"opponent": "nice", "seed": 3, "points": 2})
@@ -95,6 +102,9 @@ def test_the_sweep_command_prints_plots_and_refuses_bad_input_in_one_line(
     assert [d["label"] for d in doc] == ["mms", "centre"] and png.stat().st_size > 10_000
     text = run_cli(*args, "--opponent", "nice")
     assert text.status == 0 and "2 read back" in text.out and "0 played now" in text.out
+    out.write_text(out.read_text()[:-10])  # interrupted while writing its last line
+    text = run_cli(*args, "--opponent", "nice")
+    assert text.status == 0 and "was cut off" in text.out and "1 played now" in text.out
     for bad, message in (
         (("sweep", "--out", str(out)), "--weights (one or more) or --grid"),
         (("sweep", "--grid", "mms", "--out", str(out)), "expected WEIGHTS:SCALES"),

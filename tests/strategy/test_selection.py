@@ -228,6 +228,18 @@ def test_a_wanted_return_comes_first_then_the_grid_nearest_to_it() -> None:
     assert ranking.reward[same[0]] == pytest.approx(by_weights.reward[k])
 
 
+def test_a_wanted_return_on_the_grid_is_tried_once() -> None:
+    grid = candidate_actions(HIT)
+    xy, v = grid.target_xy_m[5], float(grid.speed_mps[5])
+    ranking = rank_near(random_states(1, np.random.default_rng(4)), expert_weights(), HIT, xy, v)
+    assert len(ranking.actions) == len(grid)
+    a = ranking.actions
+    assert np.array_equal(a.target_xy_m[ranking.order[0]], xy)
+    assert not np.array_equal(a.target_xy_m[ranking.order[1]], xy) or (
+        a.speed_mps[ranking.order[1]] != v
+    )
+
+
 def test_a_wanted_return_into_the_net_is_left_out() -> None:
     low_hit = np.array([-1.4, 0.0, 0.02])  # barely over the table: a fast short shot nets
     assert len(screened_actions(low_hit, [[0.3, 0.0]], [6.0])) == 0
