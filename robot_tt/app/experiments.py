@@ -57,8 +57,9 @@ class EvaluationReport:
     wall_s: float
 
     def to_list(self) -> list[dict[str, object]]:
-        """The ``robot-tt evaluate --json`` list (one object per weight file)."""
-        return [r.to_dict() for r in self.results]
+        """The ``robot-tt evaluate --json`` list: one object per weight file, each with the
+        inputs it was played with (opponent, seed; its points and weights are its own)."""
+        return [{**r.to_dict(), "opponent": self.opponent, "seed": self.seed} for r in self.results]
 
     def lines(self) -> Iterator[str]:
         yield (

@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NoReturn, TypeAlias
+from typing import TYPE_CHECKING, Any, NoReturn, TypeAlias
 
 if TYPE_CHECKING:
     from strategy.weights import RewardWeights
@@ -29,7 +29,18 @@ SYNTHETIC_EXPERT = "synthetic expert (default)"
 
 
 class Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line (no usage block)."""
+    """An argument parser whose errors are one line (no usage block), and whose every
+    option with a default says it in ``--help``."""
+
+    def add_argument(self, *args: Any, **kwargs: Any) -> argparse.Action:
+        action = super().add_argument(*args, **kwargs)
+        default = action.default
+        shown = action.option_strings and action.help is not argparse.SUPPRESS
+        if shown and not (default is None or default is False or default == argparse.SUPPRESS):
+            text = action.help or ""
+            if "default" not in text:
+                action.help = f"{text} (default {default})" if text else f"default {default}"
+        return action
 
     def error(self, message: str) -> NoReturn:
         from robot_tt.app.output import plain
@@ -91,7 +102,12 @@ def positive_float(text: str) -> float:
 
 def add_seed(parser: argparse.ArgumentParser, help: str | None = None) -> None:
     """``--seed N`` (N >= 0, default 0)."""
-    parser.add_argument("--seed", type=int_at_least(0), default=0, help=help)
+    parser.add_argument(
+        "--seed",
+        type=int_at_least(0),
+        default=0,
+        help=help or "the random seed: the same seed gives the same result",
+    )
 
 
 def add_json(parser: argparse.ArgumentParser, what: str = "object") -> None:
@@ -101,7 +117,14 @@ def add_json(parser: argparse.ArgumentParser, what: str = "object") -> None:
 
 def add_opponent(parser: argparse.ArgumentParser, default: str = "nice") -> None:
     """``--opponent STYLE``, one of :data:`OPPONENT_STYLES`."""
-    parser.add_argument("--opponent", choices=OPPONENT_STYLES, default=default)
+    parser.add_argument(
+        "--opponent",
+        choices=OPPONENT_STYLES,
+        default=default,
+        help="the scripted opponent's style: cooperative (slow, to the other player, "
+        "middle depth), nice (towards the other player where it can), competitive (deep "
+        "and away from the other player, fast)",
+    )
 
 
 def add_weights(parser: argparse.ArgumentParser, help: str, repeat: bool = False) -> None:

@@ -53,3 +53,31 @@ def test_rally_takes_a_shipped_name_like_drill_and_match(run_cli) -> None:  # ty
     out = run_cli("rally", "--weights", "mms", "--json")
     assert out.status == 0, out.err
     assert json.loads(out.out)["strokes"]
+
+
+@pytest.mark.unit
+def test_every_option_with_a_default_says_it_in_help() -> None:
+    import argparse
+
+    from robot_tt.app.cli import build_parser
+
+    def parsers(p: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+        found = [p]
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for child in a.choices.values():
+                    found += parsers(child)
+        return found
+
+    missing = [
+        f"{p.prog} {a.option_strings[0]}"
+        for p in parsers(build_parser())
+        for a in p._actions
+        if a.option_strings
+        and not (a.default is None or a.default is False or a.default == argparse.SUPPRESS)
+        and a.help != argparse.SUPPRESS
+        and "default" not in (a.help or "")
+    ]
+    assert missing == []
+    evaluate = next(p for p in parsers(build_parser()) if p.prog.endswith(" evaluate"))
+    assert "(default competitive)" in evaluate.format_help()  # the opponent, said
