@@ -15,11 +15,8 @@ from robot_tt.core.contact import ContactEvent, Surface
 from robot_tt.core.geometry import Side
 from sim import SimError
 from sim.player import Player, StrokeRecord
-from sim.referee import COURT, RACKET, PointResult, decide_rally
+from sim.referee import COURT, RACKET, UNFINISHED, PointResult, decide_rally
 from sim.world import TableWorld, WorldConfig
-
-UNFINISHED = "unfinished"
-"""The reason of a rally stopped by its time limit while the ball was in play."""
 
 
 @dataclass(frozen=True)

@@ -59,6 +59,24 @@ REASONS = (
     "body",
 )
 
+UNFINISHED = "unfinished"
+"""The reason of a rally stopped by its time limit while the ball was in play."""
+
+REASON_WORDS = {
+    "bad_serve": "served a fault",
+    "own_court": "hit the ball onto its own side",
+    "out": "hit the ball out",
+    "double_bounce": "let the ball bounce twice",
+    "missed": "did not return the ball",
+    "volley": "struck the ball before it bounced",
+    "double_hit": "hit the ball twice",
+    "body": "was hit by the ball (body or arm)",
+    "let": "a let: the point is replayed",
+    UNFINISHED: "unfinished: the rally ran out of time",
+}
+"""What each of :data:`REASONS` (and a let, an unfinished rally) says the loser did, in
+plain words for text output (``--json`` keeps the short names)."""
+
 
 @dataclass(frozen=True)
 class PointResult:

@@ -193,6 +193,17 @@ def check_backend(args: argparse.Namespace) -> None:
             raise UsageError('--backend ray needs Ray: pip install -e ".[cluster]"')
 
 
+def check_viewer(wanted: bool) -> None:
+    """``--viewer`` needs a display: refused before anything loads (a one-line error)."""
+    import os
+
+    if wanted and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise UsageError(
+            "--viewer needs a display, and this machine has none (DISPLAY is not set); "
+            "film the match off-screen with --video match.mp4 instead"
+        )
+
+
 def add_games(parser: argparse.ArgumentParser, help: str) -> None:
     """``--games N``: a match is best of N (odd, default 5)."""
     parser.add_argument("--games", type=odd_at_least_one, default=5, help=help)

@@ -22,6 +22,7 @@ from robot_tt.app.options import (
     add_video,
     add_weights,
     check_video,
+    check_viewer,
     int_at_least,
     weights_arg,
 )
@@ -130,11 +131,17 @@ class RallyReport:
                 f"  {st.time_s:7.3f} s  {st.player:<8} aims at {list(st.target_xy_m)} "
                 f"({st.speed_mps} m/s), landed {landed}  (own view)"
             )
-        winner = self.winner or f"nobody ({self.reason})"
-        yield (
-            f"point to {winner}: {self.reason} after {self.point_strokes} strokes, "
-            f"{self.duration_s:.2f} s"
-        )
+        from sim.referee import REASON_WORDS
+
+        words = REASON_WORDS.get(self.reason, self.reason)
+        if self.winner is None:
+            yield f"no point ({words}), {self.duration_s:.2f} s"
+        else:
+            loser = "opponent" if self.winner == "subject" else "subject"
+            yield (
+                f"point to the {self.winner}: the {loser} {words}, after "
+                f"{self.point_strokes} strokes, {self.duration_s:.2f} s"
+            )
 
 
 def run_rally(args: argparse.Namespace) -> int:
@@ -423,8 +430,13 @@ class MatchReport:
             f"  robot's returns: {s.returned} of {s.balls_to_return} balls "
             f"({percent(s.return_rate)})"
         )
+        from sim.referee import REASON_WORDS
+
         for side in ("robot", "opponent"):
-            text = ", ".join(f"{k} {v}" for k, v in s.end_reasons[side].items()) or "none"
+            text = (
+                "; ".join(f"{REASON_WORDS.get(k, k)}: {v}" for k, v in s.end_reasons[side].items())
+                or "none"
+            )
             yield f"  points the {side} lost: {text}"
         yield f"  limit violations: {self.limit_violations}"
         yield (
@@ -448,6 +460,7 @@ def run_match(args: argparse.Namespace) -> int:
     from strategy.weights import DEFAULT
 
     check_video(args.video)  # every argument is checked before the simulator loads
+    check_viewer(args.viewer)
     chosen = weights_arg(args.weights, DEFAULT)
 
     import numpy as np

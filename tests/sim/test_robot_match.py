@@ -111,6 +111,12 @@ def test_match_with_a_nan_weight_file_is_one_line_and_exit_2(run_cli, tmp_path) 
 def test_match_viewer_without_a_display_says_so(run_cli, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    import sim.scenario
+
+    def never(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the world was loaded before the arguments were checked")
+
+    monkeypatch.setattr(sim.scenario, "robot_vs_opponent", never)
     out = run_cli("match", "--viewer")
-    assert out.status == 1 and "needs a display" in out.err, out.err
+    assert out.status == 2 and "needs a display" in out.err, out.err
     assert out.err.count("\n") == 1
