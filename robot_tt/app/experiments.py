@@ -129,7 +129,13 @@ def run_evaluate(args: argparse.Namespace) -> int:
             print(plain(line))
         sys.stdout.flush()
     # The results are out before the plots are drawn: a failed plot loses no point.
-    for path in plot_evaluation(results, args.plot) if args.plot else []:
+    for path in (
+        plot_evaluation(
+            results, args.plot, f"{args.opponent} opponent, {args.points} points per file"
+        )
+        if args.plot
+        else []
+    ):
         if not args.json:
             print(f"  wrote {plain(path)}")
     return 0

@@ -168,9 +168,9 @@ def run_weights_show(args: argparse.Namespace) -> int:
     meta = ", ".join(f"{plain(k)}={plain(v)}" for k, v in weights.metadata.items()) or "none"
     print(f"{plain(name)}  (metadata: {meta})")
     unit = weights.normalised().vector
-    for (name, value), u in zip(weights.as_dict().items(), unit, strict=True):
+    for (feature, value), u in zip(weights.as_dict().items(), unit, strict=True):
         bar = "#" * round(abs(u) * 30)
-        print(f"  {name:<22} {value + 0.0:+9.4f}  {'-' if u < 0 else '+'}{bar}")
+        print(f"  {feature:<22} {value + 0.0:+9.4f}  {'-' if u < 0 else '+'}{bar}")
     if args.plot:
         from robot_tt.app.plots import plot_weights
 

@@ -47,18 +47,23 @@ def plot_weights(weights: RewardWeights, path: Path | str, title: str | None = N
     bars.invert_yaxis()
     bars.axvline(0.0, color="black", linewidth=0.8)
     bars.set_xlabel("weight")
-    bars.set_title("reward weights (blue: table cells)")
+    bars.set_title("reward weights (blue: table cells; orange: the other features; grey: terminal)")
 
     image = _cell_map(heat, w)
-    heat.set_title("table-cell preference\n(opponent's court, net at the bottom)")
+    heat.set_title(
+        "table-cell preference, relative to the cells' mean\n(opponent's court, net at the bottom)"
+    )
     fig.colorbar(image, ax=heat, shrink=0.8)
     if title:
         fig.suptitle(title)
     return _save(fig, Path(path))
 
 
-def plot_evaluation(results: Sequence[WeightsEvaluation], folder: str) -> list[str]:
-    """Write a heat map per weight file and a win-rate chart into ``folder``; the paths."""
+def plot_evaluation(
+    results: Sequence[WeightsEvaluation], folder: str, against: str = "scripted opponent"
+) -> list[str]:
+    """Write a heat map per weight file and a win-rate chart into ``folder``; the paths.
+    ``against`` says whom they played and how long (the chart's title)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -74,9 +79,11 @@ def plot_evaluation(results: Sequence[WeightsEvaluation], folder: str) -> list[s
         fig, ax = plt.subplots(figsize=(4.2, 3.6))
         counts = seen_from_the_robot(r.heat_map)
         shares = counts / max(1, counts.sum())
-        ax.imshow(shares, cmap="viridis", vmin=0.0, vmax=max(0.01, float(shares.max())))
-        for (i, j), n in np.ndenumerate(counts):
-            ax.text(j, i, f"{n}", ha="center", va="center", color="w")
+        top = max(0.01, float(shares.max()))
+        ax.imshow(shares, cmap="viridis", vmin=0.0, vmax=top)
+        for (i, j), n in np.ndenumerate(counts):  # dark ink on viridis' light (yellow) end
+            ink = "black" if shares[i, j] > 0.6 * top else "white"
+            ax.text(j, i, f"{n}", ha="center", va="center", color=ink)
         ax.set_xticks(range(3), CELL_COLUMNS[::-1])
         ax.set_yticks(range(3), CELL_ROWS[::-1])
         stem = Path(r.weights).stem
@@ -88,7 +95,7 @@ def plot_evaluation(results: Sequence[WeightsEvaluation], folder: str) -> list[s
         path = out / f"heat_{stem}.png"
         _save(fig, path)
         written.append(str(path))
-    fig, ax = plt.subplots(figsize=(1.2 + 0.9 * len(results), 3.4))
+    fig, ax = plt.subplots(figsize=(max(4.6, 1.2 + 0.9 * len(results)), 3.6))
     rates = [r.win_rate for r in results]
     lows = [r.win_rate - r.ci95[0] for r in results]
     highs = [r.ci95[1] - r.win_rate for r in results]
@@ -96,7 +103,8 @@ def plot_evaluation(results: Sequence[WeightsEvaluation], folder: str) -> list[s
     ax.bar(range(len(results)), rates, yerr=[lows, highs], capsize=4, color="tab:blue")
     ax.set_xticks(range(len(results)), labels)
     ax.set_ylim(0.0, 1.0)
-    ax.set_ylabel("points won (95 % Wilson)")
+    ax.set_ylabel("share of points won (bars: 95 % Wilson)")
+    ax.set_title(f"Points won against the\n{against}", fontsize=9)
     fig.tight_layout()
     path = out / "win_rates.png"
     _save(fig, path)

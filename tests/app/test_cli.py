@@ -401,3 +401,18 @@ def test_a_long_command_shows_its_progress_bar_only_when_asked_off_a_terminal(ru
     assert json.loads(shown.out)["balls"] == 2  # stdout is still one JSON object
     for command in ("evaluate", "match", "demos"):
         assert "--progress" in run_cli(command, "--help").out
+
+
+def test_weights_show_titles_its_plot_with_the_weights_name(run_cli, tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import robot_tt.app.plots
+
+    titles: list[str | None] = []
+
+    def record(weights: object, path: object, title: str | None = None) -> str:
+        titles.append(title)
+        return str(path)
+
+    monkeypatch.setattr(robot_tt.app.plots, "plot_weights", record)
+    out = run_cli("weights", "show", "mms", "--plot", str(tmp_path / "w.png"))
+    assert out.status == 0, out.err
+    assert titles == ["mms"]  # the file's name, not the last feature listed
