@@ -157,7 +157,8 @@ def _tracker_cost(detections: int, seed: int) -> tuple[float, float]:
     return total / count, period
 
 
-def _irl_times(strokes: int, seed: int) -> IrlTimes:
+def _irl_times(strokes: int, seed: int, repeat: int = 1) -> IrlTimes:
+    """Each IRL method's best time of ``repeat`` runs on ``strokes`` synthetic strokes."""
     from strategy.demos import rallies_of
     from strategy.irl import METHODS, learn
     from strategy.synthetic import paper_like_players, synthesise
@@ -170,9 +171,12 @@ def _irl_times(strokes: int, seed: int) -> IrlTimes:
     features_once_s = time.perf_counter() - start
     method_s: dict[str, float] = {}
     for method in METHODS:
-        start = time.perf_counter()
-        learn(rallies, expert.name, method)
-        method_s[method] = time.perf_counter() - start
+        runs = []
+        for _ in range(repeat):
+            start = time.perf_counter()
+            learn(rallies, expert.name, method)
+            runs.append(time.perf_counter() - start)
+        method_s[method] = min(runs)
     return IrlTimes(
         strokes=len(demos),
         features_once_s=round(features_once_s, 4),
@@ -301,7 +305,7 @@ class BenchReport:
     match: MatchTime | None
     evaluate: EvaluateThroughput | None
     tracker_update_us: TrackerCost
-    irl_s_on_10000_strokes: IrlTimes
+    irl_s: IrlTimes
 
     def to_dict(self) -> dict[str, object]:
         """The ``robot-tt bench --json`` object."""
@@ -311,7 +315,7 @@ class BenchReport:
             "match": None if self.match is None else asdict(self.match),
             "evaluate": None if self.evaluate is None else asdict(self.evaluate),
             "tracker_update_us": asdict(self.tracker_update_us),
-            "irl_s_on_10000_strokes": self.irl_s_on_10000_strokes.to_dict(),
+            "irl_s": self.irl_s.to_dict(),
         }
 
 
@@ -322,9 +326,11 @@ def run_bench(
     match_games: int = 5,
     match_points_to_win: int = 11,
     evaluate_points: int = 20,
+    irl_strokes: int = 10000,
+    irl_repeat: int = 1,
 ) -> BenchReport:
     """Every figure of the module's list (``match_games`` or ``evaluate_points`` 0: skip
-    that figure)."""
+    that figure); the IRL methods on ``irl_strokes`` strokes, best of ``irl_repeat``."""
     raw, stepped, chunked, dt = _bare_step_rate(steps)
     # One untimed point first: on a fresh install the compiled kernels of the flight,
     # the tracker and the players are built (and cached) on their first call.
@@ -333,7 +339,7 @@ def run_bench(
     match = _match(match_games, match_points_to_win, seed) if match_games else None
     rate = _evaluate_rate(evaluate_points, seed) if evaluate_points else None
     per_update, period = _tracker_cost(2000, seed)
-    irl = _irl_times(10000, seed)
+    irl = _irl_times(irl_strokes, seed, irl_repeat)
     agent = AgentConfig()
     pairs = np.array(decisions) if decisions else np.full((1, 2), np.nan)
     d, modelled = pairs[:, 0], pairs[:, 1]
@@ -383,5 +389,5 @@ def run_bench(
             per_detection=round(1e6 * per_update, 1),
             camera_period_us=round(1e6 * period, 1),
         ),
-        irl_s_on_10000_strokes=irl,
+        irl_s=irl,
     )

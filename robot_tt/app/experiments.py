@@ -1,5 +1,6 @@
-"""Measurements: ``evaluate`` (win rates of weight files over many points), ``bench``
-(speed figures beside their baselines) and ``benchmark irl`` (seconds per IRL method)."""
+"""Measurements: ``evaluate`` (win rates of weight files over many points), ``sweep``
+(many weight sets, resumable) and ``bench`` (speed figures beside their baselines, the
+IRL methods' seconds among them)."""
 
 from __future__ import annotations
 
@@ -255,7 +256,7 @@ def backend_of(args: argparse.Namespace) -> Backend:
 def bench_lines(report: BenchReport) -> Iterator[str]:
     """``robot-tt bench``'s text: each figure beside its baseline."""
     rtf, dec = report.real_time_factor, report.decision_ms
-    trk, irl = report.tracker_update_us, report.irl_s_on_10000_strokes
+    trk, irl = report.tracker_update_us, report.irl_s
     yield "robot-tt bench (run by hand; compare each figure with its baseline)"
     yield (
         f"  real-time factor with the robot in the loop: {rtf.robot_in_the_loop} "
@@ -334,58 +335,10 @@ def run_bench(args: argparse.Namespace) -> int:
         match_games=args.match_games,
         match_points_to_win=args.match_points_to_win,
         evaluate_points=args.evaluate_points,
+        irl_strokes=args.irl_strokes,
+        irl_repeat=args.irl_repeat,
     )
     return emit(_BenchText(report), args.json)
-
-
-# --- benchmark irl ------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class IrlBenchmark:
-    """Best-of-``repeat`` seconds of each IRL method on synthetic strokes.
-
-    Attributes:
-        strokes, rallies: The synthetic data.
-        seconds: Per method, the best time, s (rounded to 0.1 ms).
-    """
-
-    strokes: int
-    rallies: int
-    seconds: dict[str, float]
-
-    def to_dict(self) -> dict[str, object]:
-        """The ``robot-tt benchmark irl`` object."""
-        return {
-            "strokes": self.strokes,
-            "rallies": self.rallies,
-            **{f"{m}_s": s for m, s in self.seconds.items()},
-        }
-
-
-def run_benchmark_irl(args: argparse.Namespace) -> int:
-    import time
-
-    import numpy as np
-
-    from strategy.demos import rallies_of
-    from strategy.irl import METHODS, learn
-    from strategy.synthetic import paper_like_players, synthesise
-
-    rng = np.random.default_rng(args.seed)
-    players, expert = paper_like_players(rng)
-    demos = synthesise(players, expert, max(1, round(args.strokes / (len(players) * 3))), rng)
-    rallies = rallies_of(demos)
-    seconds: dict[str, float] = {}
-    for method in METHODS:
-        times = []
-        for _ in range(args.repeat):
-            start = time.perf_counter()
-            learn(rallies, expert.name, method)
-            times.append(time.perf_counter() - start)
-        seconds[method] = round(min(times), 4)
-    print(json.dumps(IrlBenchmark(len(demos), len(rallies), seconds).to_dict()))
-    return 0
 
 
 # --- the parsers --------------------------------------------------------------------------
@@ -406,7 +359,7 @@ def _add_point_options(parser: Parser, per: str) -> None:
 
 
 def add_parsers(sub: Subcommands) -> None:
-    """Register ``evaluate``, ``bench`` and ``benchmark irl``."""
+    """Register ``evaluate``, ``sweep`` and ``bench``."""
     evaluate = sub.add_parser(
         "evaluate",
         help="win rates of weight files: the robot plays N points against the opponent",
@@ -449,7 +402,7 @@ def add_parsers(sub: Subcommands) -> None:
         "rate of the same scene, decision wall time beside the modelled decision latency, "
         "a best-of-five match's wall time, evaluate's points per second, tracker update "
         "cost beside the camera period, and each IRL method's time on 10,000 strokes "
-        "beside computing their features once; all measured in the same run.",
+        "(--irl-strokes) beside computing their features once; all measured in the same run.",
     )
     bench_all.add_argument(
         "--points", type=int_at_least(1), default=6, help="points played (default 6)"
@@ -472,14 +425,18 @@ def add_parsers(sub: Subcommands) -> None:
         default=20,
         help="points of the timed evaluation (default 20; 0: none)",
     )
+    bench_all.add_argument(
+        "--irl-strokes",
+        type=int_at_least(21),
+        default=10000,
+        help="synthetic strokes the IRL methods are timed on",
+    )
+    bench_all.add_argument(
+        "--irl-repeat",
+        type=int_at_least(1),
+        default=1,
+        help="each IRL method's time is the best of this many runs",
+    )
     add_seed(bench_all)
     add_json(bench_all)
     bench_all.set_defaults(func=run_bench)
-
-    bench = sub.add_parser("benchmark", help="speed benchmarks, run by hand")
-    bsub = bench.add_subparsers(dest="benchmark_command", required=True, parser_class=Parser)
-    irl = bsub.add_parser("irl", help="seconds per IRL method on synthetic strokes")
-    irl.add_argument("--strokes", type=int_at_least(21), default=10000)
-    irl.add_argument("--repeat", type=int_at_least(1), default=3, help="best of this many runs")
-    add_seed(irl)
-    irl.set_defaults(func=run_benchmark_irl)

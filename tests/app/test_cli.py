@@ -75,7 +75,6 @@ PROCESSES = {
     "evaluate": (("evaluate", "--weights", "mms", "--weights", "nosuch.json"), 2),
     "sweep": (("sweep", "--grid", "mms:1e9", "--out", "{tmp}/s.jsonl"), 2),
     "bench": (("bench", "--points", "0"), 2),
-    "benchmark": (("benchmark", "irl", "--strokes", "300", "--repeat", "1"), 0),
 }
 
 
@@ -104,7 +103,7 @@ def test_every_command_runs_as_a_process(command: str, synthetic_demos: Path, tm
         assert out.stdout == "" and one_line_error(out.stderr), out.stderr
         return
     assert out.stdout.strip() and "Traceback" not in out.stderr
-    if "--json" in argv or command == "benchmark":
+    if "--json" in argv:
         json.loads(out.stdout)
     if command == "learn":
         assert json.loads((tmp_path / "w.json").read_text())["weights"]

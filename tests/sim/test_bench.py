@@ -13,7 +13,7 @@ def test_bench_json_gives_every_figure_with_its_baseline(run_cli) -> None:  # ty
     out = run_cli(
         "bench",
         *("--points", "1", "--match-games", "1", "--match-points-to-win", "1"),
-        *("--evaluate-points", "1", "--json"),
+        *("--evaluate-points", "1", "--irl-strokes", "300", "--json"),
     )
     assert out.status == 0, out.err
     doc = json.loads(out.out)
@@ -33,5 +33,6 @@ def test_bench_json_gives_every_figure_with_its_baseline(run_cli) -> None:  # ty
     assert doc["match"]["best_of"] == 1 and doc["match"]["points"] >= 1
     assert doc["evaluate"]["points"] == 1 and doc["evaluate"]["points_per_s_per_process"] > 0
     assert doc["tracker_update_us"]["per_detection"] > 0
-    irl = doc["irl_s_on_10000_strokes"]
+    irl = doc["irl_s"]  # the one bench command times the IRL methods too
     assert {"mmg_s", "mms_s", "re_s", "features_once_s"} <= set(irl)
+    assert 200 <= irl["strokes"] <= 400
