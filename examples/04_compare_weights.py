@@ -47,6 +47,11 @@ def main() -> None:
                 f"McNemar p = {d.mcnemar_p:.2g})"
             )
         print(f"{'':>12}  returns per cell (rows short, mid, long): {r.heat_map.tolist()}")
+    print(
+        "(the point-by-point interval is the normal approximation on the points only one "
+        "file won;\n McNemar's test is exact: with few such points the two can disagree, "
+        "and McNemar's p is the one to trust)"
+    )
 
 
 if __name__ == "__main__":

@@ -263,7 +263,12 @@ class DrillReport:
         for key, label in _DRILL_LABELS:
             yield f"  {label}: {getattr(self.summary, key)}"
         yield f"  robot-table contacts: {self.summary.robot_table_contacts}"
-        yield f"  refused candidate strokes: {self.summary.rejected_candidates}"
+        from robot_tt.robot.refusal import Reason
+
+        refused = "; ".join(
+            f"{Reason(k).words} ({k}): {v}" for k, v in self.summary.rejected_candidates.items()
+        )
+        yield f"  candidate strokes refused, and why: {refused or 'none'}"
         yield from heat_map_lines(self.summary.heat_map["counts"], "  ")
         if self.video is not None:
             yield f"  video: {self.video.path} ({self.video.frames} frames)"
@@ -438,7 +443,8 @@ class MatchReport:
                 or "none"
             )
             yield f"  points the {side} lost: {text}"
-        yield f"  limit violations: {self.limit_violations}"
+        joints = ", ".join(f"{k} {v}" for k, v in self.limit_violations.items())
+        yield f"  control steps with a joint past its limits: {joints}"
         yield (
             f"  decision time per tick of the agent: p50 {self.tick_ms['p50']} ms, p99 "
             f"{self.tick_ms['p99']} ms; whole decisions (a search goes on over ticks): p50 "

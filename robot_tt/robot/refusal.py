@@ -39,6 +39,26 @@ class Reason(enum.Enum):
     NO_CANDIDATES = "no_candidates"
     """Nothing was asked for (an empty candidate list)."""
 
+    @property
+    def words(self) -> str:
+        """The reason in plain words, for text output (``--json`` prints its value)."""
+        return _WORDS[self]
+
+
+_WORDS = {
+    Reason.SCREENED: "turned away by the quick pre-check",
+    Reason.NO_SHOT: "no flight reaches the target",
+    Reason.UNREACHABLE: "the blade cannot be put there",
+    Reason.TOO_FAST: "more joint speed than the arm has",
+    Reason.LATE: "the arm cannot get there in time",
+    Reason.POSITION_LIMITS: "a joint would pass its limit",
+    Reason.NO_FOLLOW_THROUGH: "no follow-through within the limits",
+    Reason.TORQUE: "more torque than the joints have",
+    Reason.TABLE: "the racket would touch the table",
+    Reason.PLANNER_ERROR: "the motion planner refused the move",
+    Reason.NO_CANDIDATES: "nothing to try",
+}
+
 
 @dataclass(frozen=True)
 class Refusal:

@@ -335,3 +335,10 @@ def test_the_prior_is_the_slow_arm_joints_average_way_within_half_their_speed(
     assert np.allclose(prior[slow], np.clip(expected, -cap, cap))
     assert abs(prior[names.index("panda_joint4")]) == pytest.approx(cap[3])  # 4 rad/s, capped
     assert np.all(striker._approach_speed(goal, now, 0.0) == 0.0)  # no time left: no prior
+
+
+def test_every_refusal_has_its_own_plain_words() -> None:
+    from robot_tt.robot.refusal import Reason
+
+    assert len({r.words for r in Reason}) == len(Reason)
+    assert all(r.words and "_" not in r.words for r in Reason)
