@@ -191,13 +191,6 @@ def run_rally(args: argparse.Namespace) -> int:
 
 # --- drill --------------------------------------------------------------------------------
 
-_DRILL_LABELS = (
-    ("landing_error_m", "landing error from the target (m)"),
-    ("tracker_error_m", "tracker error of the impact point, RMS (m)"),
-    ("decision_ms", "decision time (ms)"),
-    ("limit_violations", "limit violations (control steps)"),
-)
-
 
 @dataclass(frozen=True)
 class DrillReport:
@@ -257,12 +250,27 @@ class DrillReport:
         )
         yield (
             f"  returned onto the opponent's court: {self.summary.returned} "
-            f"({percent(self.summary.return_rate)}); racket hits {self.summary.racket_hits}, "
-            f"let go {self.summary.let_go}"
+            f"({percent(self.summary.return_rate)}); the racket met {self.summary.racket_hits}; "
+            f"{self.summary.let_go} legal balls got no stroke planned"
         )
-        for key, label in _DRILL_LABELS:
-            yield f"  {label}: {getattr(self.summary, key)}"
-        yield f"  robot-table contacts: {self.summary.robot_table_contacts}"
+        s = self.summary
+        land, track, dec = s.landing_error_m, s.tracker_error_m, s.decision_ms
+        yield (
+            f"  where the returns landed, from their targets: median {land['median']} m, "
+            f"90 % within {land['p90']} m"
+        )
+        yield (
+            f"  the tracker's error at the impact point (RMS), predicted 100 ms ahead: "
+            f"{track['100ms']} m; 300 ms ahead: {track['300ms']} m"
+        )
+        yield (
+            f"  decision time: p50 {dec['p50']} ms, p99 {dec['p99']} ms over {dec['count']} "
+            f"decisions; a ball's first search p50 {dec['first_p50']} ms, p99 "
+            f"{dec['first_p99']} ms; per tick of the agent p99 {dec['tick_p99']} ms"
+        )
+        joints = ", ".join(f"{k} {v}" for k, v in s.limit_violations.items())
+        yield f"  control steps with a joint past its limits: {joints}"
+        yield f"  robot-table contacts: {s.robot_table_contacts}"
         from robot_tt.robot.refusal import Reason
 
         refused = "; ".join(
