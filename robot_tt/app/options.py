@@ -9,6 +9,7 @@ judge (a weight file, a video name), as :class:`UsageError`.
 from __future__ import annotations
 
 import argparse
+import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, NoReturn, TypeAlias
@@ -288,26 +289,55 @@ def check_output_file(path: str | None, option: str) -> None:
         raise UsageError(f"{option} {path}: not a regular file")
     if not os.access(out.parent, os.W_OK | os.X_OK):
         raise UsageError(f"{option} {path}: cannot write into {str(out.parent)!r}")
+    import tempfile
+
+    try:  # the folder takes a new file (the output is written beside it, then renamed)
+        with tempfile.TemporaryFile(dir=out.parent):
+            pass
+    except OSError as exc:
+        raise UsageError(
+            f"{option} {path}: cannot write into {str(out.parent)!r} ({exc.strerror})"
+        ) from None
 
 
 def check_output_folder(path: str | None, option: str) -> None:
-    """An output folder must be a folder or be creatable (its nearest existing parent a
-    writable folder), checked before anything is computed; nothing is created here."""
+    """An output folder must be a folder one can write into, or one that can be created,
+    checked before anything is computed. Permissions alone do not say it (a file system
+    such as /proc refuses what they allow, and root passes every access check): a
+    folder that exists gets a probe file, one that does not is created and removed
+    again, so nothing is left behind."""
     if not path:
         return
-    import os
+    import tempfile
     from pathlib import Path
 
     out = Path(path).absolute()
     if out.exists():
         if not out.is_dir():
             raise UsageError(f"{option} {path}: not a folder")
-        if not os.access(out, os.W_OK | os.X_OK):
-            raise UsageError(f"{option} {path}: cannot write into it")
+        try:
+            with tempfile.TemporaryFile(dir=out):
+                pass
+        except OSError as exc:
+            raise UsageError(f"{option} {path}: cannot write into it ({exc.strerror})") from None
         return
     parent = next(p for p in out.parents if p.exists())
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise UsageError(f"{option} {path}: cannot create it in {str(parent)!r}")
+    if not parent.is_dir():
+        raise UsageError(f"{option} {path}: {str(parent)!r} is not a folder")
+    created: list[Path] = []
+    try:
+        for folder in reversed([out, *out.parents]):
+            if not folder.exists():
+                folder.mkdir()
+                created.append(folder)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{option} {path}: cannot create it ({exc.strerror})") from None
+    finally:
+        for folder in reversed(created):
+            with contextlib.suppress(OSError):
+                folder.rmdir()
 
 
 def check_video(path: str | None) -> None:

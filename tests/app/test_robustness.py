@@ -382,6 +382,10 @@ LEARN_RE = "learn --demos {demos} --expert Expert --method re --out".split()
         ("evaluate", "--plot", "{file}"),
         ("match", "--video", "{tmp}/no/m.mp4"),
         ("weights", "show", "mms", "--plot", "{tmp}"),
+        # A file system that refuses what the permissions allow (root passes every check):
+        ("demos", "--out", "/proc/robot_tt_demos"),
+        ("evaluate", "--plot", "/proc/robot_tt_plots"),
+        ("sweep", "--weights", "mms", "--out", "/proc/robot_tt.jsonl"),
     ],
 )
 def test_an_output_that_cannot_be_written_is_refused_before_any_work(
