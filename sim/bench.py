@@ -306,10 +306,12 @@ class BenchReport:
     evaluate: EvaluateThroughput | None
     tracker_update_us: TrackerCost
     irl_s: IrlTimes
+    seed: int = 0
 
     def to_dict(self) -> dict[str, object]:
         """The ``robot-tt bench --json`` object."""
         return {
+            "seed": self.seed,
             "real_time_factor": asdict(self.real_time_factor),
             "decision_ms": asdict(self.decision_ms),
             "match": None if self.match is None else asdict(self.match),
@@ -390,4 +392,5 @@ def run_bench(
             camera_period_us=round(1e6 * period, 1),
         ),
         irl_s=irl,
+        seed=seed,
     )

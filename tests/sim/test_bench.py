@@ -36,3 +36,4 @@ def test_bench_json_gives_every_figure_with_its_baseline(run_cli) -> None:  # ty
     irl = doc["irl_s"]  # the one bench command times the IRL methods too
     assert {"mmg_s", "mms_s", "re_s", "features_once_s"} <= set(irl)
     assert 200 <= irl["strokes"] <= 400
+    assert doc["seed"] == 0  # its input, with its figures
