@@ -62,7 +62,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 @pytest.fixture
 def drill_keys() -> tuple[str, ...]:
-    """The figures the README promises in ``robot-tt drill --json`` (``sim.drill.summarize``)."""
+    """The figures docs/robot.md promises in ``robot-tt drill --json`` (``sim.drill.summarize``)."""
     return _DRILL_KEYS
 
 

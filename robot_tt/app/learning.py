@@ -309,7 +309,13 @@ def add_parsers(sub: Subcommands) -> None:
         "IRL methods of Muelling et al. (2014) and write them as a JSON weight file.",
     )
     add_demonstration_arguments(learn)
-    learn.add_argument("--method", required=True, choices=("mmg", "mms", "re"))
+    learn.add_argument(
+        "--method",
+        required=True,
+        choices=("mmg", "mms", "re"),
+        help="the IRL method: mmg (maximum margin, game values), mms (maximum margin of "
+        "state values) or re (relative entropy), as in Muelling et al. (2014), section 3",
+    )
     add_horizon(learn, "MMS horizon (default 3)")
     learn.add_argument("--out", required=True, help="weight file to write")
     add_mms_norm(learn)

@@ -197,8 +197,10 @@ def check_backend(args: argparse.Namespace) -> None:
 def check_viewer(wanted: bool) -> None:
     """``--viewer`` needs a display: refused before anything loads (a one-line error)."""
     import os
+    import sys
 
-    if wanted and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    on_linux = sys.platform.startswith("linux")  # elsewhere a display needs no variable
+    if wanted and on_linux and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise UsageError(
             "--viewer needs a display, and this machine has none (DISPLAY is not set); "
             "film the match off-screen with --video match.mp4 instead"
@@ -283,9 +285,13 @@ def check_output_file(path: str | None, option: str) -> None:
     from pathlib import Path
 
     out = Path(path)
-    if not out.parent.is_dir():
+    try:
+        folder_ok, exists, regular = out.parent.is_dir(), out.exists(), out.is_file()
+    except OSError as exc:  # a folder on the way one may not enter
+        raise UsageError(f"{option} {path}: cannot reach it ({exc.strerror})") from None
+    if not folder_ok:
         raise UsageError(f"{option} {path}: no folder {str(out.parent)!r} to write it in")
-    if out.exists() and not out.is_file():
+    if exists and not regular:
         raise UsageError(f"{option} {path}: not a regular file")
     if not os.access(out.parent, os.W_OK | os.X_OK):
         raise UsageError(f"{option} {path}: cannot write into {str(out.parent)!r}")
@@ -304,40 +310,37 @@ def check_output_folder(path: str | None, option: str) -> None:
     """An output folder must be a folder one can write into, or one that can be created,
     checked before anything is computed. Permissions alone do not say it (a file system
     such as /proc refuses what they allow, and root passes every access check): a
-    folder that exists gets a probe file, one that does not is created and removed
-    again, so nothing is left behind."""
+    folder that exists gets a probe file; for one that does not, a probe folder is made
+    and removed in the nearest folder that exists. Nothing is left behind, and no name
+    of the path itself is touched."""
     if not path:
         return
     import tempfile
     from pathlib import Path
 
     out = Path(path).absolute()
-    if out.exists():
-        if not out.is_dir():
-            raise UsageError(f"{option} {path}: not a folder")
-        try:
+    try:
+        if out.exists():
+            if not out.is_dir():
+                raise UsageError(f"{option} {path}: not a folder")
             with tempfile.TemporaryFile(dir=out):
                 pass
-        except OSError as exc:
-            raise UsageError(f"{option} {path}: cannot write into it ({exc.strerror})") from None
-        return
-    parent = next(p for p in out.parents if p.exists())
-    if not parent.is_dir():
-        raise UsageError(f"{option} {path}: {str(parent)!r} is not a folder")
-    created: list[Path] = []
-    try:
-        for folder in reversed([out, *out.parents]):
-            if not folder.exists():
-                folder.mkdir()
-                created.append(folder)
-        with tempfile.TemporaryFile(dir=out):
-            pass
+            return
+        parent = next(p for p in out.parents if p.exists())
+        if not parent.is_dir():
+            raise UsageError(f"{option} {path}: {str(parent)!r} is not a folder")
+        # Whether the missing folders can be made: a folder of a name of its own, made and
+        # removed in the nearest one that exists (the path's own names are left alone, so
+        # commands started together do not trip over each other's probes).
+        probe = Path(tempfile.mkdtemp(prefix=".robot-tt-probe-", dir=parent))
+        try:
+            with tempfile.TemporaryFile(dir=probe):
+                pass
+        finally:
+            with contextlib.suppress(OSError):
+                probe.rmdir()
     except OSError as exc:
         raise UsageError(f"{option} {path}: cannot create it ({exc.strerror})") from None
-    finally:
-        for folder in reversed(created):
-            with contextlib.suppress(OSError):
-                folder.rmdir()
 
 
 def check_video(path: str | None) -> None:

@@ -580,7 +580,9 @@ def add_parsers(sub: Subcommands) -> None:
     )
     add_opponent(rally)
     add_seed(rally)
-    rally.add_argument("--server", choices=("subject", "opponent"), default="subject")
+    rally.add_argument(
+        "--server", choices=("subject", "opponent"), default="subject", help="who serves"
+    )
     add_weights(rally, "the subject's reward weights (default: the synthetic expert's)")
     add_json(rally)
     rally.set_defaults(func=run_rally)

@@ -19,8 +19,8 @@ def add_progress(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--progress",
         action="store_true",
-        help="show the progress bar on stderr even with --json or when stderr is not a "
-        "terminal (default: only on a terminal, without --json)",
+        help="show the progress bar on stderr even when stderr is not a terminal (or with "
+        "--json, where the command has it; default: only on a terminal, in text mode)",
     )
 
 

@@ -110,8 +110,8 @@ class AgentConfig:
             arm then barely changes its height, the slow part of a stroke), or
             if no stroke fits there the next best, and keeps it while it
             re-plans. The farthest, 0.38 m behind the end line, is for the fast
-            deep balls still low further in (a competitive opponent's: see the
-            README for what it returns). Those over the table (the last five,
+            deep balls still low further in (a competitive opponent's: see
+            docs/robot.md for what it returns). Those over the table (the last five,
             up to 0.52 m in front of the end line) come last, for the balls that
             do not legally reach the others (short ones, which would bounce twice
             on the robot's court): the arm reaches them stretched, with the

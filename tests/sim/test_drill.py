@@ -29,7 +29,7 @@ def test_the_drill_returns_real_balls_within_the_limits(drill_keys: tuple[str, .
     for key in drill_keys:
         assert key in doc, key
     assert doc["balls"] == 4 and doc["legal_incoming"] == 4
-    assert doc["return_rate"] >= 0.5  # 3 of 4 here; the 200-ball figure is in the README
+    assert doc["return_rate"] >= 0.5  # 3 of 4 here; the 200-ball figure is in docs/robot.md
     assert doc["limit_violations"]["total"] == 0 and doc["robot_table_contacts"] == 0
     # The same seed plays the same drill.
     again = summarize(run_drill(balls, expert_weights(), seed=5))
@@ -51,7 +51,7 @@ def test_searches_that_find_nothing_back_off() -> None:
 
 
 def test_swapping_weights_moves_the_returns() -> None:
-    # The example weight files that reward one cell each (README, "Swapping weights").
+    # The example weight files that reward one cell each (README, "2. Swap the weights").
     balls = drill_balls(8, np.random.default_rng(3))
     landings = {}
     for cell in ("long_forehand", "short_backhand"):
@@ -105,7 +105,7 @@ def test_short_serves_are_met_over_the_table_clear_of_it() -> None:
     balls = served_balls("short_backspin", 6, np.random.default_rng(2))
     outcomes = run_drill(balls, expert_weights(), seed=2, config=DrillConfig(serves=True))
     struck = [o for o in outcomes if o.hit_point_m is not None]
-    assert sum(o.returned for o in outcomes) >= 1  # 23 % of 200 in the README's run
+    assert sum(o.returned for o in outcomes) >= 1  # 23 % of 200 in docs/robot.md's run
     assert struck and all(o.hit_point_m[0] > -ITTF_TABLE.half_length_m for o in struck)
     assert all(o.table_contacts == 0 for o in outcomes)
     assert all(sum(o.limit_violations.values()) == 0 for o in outcomes)

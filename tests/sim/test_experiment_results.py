@@ -72,7 +72,7 @@ FAR = ("Naive 2", "Naive 3", "Naive 4", "Naive 5")
 @pytest.mark.slow
 def test_the_rewards_furthest_from_the_experts_score_less_than_it(scores) -> None:  # type: ignore[no-untyped-def]
     # On the identified table nobody beats the fixed opponent, and the rewards nearest
-    # the Expert's (Skilled 1, Naive 1) score as much as it does (README, "The simulated
+    # the Expert's (Skilled 1, Naive 1) score as much as it does (docs/experiment.md, "The simulated
     # experiment"). What the run shows: the subjects furthest from it score a smaller
     # share of their competitive points than the Expert.
     expert = _share(scores["subjects"][EXPERT]["competitive"])
@@ -128,7 +128,7 @@ def test_loso_gives_the_expert_the_highest_reward_for_every_method(loso) -> None
 @pytest.mark.unit
 @pytest.mark.slow
 def test_every_reward_difference_rises_with_the_point_deficit(loso) -> None:  # type: ignore[no-untyped-def]
-    # Measured on the shipped run (README, "The simulated experiment"): Spearman 0.77 for
+    # Measured on the shipped run (docs/experiment.md): Spearman 0.77 for
     # MMG, 0.89 for MMS and 0.71 for RE between a subject's reward difference and its
     # competitive point deficit; what is claimed is a clear positive association for
     # every method.
