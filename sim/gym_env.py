@@ -66,7 +66,7 @@ from sim.match import MAX_LETS_IN_A_ROW
 from sim.rally import Rally
 from sim.robot_player import RobotPlayerConfig
 from sim.scenario import RobotMatchSetup, robot_vs_opponent
-from strategy.features import TERMINAL
+from strategy.features import terminal_features
 from strategy.mdp import States
 from strategy.selection import Ranking, rank_candidates, rank_near
 from strategy.weights import DEFAULT, RewardWeights, resolve_weights
@@ -217,7 +217,7 @@ class StrategyEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if server not in SERVERS:
             raise SimError(f"unknown server {server!r} (one of {', '.join(SERVERS)})")
         self.opponent, self.reward_kind, self.server = opponent, reward, server
-        self.weights, self.weights_label = resolve_weights(weights)
+        self.weights, _ = resolve_weights(weights)
         self._config = RobotPlayerConfig().agent  # the robot robot_vs_opponent makes
         low, high = action_bounds(self._config)
         self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32))
@@ -275,8 +275,11 @@ class StrategyEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         won = end["winner"]
         if won is not None:
             sign = 1.0 if won == "robot" else -1.0
-            reward += sign * (
-                float(self.weights.vector[TERMINAL]) if self.reward_kind == "irl" else 1.0
+            # With the IRL reward, the terminal state's: its feature row times the weights.
+            reward += (
+                float(self.weights.reward(terminal_features([won == "robot"]))[0])
+                if self.reward_kind == "irl"
+                else sign
             )
         return self._last_observation.copy(), reward, won is not None, won is None, info
 
