@@ -108,13 +108,11 @@ class SweepRecord:
     Attributes:
         path: The file.
         done: Each finished entry's line, by label.
-        won_points: Each finished entry's points won, by label (for the pairing).
         cut: Whether a last line cut off by an interruption was dropped.
     """
 
     path: Path
     done: dict[str, dict[str, Any]]
-    won_points: dict[str, tuple[bool, ...]]
     cut: bool
 
 
@@ -127,7 +125,7 @@ def read_record(path: Path | str, settings: dict[str, Any]) -> SweepRecord:
     """
     path = Path(path)
     if not path.exists():
-        return SweepRecord(path, {}, {}, False)
+        return SweepRecord(path, {}, False)
     try:
         text = read_capped(path, RECORD_CAP_BYTES).decode("utf-8")
     except (FileError, UnicodeDecodeError) as exc:
@@ -136,13 +134,14 @@ def read_record(path: Path | str, settings: dict[str, Any]) -> SweepRecord:
     cut = lines[-1] != ""  # every line written whole ends in a newline
     whole = lines[:-1]
     done: dict[str, dict[str, Any]] = {}
-    won: dict[str, tuple[bool, ...]] = {}
     for n, line in enumerate(whole, start=1):
         try:
             entry = json.loads(line)
             label = entry["label"]
             mine = {k: entry[k] for k in SETTINGS}
-            won_points = tuple(bool(x) for x in entry["won_points"])
+            _won(entry)
+            if not isinstance(entry["weights"], dict):
+                raise TypeError("weights")
         except (ValueError, KeyError, TypeError):
             raise SimError(f"{path}, line {n}: not a line of a sweep record") from None
         if mine != settings:
@@ -151,7 +150,6 @@ def read_record(path: Path | str, settings: dict[str, Any]) -> SweepRecord:
                 f"{_settings(settings)}): give another --out, or the same settings"
             )
         done[str(label)] = entry
-        won[str(label)] = won_points
     if cut:
         try:
             with PendingFile(path) as pending, pending.open("w", encoding="utf-8") as out:
@@ -160,7 +158,12 @@ def read_record(path: Path | str, settings: dict[str, Any]) -> SweepRecord:
                 os.fsync(out.fileno())
         except (OSError, FileError) as exc:
             raise SimError(f"cannot drop the cut-off last line of {path}: {exc}") from None
-    return SweepRecord(path, done, won, cut)
+    return SweepRecord(path, done, cut)
+
+
+def _won(doc: dict[str, Any]) -> tuple[bool, ...]:
+    """A record line's points won, in point order."""
+    return tuple(bool(x) for x in doc["won_points"])
 
 
 def check_resumable(record: SweepRecord, entries: Sequence[SweepEntry]) -> int:
@@ -203,7 +206,7 @@ def entry_line(
 
 def _paired(doc: dict[str, Any], first: tuple[str, tuple[bool, ...]] | None) -> dict[str, Any]:
     """``doc`` with its comparison with the first entry (None for the first itself)."""
-    won = tuple(bool(w) for w in doc["won_points"])
+    won = _won(doc)
     paired = (
         None
         if first is None or first[0] == doc["label"]
@@ -253,9 +256,7 @@ def run_sweep(
     check_resumable(record, entries)
     todo = [e for e in entries if e.label not in record.done]
     first_label = entries[0].label
-    first = (
-        (first_label, record.won_points[first_label]) if first_label in record.won_points else None
-    )
+    first = (first_label, _won(record.done[first_label])) if first_label in record.done else None
     lines = dict(record.done)
     path = Path(out)
 

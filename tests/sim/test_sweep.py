@@ -88,6 +88,10 @@ def test_a_sweep_writes_a_line_per_set_and_resumes_where_it_stopped(tmp_path: Pa
     out.write_text("not json\n")
     with pytest.raises(SimError, match="line 1: not a line of a sweep record"):
         read_record(out, {"opponent": "nice", "seed": 3, "points": 2})
+    no_weights = {"label": "mms", "opponent": "nice", "seed": 3, "points": 2, "won_points": [1]}
+    out.write_text(json.dumps(no_weights) + "\n")
+    with pytest.raises(SimError, match="line 1: not a line of a sweep record"):
+        read_record(out, {"opponent": "nice", "seed": 3, "points": 2})
 
 
 @pytest.mark.cli
