@@ -374,8 +374,8 @@ class VideoWriter:
 class LiveViewer:
     """MuJoCo's interactive viewer on the world, kept in step with the simulation.
 
-    It needs a display; without one (no ``DISPLAY`` or ``WAYLAND_DISPLAY``) it
-    raises at once, saying so, rather than failing inside GL.
+    It needs a display; without one (on Linux: no ``DISPLAY`` or ``WAYLAND_DISPLAY``)
+    it raises at once, saying so, rather than failing inside GL.
 
     Raises:
         SimError: if there is no display or the viewer cannot open.
@@ -383,8 +383,13 @@ class LiveViewer:
 
     def __init__(self, world: TableWorld) -> None:
         import os
+        import sys
 
-        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        # As robot_tt.app.options.check_viewer judges it (the command checks it first):
+        # on Linux a display is named by DISPLAY or WAYLAND_DISPLAY; elsewhere by nothing.
+        if sys.platform.startswith("linux") and not (
+            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+        ):
             raise SimError(
                 "--viewer needs a display, and this machine has none (DISPLAY is not set); "
                 "film the match off-screen with --video match.mp4 instead"
